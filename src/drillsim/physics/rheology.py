@@ -1,0 +1,198 @@
+"""Herschel–Bulkley (yield-power-law) frictional pressure loss in pipe and concentric annulus.
+
+Method of API RP 13D (2006 / 6th ed. 2010), "yield-power-law" hydraulics, written in SI units
+(tau_y, tau_w in Pa; K in Pa s^n; V in m/s; D in m; rho in kg/m^3). Geometry exponent
+alpha = 0 for pipe, alpha = 1 for the concentric annulus treated as a slot;
+D_hyd = D for pipe, D_hole - D_pipe for the annulus.
+
+    G     = [(3 - alpha) n + 1] / [(4 - alpha) n] * (1 + alpha/2)   geometry factor
+    gam_w = 8 G V / D_hyd                                           wall shear rate
+    tau_w = ((4 - alpha)/(3 - alpha))^n tau_y + K gam_w^n           wall shear stress
+    Re_G  = 8 rho V^2 / tau_w                                       generalised Reynolds number
+    f_lam = 16 / Re_G,  f_tr = 16 Re_G / Re_c^2,  Re_c = 3470 - 1370 n
+    f_tu  = a / Re_G^b, a = (log10 n + 3.93)/50, b = (1.75 - log10 n)/7
+    f_p   = (f_tr^-8 + f_tu^-8)^(-1/8);  f = (f_p^12 + f_lam^12)^(1/12)   Fanning, blended
+    dP/ds = 2 f rho V^2 / D_hyd  (= 4 tau_w / D_hyd in the laminar limit)
+
+Checked against public material (field-unit API 13D worksheets and code): there
+Re_G = rho V^2 / (19.36 tau_w) [ppg, ft/min, lbf/100ft^2] and
+dP/dL = 1.076 rho V^2 f / (1e5 D) [psi/ft, in]; converting units gives exactly 8 rho V^2/tau_w
+and 2 f rho V^2 / D, so the SI form above is the standard's. The factor 1.066 that field codes
+apply to tau_w turns Fann dial readings into lbf/100ft^2 and has no place here: tau_y and K
+arrive in Pa and Pa s^n. Some public codes add an eccentricity / diameter-ratio correction to
+G or use a separate power-law n in a, b; the standard's concentric form with the single
+Herschel–Bulkley n is used here. No formula deviates from the list above.
+
+Numerics only: the blend is evaluated as a scaled p-norm (largest term factored out) so no
+power overflows, and for Re_G < 1 the loss is computed as 4 tau_w / D_hyd * (f Re_G / 16),
+which is the same quantity but stays finite as V -> 0 (f -> inf, rho V^2 -> 0).
+
+All kernels are numba-compiled, take plain floats and never raise; callers validate inputs
+(n > 0, rho > 0, D_hyd > 0, tau_y >= 0, K >= 0 with tau_y + K > 0).
+"""
+
+import math
+
+from drillsim.jit import jit
+
+
+@jit
+def _pnorm(a, b, p):
+    """(a^p + b^p)^(1/p) for a, b >= 0, p > 0; the larger term is factored out."""
+    hi = max(a, b)
+    lo = min(a, b)
+    if hi <= 0.0:
+        return 0.0
+    if math.isinf(hi):
+        return hi
+    r = lo / hi
+    return hi * (1.0 + r**p) ** (1.0 / p)
+
+
+@jit
+def _inv_pnorm(a, b, p):
+    """(a^-p + b^-p)^(-1/p) for a, b >= 0, p > 0; the smaller term is factored out."""
+    lo = min(a, b)
+    hi = max(a, b)
+    if lo <= 0.0:
+        return 0.0
+    if math.isinf(hi):
+        return lo
+    r = lo / hi
+    return lo * (1.0 + r**p) ** (-1.0 / p)
+
+
+@jit
+def _critical_reynolds(flow_index):
+    """Re_c = 3470 - 1370 n, the laminar/transitional boundary of API RP 13D."""
+    return 3470.0 - 1370.0 * flow_index
+
+
+@jit
+def _laminar_ratio(reynolds, flow_index):
+    """phi = f Re_G / 16 = ((f_p Re_G/16)^12 + 1)^(1/12): blended f over laminar f.
+
+    Finite for Re_G -> 0 (phi -> 1), which the direct form 16/Re_G is not."""
+    n = flow_index
+    re_c = _critical_reynolds(n)
+    lg = math.log10(n)
+    a = (lg + 3.93) / 50.0
+    b = (1.75 - lg) / 7.0
+    x = (reynolds / re_c) ** 2  # f_tr Re/16
+    y = a * reynolds ** (1.0 - b) / 16.0  # f_tu Re/16
+    return _pnorm(_inv_pnorm(x, y, 8.0), 1.0, 12.0)
+
+
+@jit
+def fanning_friction_factor(reynolds, flow_index):
+    """f = ((f_tr^-8 + f_tu^-8)^(-12/8) + f_lam^12)^(1/12): Fanning friction factor f (API RP 13D).
+
+    f_lam = 16/Re_G, f_tr = 16 Re_G/Re_c^2 with Re_c = 3470 - 1370 n, f_tu = a/Re_G^b with
+    a = (log10 n + 3.93)/50, b = (1.75 - log10 n)/7. Smooth in Re_G across all regimes.
+    Returns +inf for Re_G = 0.
+    """
+    n = flow_index
+    re = reynolds
+    re_c = _critical_reynolds(n)
+    lg = math.log10(n)
+    a = (lg + 3.93) / 50.0
+    b = (1.75 - lg) / 7.0
+    f_lam = 16.0 / re
+    f_tr = 16.0 * re / (re_c * re_c)
+    f_tu = a / re**b
+    return _pnorm(_inv_pnorm(f_tr, f_tu, 8.0), f_lam, 12.0)
+
+
+@jit
+def geometry_factor(flow_index, geometry_alpha):
+    """G = [(3 - alpha) n + 1] / [(4 - alpha) n] (1 + alpha/2): geometry factor G (API RP 13D)."""
+    n = flow_index
+    al = geometry_alpha
+    return ((3.0 - al) * n + 1.0) / ((4.0 - al) * n) * (1.0 + 0.5 * al)
+
+
+@jit
+def wall_shear_stress(velocity, yield_stress, consistency, flow_index, hydraulic_diameter,
+                      geometry_alpha):
+    """tau_w = ((4 - alpha)/(3 - alpha))^n tau_y + K (8 G V / D_hyd)^n: wall stress tau_w, Pa.
+
+    Uses V = |velocity|; tau_w >= 0.
+    """
+    n = flow_index
+    al = geometry_alpha
+    gamma_w = 8.0 * geometry_factor(n, al) * abs(velocity) / hydraulic_diameter
+    return ((4.0 - al) / (3.0 - al)) ** n * yield_stress + consistency * gamma_w**n
+
+
+@jit
+def generalized_reynolds(velocity, density, yield_stress, consistency, flow_index,
+                         hydraulic_diameter, geometry_alpha):
+    """Re_G = 8 rho V^2 / tau_w: generalised Reynolds number N_ReG (API RP 13D), V = |v|."""
+    v = abs(velocity)
+    if v == 0.0:
+        return 0.0
+    tau_w = wall_shear_stress(v, yield_stress, consistency, flow_index, hydraulic_diameter,
+                              geometry_alpha)
+    return 8.0 * density * v * v / tau_w
+
+
+@jit
+def hb_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
+                         hydraulic_diameter, geometry_alpha):
+    """p = 2 f rho V^2 / D_hyd * sign(v): frictional loss dP/ds (Pa/m), API RP 13D.
+
+    Signed like the velocity (a loss in the flow direction; the momentum equation subtracts
+    it), exactly 0.0 at v = 0. For tau_y > 0 it tends to 4 ((4-a)/(3-a))^n tau_y / D_hyd as
+    v -> 0+, i.e. it jumps at v = 0 like a Coulomb friction.
+    """
+    v = abs(velocity)
+    if v == 0.0:
+        return 0.0
+    tau_w = wall_shear_stress(v, yield_stress, consistency, flow_index, hydraulic_diameter,
+                              geometry_alpha)
+    re = 8.0 * density * v * v / tau_w
+    if re < 1.0:
+        # same quantity as 2 f rho V^2/D, but no 16/Re -> inf times V^2 -> 0
+        mag = 4.0 * tau_w / hydraulic_diameter * _laminar_ratio(re, flow_index)
+    else:
+        mag = 2.0 * fanning_friction_factor(re, flow_index) * density * v * v / hydraulic_diameter
+    if velocity < 0.0:
+        return -mag
+    return mag
+
+
+@jit
+def hb_pressure_gradient_dv(velocity, density, yield_stress, consistency, flow_index,
+                            hydraulic_diameter, geometry_alpha):
+    """dp/dv of hb_pressure_gradient (Pa s/m^2), central difference, relative step 6e-6.
+
+    Finite and >= 0. At v = 0 (where p jumps if tau_y > 0) it returns the secant slope
+    p(1e-9)/1e-9, a large but finite regularisation.
+    """
+    av = abs(velocity)
+    # cube root of machine epsilon balances truncation and round-off
+    h = 6.0e-6 * av if av > 0.0 else 1.0e-9
+    vp = velocity + h
+    vm = velocity - h
+    dp = (hb_pressure_gradient(vp, density, yield_stress, consistency, flow_index,
+                               hydraulic_diameter, geometry_alpha)
+          - hb_pressure_gradient(vm, density, yield_stress, consistency, flow_index,
+                                 hydraulic_diameter, geometry_alpha))
+    d = dp / (vp - vm)
+    return d if d > 0.0 else 0.0
+
+
+@jit
+def pipe_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
+                           inner_diameter):
+    """p = 2 f rho V^2 / D * sign(v), alpha = 0, D_hyd = D: pipe friction loss (Pa/m)."""
+    return hb_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
+                                inner_diameter, 0.0)
+
+
+@jit
+def annulus_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
+                              hole_diameter, pipe_outer_diameter):
+    """p = 2 f rho V^2 / (D_hole - D_pipe) * sign(v), alpha = 1: concentric annulus loss (Pa/m)."""
+    return hb_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
+                                hole_diameter - pipe_outer_diameter, 1.0)

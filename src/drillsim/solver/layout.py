@@ -1,0 +1,52 @@
+"""Index constants: the layout of every array the kernels share. Nothing else lives here.
+
+Kernels see numbers and arrays only; these names are compile-time constants to numba.
+"""
+
+# --- state U (8, n): the paper's vector of unknowns (eq. 41), θ for B/(G I_p)
+V_I, M_I, V_O, M_O, U_AX, EPS, OMEGA, THETA = range(8)
+N_FIELDS = 8
+
+# --- reconstructed interface quantities (flux-like F and flow-like G per subsystem)
+# fluid: (R, W) per conduit; axial: (T_e, u); torsion: (B, ω)
+Q_RI, Q_WI, Q_RO, Q_WO, Q_T, Q_U, Q_B, Q_W = range(8)
+N_RECON = 8
+
+# --- per-cell constants (NC, n)
+(C_DS, C_Y, C_COSA, C_INC, C_DINC, C_DAZI, C_API, C_APO, C_AST, C_AHOLE, C_IP, C_OD, C_ID,
+ C_HOLE, C_KFR, C_M0, C_RIP, C_ZA, C_ZT, C_EA, C_GIP, C_SPLIT,
+ C_AI0, C_AIPI, C_AIPO, C_AIEPS, C_AO0, C_AOPI, C_AOPO, C_AOEPS, C_CI, C_CO) = range(32)
+N_CELL = 32
+
+# --- per-face constants (NFACE, n + 1)
+F_Y, = range(1)
+N_FACE = 1
+
+# --- scalar parameters
+(P_RHO0, P_C, P_P0, P_TAUY, P_K, P_N, P_G, P_NU, P_RHOS,
+ P_VREG,
+ P_QNOM, P_OMI, P_BMAX, P_BETA, P_JR, P_XI, P_KP, P_VDISP,
+ P_RB, P_ZETA, P_KAPPA, P_WEAR, P_MUG, P_AN, P_CD,
+ P_JW, P_RW, P_TW, P_BA,
+ P_LIMITER, P_ORDER) = range(31)
+N_PARAM = 31
+
+LIMITER_MINMOD, LIMITER_MC, LIMITER_SUPERBEE, LIMITER_VANLEER = range(4)
+LIMITERS = {"minmod": LIMITER_MINMOD, "mc": LIMITER_MC, "superbee": LIMITER_SUPERBEE,
+            "vanleer": LIMITER_VANLEER}
+
+# --- time-dependent inputs
+IN_QG, IN_PG, IN_OMG, IN_BWG, IN_E = range(5)
+N_INPUT = 5
+
+# --- boundary ODE / bookkeeping state
+B_ROTOR, B_DRUM_U, B_BRAKE, B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, B_BLOCK = range(7)
+N_BSTATE = 7
+
+# --- diagnostics of the boundary closures (what the outputs are made of)
+(D_WOB, D_TOB, D_DOC, D_ROP, D_QREL, D_PDM_DP, D_NOZZLE_DP, D_STATOR, D_HOOK, D_SPP, D_BHP,
+ D_SURF_TORQUE, D_ON_BOTTOM, D_SRP, D_BIT_SPEED, D_MOTOR_TORQUE, D_FLOW_OUT) = range(17)
+N_DIAG = 17
+
+# --- boundary face values: the fluxes a closure returns (pipe R, W; annulus R, W; T, u; B, ω)
+N_FACEVAL = 8
