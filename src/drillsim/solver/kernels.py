@@ -1,0 +1,333 @@
+"""Cell kernels of the finite-volume scheme: state → cell quantities, equilibrium slopes,
+well-balanced reconstruction, interface Riemann solutions and the cell update.
+
+The system (MODEL.md §10) is split into three acoustic pairs that share the cell layout:
+
+    fluid k = i, o :  ∂v/∂t + ∂R/∂s = Φ,          ∂m/∂t + ∂W/∂s = 0
+    axial          :  ∂u/∂t − (1/m0) ∂T_e/∂s = ψ,  ∂ε/∂t − ∂u/∂s = 0
+    torsion        :  ∂ω/∂t − (1/ρI_p) ∂B/∂s = −b/ρI_p,   ∂θ/∂t − ∂ω/∂s = 0
+
+Each pair is reconstructed in its interface-continuous quantities (R, W), (T_e, u), (B, ω) — the
+ones eq. 29 keeps continuous across section changes — so a joint needs no special case: the
+Riemann solution with the impedances of both sides is the contact-discontinuity treatment.
+
+Well balancing: each flux-like quantity q has an equilibrium slope S (dR/ds = Φ, dT_e/ds = −m0ψ,
+dB/ds = b). Face values are q ± ½Δs (S + σ), with σ a limited slope of the deviation from
+equilibrium. At a steady state built by marching the same relation (steady.py) both faces of an
+interface agree, every Riemann problem is trivial and the update vanishes to round-off.
+"""
+
+import math
+
+from drillsim.jit import jit
+from drillsim.physics.friction import axial_friction, contact_force, friction_torque
+from drillsim.physics.rheology import annulus_pressure_gradient, pipe_pressure_gradient
+from drillsim.solver.layout import (
+    C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
+    C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HOLE, C_ID, C_INC, C_KFR, C_M0,
+    C_OD, C_RIP, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_Y, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I,
+    M_O, OMEGA, P_C, P_G, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TAUY, P_VREG,
+    Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
+)
+
+# auxiliary per-cell quantities produced by cell_quantities
+(A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
+ A_ZI, A_ZO, A_TE) = range(15)
+N_AUX = 15
+
+
+@jit
+def pressure_from_density(rho, params):
+    """Equation of state P = c² (ρ − ρ0) + P0 (eq. 3)."""
+    c = params[P_C]
+    return c * c * (rho - params[P_RHO0]) + params[P_P0]
+
+
+@jit
+def density_from_momentum_flux(r_value, velocity, depth, params):
+    """Invert R = ½v² + c² ln(ρ/ρ0) − g y for ρ (eq. 6)."""
+    c = params[P_C]
+    return params[P_RHO0] * math.exp((r_value + params[P_G] * depth - 0.5 * velocity * velocity) / (c * c))
+
+
+@jit
+def momentum_flux(velocity, rho, depth, params):
+    """R = ½v² + c² ln(ρ/ρ0) − g y (eq. 6)."""
+    c = params[P_C]
+    return 0.5 * velocity * velocity + c * c * math.log(rho / params[P_RHO0]) - params[P_G] * depth
+
+
+@jit
+def bore_area(j, p_in, p_out, strain, cells):
+    return cells[C_AI0, j] + cells[C_AIPI, j] * p_in + cells[C_AIPO, j] * p_out + cells[C_AIEPS, j] * strain
+
+
+@jit
+def annulus_area(j, p_in, p_out, strain, cells):
+    return cells[C_AO0, j] + cells[C_AOPI, j] * p_in + cells[C_AOPO, j] * p_out + cells[C_AOEPS, j] * strain
+
+
+@jit
+def densities_from_masses(j, m_in, m_out, strain, rho_in, rho_out, cells, params):
+    """Solve m_i = ρ_i A_i(P_i, P_o, ε), m_o = ρ_o A_o(P_i, P_o, ε) for (ρ_i, ρ_o) by Newton.
+
+    The areas are affine in the pressures, so from the previous step's densities the iteration
+    converges to round-off in two or three passes.
+    """
+    c2 = params[P_C] * params[P_C]
+    for _ in range(8):
+        p_in = pressure_from_density(rho_in, params)
+        p_out = pressure_from_density(rho_out, params)
+        a_in = bore_area(j, p_in, p_out, strain, cells)
+        a_out = annulus_area(j, p_in, p_out, strain, cells)
+        f1 = rho_in * a_in - m_in
+        f2 = rho_out * a_out - m_out
+        j11 = a_in + rho_in * cells[C_AIPI, j] * c2
+        j12 = rho_in * cells[C_AIPO, j] * c2
+        j21 = rho_out * cells[C_AOPI, j] * c2
+        j22 = a_out + rho_out * cells[C_AOPO, j] * c2
+        det = j11 * j22 - j12 * j21
+        d_in = (f1 * j22 - f2 * j12) / det
+        d_out = (j11 * f2 - j21 * f1) / det
+        rho_in -= d_in
+        rho_out -= d_out
+        if abs(d_in) <= 1e-15 * rho_in and abs(d_out) <= 1e-15 * rho_out:
+            break
+    return rho_in, rho_out
+
+
+@jit
+def fluid_losses(j, v_in, v_out, rho_in, rho_out, cells, params):
+    """Frictional losses per length p_i, p_o (Pa/m, signed with the flow) in the cell."""
+    p_in = pipe_pressure_gradient(v_in, rho_in, params[P_TAUY], params[P_K], params[P_N], cells[C_ID, j])
+    p_out = annulus_pressure_gradient(v_out, rho_out, params[P_TAUY], params[P_K], params[P_N],
+                                      cells[C_HOLE, j], cells[C_OD, j])
+    return p_in, p_out
+
+
+@jit
+def effective_tension(j, strain, p_in, p_out, cells, params):
+    """T_e = E A* ε + (1 − 2ν)(P_o A_po − P_i A_pi) (MODEL.md §3)."""
+    return cells[C_EA, j] * strain + (1.0 - 2.0 * params[P_NU]) * (p_out * cells[C_APO, j] - p_in * cells[C_API, j])
+
+
+@jit
+def strain_from_tension(j, tension, p_in, p_out, cells, params):
+    """Inverse of effective_tension."""
+    return (tension - (1.0 - 2.0 * params[P_NU]) * (p_out * cells[C_APO, j] - p_in * cells[C_API, j])) / cells[C_EA, j]
+
+
+@jit
+def buoyed_weight(j, rho_in, rho_out, cells, params):
+    """w = g (m0 − A_po ρ_o + A_pi ρ_i) (N/m), eq. 15."""
+    return params[P_G] * (cells[C_M0, j] - cells[C_APO, j] * rho_out + cells[C_API, j] * rho_in)
+
+
+@jit
+def axial_load_density(j, tension, ps_in, ps_out, loss_in, loss_out, u, omega, rho_in, rho_out,
+                       cells, params):
+    """Axial force per length on the string besides ∂T_e/∂s, and the Coulomb part f_c.
+
+    m0 ψ = A_pi ∂P_i/∂s − A_po ∂P_o/∂s + m0 g cos α − f_c + τ_pipe, with the fluid wall shear
+    τ_pipe = p_i A_pi + p_o A_o D_p/(D_p + D_h) (the bore flow acts wholly on the pipe, the
+    annular flow shares its shear with the borehole wall by perimeter).
+    """
+    w = buoyed_weight(j, rho_in, rho_out, cells, params)
+    fn = contact_force(w, tension, cells[C_INC, j], cells[C_DINC, j], cells[C_DAZI, j])
+    fc = axial_friction(fn, cells[C_KFR, j], u, omega, cells[C_OD, j], params[P_VREG])
+    shear = loss_in * cells[C_API, j] + loss_out * (cells[C_AHOLE, j] - cells[C_APO, j]) * cells[C_SPLIT, j]
+    load = (cells[C_API, j] * ps_in - cells[C_APO, j] * ps_out
+            + cells[C_M0, j] * params[P_G] * cells[C_COSA, j] - fc + shear)
+    return load, fc
+
+
+@jit
+def torque_load_density(j, tension, u, omega, rho_in, rho_out, cells, params):
+    """Coulomb friction torque per length b (eq. 19)."""
+    w = buoyed_weight(j, rho_in, rho_out, cells, params)
+    fn = contact_force(w, tension, cells[C_INC, j], cells[C_DINC, j], cells[C_DAZI, j])
+    return friction_torque(fn, cells[C_KFR, j], u, omega, cells[C_OD, j], params[P_VREG])
+
+
+@jit
+def face_pressure(r_face, w_face, m_cell, depth, params):
+    """Pressure at a face from its reconstructed R and W (velocity W/m with the cell's m)."""
+    v = w_face / m_cell
+    return pressure_from_density(density_from_momentum_flux(r_face, v, depth, params), params)
+
+
+@jit
+def limited_slope(a, b, limiter):
+    if a * b <= 0.0:
+        return 0.0
+    s = 1.0 if a > 0.0 else -1.0
+    a = abs(a)
+    b = abs(b)
+    if limiter == LIMITER_MINMOD:
+        return s * min(a, b)
+    if limiter == LIMITER_MC:
+        return s * min(2.0 * a, 2.0 * b, 0.5 * (a + b))
+    if limiter == LIMITER_SUPERBEE:
+        return s * max(min(2.0 * a, b), min(a, 2.0 * b))
+    return s * 2.0 * a * b / (a + b)  # van Leer
+
+
+@jit
+def _deviation_slopes(q, slope, cells, params, sigma, row):
+    n = q.shape[1]
+    sigma[row, 0] = 0.0
+    sigma[row, n - 1] = 0.0
+    if params[P_ORDER] < 2.0:
+        for j in range(1, n - 1):
+            sigma[row, j] = 0.0
+        return
+    lim = int(params[P_LIMITER])
+    for j in range(1, n - 1):
+        hl = 0.5 * (cells[C_DS, j - 1] + cells[C_DS, j])
+        hr = 0.5 * (cells[C_DS, j] + cells[C_DS, j + 1])
+        # jumps between the equilibrium-extrapolated faces: exactly zero at a marched steady
+        # state on any grid
+        dl = ((q[row, j] - 0.5 * cells[C_DS, j] * slope[row, j])
+              - (q[row, j - 1] + 0.5 * cells[C_DS, j - 1] * slope[row, j - 1])) / hl
+        dr = ((q[row, j + 1] - 0.5 * cells[C_DS, j + 1] * slope[row, j + 1])
+              - (q[row, j] + 0.5 * cells[C_DS, j] * slope[row, j])) / hr
+        sigma[row, j] = limited_slope(dl, dr, lim)
+
+
+@jit
+def _faces_of(q, slope, sigma, cells, row, q_left, q_right):
+    n = q.shape[1]
+    for j in range(n):
+        half = 0.5 * cells[C_DS, j] * (slope[row, j] + sigma[row, j])
+        q_left[row, j] = q[row, j] - half
+        q_right[row, j] = q[row, j] + half
+
+
+@jit
+def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right):
+    """Everything a stage needs before the boundary closures: cell quantities (aux), the
+    reconstructed values q (8, n), their equilibrium slopes and the face values q_left/q_right.
+
+    rho (2, n) holds the densities; it is the Newton guess on entry and the solution on exit.
+    """
+    n = U.shape[1]
+    # fluid: densities, pressures, R, W, losses
+    for j in range(n):
+        rho_in, rho_out = densities_from_masses(j, U[M_I, j], U[M_O, j], U[EPS, j], rho[0, j], rho[1, j], cells, params)
+        rho[0, j] = rho_in
+        rho[1, j] = rho_out
+        v_in = U[V_I, j]
+        v_out = U[V_O, j]
+        aux[A_RHOI, j] = rho_in
+        aux[A_RHOO, j] = rho_out
+        p_in = pressure_from_density(rho_in, params)
+        p_out = pressure_from_density(rho_out, params)
+        aux[A_PI, j] = p_in
+        aux[A_PO, j] = p_out
+        loss_in, loss_out = fluid_losses(j, v_in, v_out, rho_in, rho_out, cells, params)
+        aux[A_LOSSI, j] = loss_in
+        aux[A_LOSSO, j] = loss_out
+        aux[A_PHII, j] = -loss_in / rho_in
+        aux[A_PHIO, j] = -loss_out / rho_out
+        aux[A_ZI, j] = cells[C_CI, j] / U[M_I, j]
+        aux[A_ZO, j] = cells[C_CO, j] / U[M_O, j]
+        q[Q_RI, j] = momentum_flux(v_in, rho_in, cells[C_Y, j], params)
+        q[Q_WI, j] = U[M_I, j] * v_in
+        q[Q_RO, j] = momentum_flux(v_out, rho_out, cells[C_Y, j], params)
+        q[Q_WO, j] = U[M_O, j] * v_out
+        slope[Q_RI, j] = aux[A_PHII, j]
+        slope[Q_WI, j] = 0.0
+        slope[Q_RO, j] = aux[A_PHIO, j]
+        slope[Q_WO, j] = 0.0
+    for row in (Q_RI, Q_WI, Q_RO, Q_WO):
+        _deviation_slopes(q, slope, cells, params, sigma, row)
+        _faces_of(q, slope, sigma, cells, row, q_left, q_right)
+    # string: pressure gradients from the fluid faces, then loads
+    for j in range(n):
+        ds = cells[C_DS, j]
+        ps_in = (face_pressure(q_right[Q_RI, j], q_right[Q_WI, j], U[M_I, j], faces[F_Y, j + 1], params)
+                 - face_pressure(q_left[Q_RI, j], q_left[Q_WI, j], U[M_I, j], faces[F_Y, j], params)) / ds
+        ps_out = (face_pressure(q_right[Q_RO, j], q_right[Q_WO, j], U[M_O, j], faces[F_Y, j + 1], params)
+                  - face_pressure(q_left[Q_RO, j], q_left[Q_WO, j], U[M_O, j], faces[F_Y, j], params)) / ds
+        aux[A_PSI, j] = ps_in
+        aux[A_PSO, j] = ps_out
+        tension = effective_tension(j, U[EPS, j], aux[A_PI, j], aux[A_PO, j], cells, params)
+        aux[A_TE, j] = tension
+        load, fc = axial_load_density(j, tension, ps_in, ps_out, aux[A_LOSSI, j], aux[A_LOSSO, j],
+                                      U[U_AX, j], U[OMEGA, j], aux[A_RHOI, j], aux[A_RHOO, j], cells, params)
+        aux[A_FC, j] = fc
+        b = torque_load_density(j, tension, U[U_AX, j], U[OMEGA, j], aux[A_RHOI, j], aux[A_RHOO, j], cells, params)
+        aux[A_B, j] = b
+        q[Q_T, j] = tension
+        q[Q_U, j] = U[U_AX, j]
+        q[Q_B, j] = cells[C_GIP, j] * U[THETA, j]
+        q[Q_W, j] = U[OMEGA, j]
+        slope[Q_T, j] = -load
+        slope[Q_U, j] = 0.0
+        slope[Q_B, j] = b
+        slope[Q_W, j] = 0.0
+    for row in (Q_T, Q_U, Q_B, Q_W):
+        _deviation_slopes(q, slope, cells, params, sigma, row)
+        _faces_of(q, slope, sigma, cells, row, q_left, q_right)
+
+
+@jit
+def fluid_riemann(r_l, w_l, z_l, r_r, w_r, z_r):
+    """Interface (R*, W*) from the linearised characteristics R + zW (from the left) and R − zW
+    (from the right), z = c_eff/m the conduit's impedance on each side."""
+    w = (r_l - r_r + z_l * w_l + z_r * w_r) / (z_l + z_r)
+    return r_l + z_l * (w_l - w), w
+
+
+@jit
+def string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
+    """Interface (F*, G*) for a string pair (T_e, u) or (B, ω): F − ZG from the left,
+    F + ZG from the right, Z the axial (m0 c_a) or torsional (ρ I_p c_t) impedance."""
+    g = (f_r - f_l + z_l * g_l + z_r * g_r) / (z_l + z_r)
+    return f_l + z_l * (g - g_l), g
+
+
+@jit
+def interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux):
+    """Interface values flux (8, n + 1) in the Q_* layout: Riemann solutions inside, the
+    closures' values at the two ends."""
+    n = q_left.shape[1]
+    for k in range(8):
+        flux[k, 0] = face_top[k]
+        flux[k, n] = face_bottom[k]
+    for f in range(1, n):
+        l = f - 1
+        r = f
+        ri, wi = fluid_riemann(q_right[Q_RI, l], q_right[Q_WI, l], aux[A_ZI, l],
+                               q_left[Q_RI, r], q_left[Q_WI, r], aux[A_ZI, r])
+        ro, wo = fluid_riemann(q_right[Q_RO, l], q_right[Q_WO, l], aux[A_ZO, l],
+                               q_left[Q_RO, r], q_left[Q_WO, r], aux[A_ZO, r])
+        t, u = string_riemann(q_right[Q_T, l], q_right[Q_U, l], cells[C_ZA, l],
+                              q_left[Q_T, r], q_left[Q_U, r], cells[C_ZA, r])
+        b, w = string_riemann(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
+                              q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r])
+        flux[Q_RI, f] = ri
+        flux[Q_WI, f] = wi
+        flux[Q_RO, f] = ro
+        flux[Q_WO, f] = wo
+        flux[Q_T, f] = t
+        flux[Q_U, f] = u
+        flux[Q_B, f] = b
+        flux[Q_W, f] = w
+
+
+@jit
+def cell_rates(flux, slope, aux, cells, dudt):
+    """dU/dt of every cell from the interface values and the cell loads."""
+    n = dudt.shape[1]
+    for j in range(n):
+        ds = cells[C_DS, j]
+        dudt[V_I, j] = -(flux[Q_RI, j + 1] - flux[Q_RI, j]) / ds + aux[A_PHII, j]
+        dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) / ds
+        dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) / ds + aux[A_PHIO, j]
+        dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) / ds
+        # slope[Q_T] = −m0 ψ and slope[Q_B] = b are the loads computed in reconstruct
+        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) / ds - slope[Q_T, j]) / cells[C_M0, j]
+        dudt[EPS, j] = (flux[Q_U, j + 1] - flux[Q_U, j]) / ds
+        dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) / ds - slope[Q_B, j]) / cells[C_RIP, j]
+        dudt[THETA, j] = (flux[Q_W, j + 1] - flux[Q_W, j]) / ds

@@ -1,0 +1,149 @@
+"""Time stepper: two-stage strong-stability-preserving Runge–Kutta (Heun) over the
+reconstruction, closures and cell rates. Knows fields, fluxes and closures, not drilling.
+
+    U¹ = Uⁿ + Δt L(Uⁿ),   Uⁿ⁺¹ = ½ (Uⁿ + U¹ + Δt L(U¹))
+
+The boundary ODE states (rotor, drum, brake, positions) follow the same two stages; each stage
+advances them by backward Euler inside the closures, so the stiff boundary laws stay stable at
+the step the interior waves allow.
+"""
+
+import numpy as np
+
+from drillsim.jit import jit
+from drillsim.solver.boundary import bottom_closure, top_closure
+from drillsim.solver.kernels import N_AUX, cell_rates, interface_fluxes, reconstruct
+from drillsim.solver.layout import (
+    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BSTATE,
+    N_DIAG, N_INPUT, N_RECON, Q_WI, Q_WO,
+)
+
+# schedule rows
+S_QG, S_PG, S_OMG, S_BWG, S_E = range(5)
+N_SCHED = 5
+KIND_TIME, KIND_DEPTH = 0, 1
+
+
+class Workspace:
+    """Scratch arrays of one stepper, allocated once (the inner loop allocates nothing)."""
+
+    def __init__(self, n_cells):
+        n = n_cells
+        self.aux = np.zeros((N_AUX, n))
+        self.q = np.zeros((N_RECON, n))
+        self.slope = np.zeros((N_RECON, n))
+        self.sigma = np.zeros((N_RECON, n))
+        self.q_left = np.zeros((N_RECON, n))
+        self.q_right = np.zeros((N_RECON, n))
+        self.flux = np.zeros((N_RECON, n + 1))
+        self.dudt = np.zeros((8, n))
+        self.u1 = np.zeros((8, n))
+        self.face_top = np.zeros(N_RECON)
+        self.face_bottom = np.zeros(N_RECON)
+        self.b1 = np.zeros(N_BSTATE)
+        self.b2 = np.zeros(N_BSTATE)
+        self.diag = np.zeros(N_DIAG)
+        self.inputs = np.zeros(N_INPUT)
+        self.totals = np.zeros(2)  # [mass pumped in − mass out at surface, steps taken]
+
+    def arrays(self):
+        return (self.aux, self.q, self.slope, self.sigma, self.q_left, self.q_right, self.flux,
+                self.dudt, self.u1, self.face_top, self.face_bottom, self.b1, self.b2, self.diag,
+                self.totals)
+
+
+@jit
+def evaluate_stage(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma,
+                   q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag):
+    """L(U): reconstruct, close both ends (advancing the boundary ODEs into bstate_new), solve
+    the interior Riemann problems and form dU/dt. Returns the net mass flux into the well."""
+    for k in range(bstate.shape[0]):
+        bstate_new[k] = bstate[k]
+    reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right)
+    top_closure(U, q_left, aux, cells, faces, params, inputs, bstate, dt, bstate_new, face_top, diag)
+    bottom_closure(U, q_right, aux, cells, faces, params, inputs, bstate, dt, bstate_new, face_bottom, diag)
+    interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux)
+    cell_rates(flux, slope, aux, cells, dudt)
+    n = U.shape[1]
+    return (flux[Q_WI, 0] + flux[Q_WO, 0]) - (flux[Q_WI, n] + flux[Q_WO, n])
+
+
+@jit
+def step(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma, q_left,
+         q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals):
+    """One Heun step of the whole system, in place on U and bstate."""
+    nf, n = U.shape
+    f1 = evaluate_stage(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma,
+                        q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag)
+    for k in range(nf):
+        for j in range(n):
+            u1[k, j] = U[k, j] + dt * dudt[k, j]
+    f2 = evaluate_stage(u1, rho, b1, inputs, dt, cells, faces, params, aux, q, slope, sigma,
+                        q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag)
+    for k in range(nf):
+        for j in range(n):
+            U[k, j] = 0.5 * (U[k, j] + u1[k, j] + dt * dudt[k, j])
+    hole_old = bstate[B_HOLE_DEPTH]
+    for k in range(bstate.shape[0]):
+        bstate[k] = 0.5 * (bstate[k] + b2[k])
+    bstate[B_MOTOR_TORQUE] = b2[B_MOTOR_TORQUE]
+    bstate[B_HOLE_DEPTH] = max(hole_old, bstate[B_BIT_DEPTH])
+    totals[0] += 0.5 * dt * (f1 + f2)
+    totals[1] += 1.0
+
+
+@jit
+def schedule_value(keys, values, length, x):
+    """Piecewise-linear table; a repeated key is a jump (the later value holds from it on)."""
+    if length == 1 or x <= keys[0]:
+        if length > 1 and x == keys[0]:
+            i = 0
+            while i + 1 < length and keys[i + 1] == keys[0]:
+                i += 1
+            return values[i]
+        return values[0]
+    i = 0
+    while i + 1 < length and keys[i + 1] <= x:
+        i += 1
+    if i == length - 1:
+        return values[i]
+    k0 = keys[i]
+    k1 = keys[i + 1]
+    return values[i] + (values[i + 1] - values[i]) * (x - k0) / (k1 - k0)
+
+
+@jit
+def evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs):
+    """Surface controls and rock energy at time t (depth schedules follow the hole depth)."""
+    rows = (S_QG, S_PG, S_OMG, S_BWG, S_E)
+    slots = (IN_QG, IN_PG, IN_OMG, IN_BWG, IN_E)
+    for r in range(5):
+        x = t if sched_kind[rows[r]] == KIND_TIME else bstate[B_HOLE_DEPTH]
+        inputs[slots[r]] = schedule_value(sched_keys[rows[r]], sched_values[rows[r]], sched_len[rows[r]], x)
+    inputs[IN_BWG] += control_base
+
+
+@jit
+def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, cells, faces, params,
+            sched_keys, sched_values, sched_len, sched_kind, control_base, inputs,
+            aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1,
+            b2, diag, totals, out):
+    """Advance n_steps from step number step_index (t = t0 + k dt from the counter, not a sum);
+    after every out_every-th step write (t, diag...) into the next row of out.
+    Returns the number of rows written; stops early (returning −1 − rows) on a non-finite state."""
+    rows = 0
+    for k in range(n_steps):
+        t = t0 + (step_index + k) * dt
+        evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
+        step(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma, q_left,
+             q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals)
+        if not np.isfinite(diag[0] + diag[4] + diag[8] + diag[14] + U[0, 0] + U[4, 0]):
+            return -1 - rows
+        if (step_index + k + 1) % out_every == 0:
+            out[rows, 0] = t0 + (step_index + k + 1) * dt
+            for d in range(diag.shape[0]):
+                out[rows, 1 + d] = diag[d]
+            for d in range(bstate.shape[0]):
+                out[rows, 1 + diag.shape[0] + d] = bstate[d]
+            rows += 1
+    return rows

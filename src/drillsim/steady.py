@@ -1,0 +1,296 @@
+"""The steady operating point and profiles (paper §4.1, eqs. 37–40; MODEL.md §9).
+
+Given the WOB G_b0, the rotary speed ω_g and the pump rate Q_g, the bit law gives the depth of
+cut and TOB, the motor characteristic the bit speed and hence the ROP (eqs. 37–38). The
+profiles along the well are the discrete steady state of the dynamic scheme itself: each field is
+marched cell by cell with the same relation the well-balanced reconstruction uses
+(face value = cell value ± ½Δs × equilibrium slope, both faces of an interface equal), with the
+same kernels for losses, loads and closures. The dynamic run therefore starts on a fixed point of
+its own scheme and stays there to round-off when nothing is disturbed.
+
+Order: annulus marched down from the wellhead pressure, the bottom jump (eq. 34) through motor
+and nozzles, the pipe marched up to the standpipe, where the pump's mass flux closes the loop;
+then T_e marched up from −G_b0 and B up from −B_m0 with the pressure gradients and friction of
+that flow. Conduit areas depend on pressures and strain, so the whole is iterated to a fixed
+point (a few passes: the couplings are weak).
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillsim.physics.bit import depth_of_cut_at_wob, torque_on_bit
+from drillsim.physics.drawworks import steady_brake_torque
+from drillsim.physics.nozzle import nozzle_pressure_drop
+from drillsim.physics.pdm import idle_pressure_drop, motor_torque, pumping_slope, relative_speed
+from drillsim.solver import kernels as K
+from drillsim.solver import layout as L
+from drillsim.solver.model import Model, build_model
+from drillsim.solver.stepper import N_INPUT, Workspace, evaluate_inputs, evaluate_stage
+
+
+class SteadyStateError(RuntimeError):
+    """No steady operating point exists for the scenario (or the iteration did not converge)."""
+
+
+@dataclass
+class SteadyState:
+    """The operating point (SI) and the initial solver state built from it."""
+    model: Model
+    point: dict             # operating point, SI, keys as in `drillsim steady --json`
+    profiles: dict          # per-cell arrays
+    U: np.ndarray           # (8, n) solver state
+    rho: np.ndarray         # (2, n) densities (Newton guesses of the state inversion)
+    bstate: np.ndarray      # boundary ODE state
+    inputs: np.ndarray      # surface controls at t = 0
+    control_base: float     # B_w0: the drawworks control torque input is B_w0 + offset
+    residual: float         # max |dU/dt| scaled, of one evaluation of the scheme at this state
+    iterations: int
+
+
+def _fluid_cell(j, R_target_face, sign, W, rho_j, inner, p_in, p_out, strain, model):
+    """Cell value R_j with R_j ∓ ½Δs Φ(R_j) = face value (sign +1: face is the left face)."""
+    cells, params = model.cells, model.params
+    ds = cells[L.C_DS, j]
+    y = cells[L.C_Y, j]
+    rho = rho_j
+    R = R_target_face
+    for _ in range(200):
+        if inner:
+            area = K.bore_area(j, K.pressure_from_density(rho, params), p_out, strain, cells)
+        else:
+            area = K.annulus_area(j, p_in, K.pressure_from_density(rho, params), strain, cells)
+        v = W / (rho * area)
+        if inner:
+            loss = K.pipe_pressure_gradient(v, rho, params[L.P_TAUY], params[L.P_K], params[L.P_N], cells[L.C_ID, j])
+        else:
+            loss = K.annulus_pressure_gradient(v, rho, params[L.P_TAUY], params[L.P_K], params[L.P_N],
+                                               cells[L.C_HOLE, j], cells[L.C_OD, j])
+        phi = -loss / rho
+        R_new = R_target_face + sign * 0.5 * ds * phi
+        rho_new = K.density_from_momentum_flux(R_new, v, y, params)
+        done = abs(R_new - R) <= 1e-15 * params[L.P_C] ** 2 and abs(rho_new - rho) <= 1e-15 * rho
+        R, rho = R_new, rho_new
+        if done:
+            break
+    return R, rho, phi
+
+
+def steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
+    """The steady state of scenario sc (a validated scenario dict)."""
+    model = build_model(sc, dt=dt)
+    cells, faces, params = model.cells, model.faces, model.params
+    n = model.n_cells
+    c2 = params[L.P_C] ** 2
+    rho0 = params[L.P_RHO0]
+    g = params[L.P_G]
+    bit = sc["bit"]
+    rb, zeta, kappa, wear, mug = (params[L.P_RB], params[L.P_ZETA], params[L.P_KAPPA],
+                                  params[L.P_WEAR], params[L.P_MUG])
+
+    bstate = np.zeros(L.N_BSTATE)
+    bstate[L.B_BIT_DEPTH] = model.well.bit_depth
+    bstate[L.B_HOLE_DEPTH] = model.well.bit_depth
+    inputs = np.zeros(N_INPUT)
+    evaluate_inputs(0.0, bstate, model.sched_keys, model.sched_values, model.sched_len,
+                    model.sched_kind, 0.0, inputs)
+    q_pump, p_back, omega_g, e = inputs[L.IN_QG], inputs[L.IN_PG], inputs[L.IN_OMG], inputs[L.IN_E]
+    wob = bit["wob_initial"]
+    h0 = depth_of_cut_at_wob(wob, rb, e, zeta, kappa, wear, mug)
+    tob_cutting = torque_on_bit(h0, rb, e, zeta, kappa, wear, mug)
+
+    # initial guesses: hydrostatic mud at ρ0, unstrained string
+    rho_i = rho0 * np.exp(g * cells[L.C_Y] / c2)
+    rho_o = rho_i.copy()
+    strain = np.zeros(n)
+    theta = np.zeros(n)
+    W = rho0 * q_pump
+    motor = tob_cutting
+    rop = 0.0
+    omega_bit = omega_g
+    Rf_i = np.zeros(n + 1)
+    Rf_o = np.zeros(n + 1)
+    R_i = np.zeros(n)
+    R_o = np.zeros(n)
+    T = np.zeros(n)
+    Tf = np.zeros(n + 1)
+    B = np.zeros(n)
+    Bf = np.zeros(n + 1)
+    U = np.zeros((L.N_FIELDS, n))
+    rho = np.zeros((2, n))
+    ws = Workspace(n)
+    regime = "running"
+    converged = False
+    for it in range(1, max_iterations + 1):
+        W_prev, T_prev, motor_prev = W, T.copy(), motor
+        p_i = c2 * (rho_i - rho0) + params[L.P_P0]
+        p_o = c2 * (rho_o - rho0) + params[L.P_P0]
+        # annulus, down from the wellhead
+        rho_top_o = rho0 + (p_back - params[L.P_P0]) / c2
+        a_o = K.annulus_area(0, p_i[0], p_o[0], strain[0], cells)
+        v_top = -W / (rho_top_o * a_o)
+        Rf_o[0] = 0.5 * v_top ** 2 + c2 * math.log(rho_top_o / rho0) - g * faces[L.F_Y, 0]
+        for j in range(n):
+            R_o[j], rho_o[j], phi = _fluid_cell(j, Rf_o[j], +1.0, -W, rho_o[j], False, p_i[j], p_o[j], strain[j], model)
+            Rf_o[j + 1] = R_o[j] + 0.5 * cells[L.C_DS, j] * phi
+        p_o = c2 * (rho_o - rho0) + params[L.P_P0]
+        # bottom: R_i(L) = R_o(L) + (ΔP_d + ΔP_h)/ρ_i(L)
+        last = n - 1
+        a_i = K.bore_area(last, p_i[last], p_o[last], strain[last], cells)
+        yb = faces[L.F_Y, n]
+        rho_b = rho_i[last]
+        for _ in range(200):
+            qb = W / rho_b
+            dp = (idle_pressure_drop(params[L.P_XI], rho_b, qb) + params[L.P_KP] * motor
+                  + nozzle_pressure_drop(qb, rho_b, params[L.P_AN], params[L.P_CD]))
+            Rb = Rf_o[n] + dp / rho_b
+            rho_new = K.density_from_momentum_flux(Rb, W / (rho_b * a_i), yb, params)
+            if abs(rho_new - rho_b) <= 1e-15 * rho_b:
+                rho_b = rho_new
+                break
+            rho_b = rho_new
+        qb = W / rho_b
+        Rf_i[n] = Rb
+        # the motor: running on the characteristic, or stalled with the bit held
+        qrel = qb / params[L.P_QNOM]
+        slope = pumping_slope(params[L.P_XI], rho_b, qb, params[L.P_VDISP], params[L.P_OMI], params[L.P_QNOM])
+        if qrel > 0.0:
+            omega_bit = omega_g + relative_speed(tob_cutting, qrel, params[L.P_OMI], params[L.P_BMAX],
+                                                 params[L.P_BETA], slope)
+        else:
+            omega_bit = 0.0
+        if omega_bit > 0.0:
+            regime = "running"
+            motor = tob_cutting
+            rop = h0 * omega_bit / (2.0 * math.pi)
+        else:
+            regime = "stalled"
+            omega_bit = 0.0
+            rop = 0.0
+            motor = 0.0 if qrel <= 0.0 else motor_torque(-omega_g, qrel, params[L.P_OMI], params[L.P_BMAX],
+                                                         params[L.P_BETA], slope)
+        # pipe, up from the bit
+        for j in range(n - 1, -1, -1):
+            R_i[j], rho_i[j], phi = _fluid_cell(j, Rf_i[j + 1], -1.0, W, rho_i[j], True, p_i[j], p_o[j], strain[j], model)
+            Rf_i[j] = R_i[j] - 0.5 * cells[L.C_DS, j] * phi
+        p_i = c2 * (rho_i - rho0) + params[L.P_P0]
+        # standpipe: the pump's mass flux W = ρ(0) Q_g closes the loop
+        a_top = K.bore_area(0, p_i[0], p_o[0], strain[0], cells)
+        rho_sp = K.density_from_momentum_flux(Rf_i[0], q_pump / a_top, faces[L.F_Y, 0], params)
+        for _ in range(5):
+            rho_sp = K.density_from_momentum_flux(Rf_i[0], q_pump / a_top, faces[L.F_Y, 0], params)
+        W = rho_sp * q_pump
+
+        # fluid state → the solver's own cell quantities (pressure gradients, losses)
+        _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params)
+        K.reconstruct(U, rho, cells, faces, params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right)
+        aux = ws.aux
+        # effective tension, up from −G_b0
+        Tf[n] = -wob
+        for j in range(n - 1, -1, -1):
+            t_j = T[j] if it > 1 else Tf[j + 1]
+            for _ in range(200):
+                load, _fc = K.axial_load_density(j, t_j, aux[K.A_PSI, j], aux[K.A_PSO, j],
+                                                 aux[K.A_LOSSI, j], aux[K.A_LOSSO, j], rop, omega_g,
+                                                 rho_i[j], rho_o[j], cells, params)
+                t_new = Tf[j + 1] + 0.5 * cells[L.C_DS, j] * load
+                if abs(t_new - t_j) <= 1e-14 * (abs(t_new) + 1.0):
+                    t_j = t_new
+                    break
+                t_j = t_new
+            T[j] = t_j
+            Tf[j] = t_j + 0.5 * cells[L.C_DS, j] * load
+            strain[j] = K.strain_from_tension(j, t_j, p_i[j], p_o[j], cells, params)
+        # torque, up from the motor reaction −B_m0
+        Bf[n] = -motor
+        for j in range(n - 1, -1, -1):
+            b = K.torque_load_density(j, T[j], rop, omega_g, rho_i[j], rho_o[j], cells, params)
+            B[j] = Bf[j + 1] - 0.5 * cells[L.C_DS, j] * b
+            Bf[j] = B[j] - 0.5 * cells[L.C_DS, j] * b
+            theta[j] = B[j] / cells[L.C_GIP, j]
+        if (abs(W - W_prev) <= 1e-15 * abs(W) + 1e-300 and np.max(np.abs(T - T_prev)) <= 1e-9
+                and abs(motor - motor_prev) <= 1e-9 and it > 2):
+            converged = True
+            break
+    if not converged:
+        raise SteadyStateError(f"steady state did not converge in {max_iterations} iterations")
+
+    p_i = c2 * (rho_i - rho0) + params[L.P_P0]
+    p_o = c2 * (rho_o - rho0) + params[L.P_P0]
+    _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params)
+    hook = Tf[0]
+    brake = steady_brake_torque(hook, params[L.P_RW], params[L.P_BA])
+    bstate[L.B_ROTOR] = omega_bit
+    bstate[L.B_DRUM_U] = rop
+    bstate[L.B_BRAKE] = brake
+    bstate[L.B_MOTOR_TORQUE] = motor
+    inputs[L.IN_BWG] += brake
+
+    # one evaluation of the scheme at this state: its rates are the steady residual
+    b_new = np.zeros(L.N_BSTATE)
+    evaluate_stage(U, rho, bstate, inputs, model.dt, cells, faces, params, ws.aux, ws.q, ws.slope,
+                   ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt, ws.face_top, ws.face_bottom,
+                   b_new, ws.diag)
+    scale = np.array([1.0, 1.0 / np.abs(U[L.M_I]).max(), 1.0, 1.0 / np.abs(U[L.M_O]).max(), 1.0,
+                      1.0, 1.0, 1.0])
+    residual = float(np.max(np.abs(ws.dudt) * scale[:, None]))
+    diag = ws.diag.copy()
+
+    qb = W / rho_b
+    nozzle_dp = nozzle_pressure_drop(qb, rho_b, params[L.P_AN], params[L.P_CD])
+    motor_dp = idle_pressure_drop(params[L.P_XI], rho_b, qb) + params[L.P_KP] * motor
+    point = {
+        "regime": regime,
+        "rop_m_per_s": rop,
+        "bit_speed_rad_s": omega_bit,
+        "stator_speed_rad_s": omega_g,
+        "tob_Nm": motor,
+        "wob_N": wob,
+        "depth_of_cut_m": h0 if regime == "running" else 0.0,
+        "motor_dp_Pa": motor_dp,
+        "nozzle_dp_Pa": nozzle_dp,
+        "standpipe_pressure_Pa": float(diag[L.D_SPP]),
+        "bottomhole_pressure_Pa": float(diag[L.D_BHP]),
+        "hook_load_N": hook,
+        "surface_torque_Nm": -Bf[0],
+        "brake_torque_Nm": brake,
+        "motor_flow_rel": qb / params[L.P_QNOM],
+        "pump_rate_m3_s": q_pump,
+        "mass_flow_kg_s": W,
+        "intrinsic_energy_Pa": e,
+        "rotary_speed_rad_s": omega_g,
+    }
+    profiles = {
+        "md_m": model.well.md.copy(),
+        "tvd_m": model.well.tvd.copy(),
+        "pipe_pressure_Pa": p_i,
+        "annulus_pressure_Pa": p_o,
+        "pipe_velocity_m_s": U[L.V_I].copy(),
+        "annulus_velocity_m_s": U[L.V_O].copy(),
+        "pipe_density_kg_m3": rho_i.copy(),
+        "annulus_density_kg_m3": rho_o.copy(),
+        "effective_tension_N": T.copy(),
+        "torque_Nm": B.copy(),
+        "twist_rad_per_m": theta.copy(),
+    }
+    return SteadyState(model=model, point=point, profiles=profiles, U=U, rho=rho, bstate=bstate,
+                       inputs=inputs, control_base=brake, residual=residual, iterations=it)
+
+
+def _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params):
+    """Solver state from profiles: m = ρA(P_i, P_o, ε), v = W/m."""
+    n = U.shape[1]
+    for j in range(n):
+        m_i = rho_i[j] * K.bore_area(j, p_i[j], p_o[j], strain[j], cells)
+        m_o = rho_o[j] * K.annulus_area(j, p_i[j], p_o[j], strain[j], cells)
+        U[L.M_I, j] = m_i
+        U[L.M_O, j] = m_o
+        U[L.V_I, j] = W / m_i
+        U[L.V_O, j] = -W / m_o
+    U[L.U_AX] = rop
+    U[L.EPS] = strain
+    U[L.OMEGA] = omega_g
+    U[L.THETA] = theta
+    rho[0] = rho_i
+    rho[1] = rho_o
