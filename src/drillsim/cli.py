@@ -1,0 +1,151 @@
+"""The `drillsim` command: a thin layer over keyword-only functions of the package."""
+
+import csv
+import json
+import math
+import os
+import sys
+
+import click
+
+from drillsim.scenario import ScenarioError, load_scenario
+
+RPM = 30.0 / math.pi
+
+
+class _Exit(click.ClickException):
+    exit_code = 2
+
+    def show(self, file=None):
+        click.echo(f"drillsim: error: {self.message}", err=True)
+
+
+def _fail(lines):
+    """Report problems one line each and exit 2 (no traceback)."""
+    text = "\n".join(lines) if isinstance(lines, (list, tuple)) else str(lines)
+    raise _Exit(text.replace("\n", "\ndrillsim: error: "))
+
+
+def _load(scenario, overrides):
+    try:
+        return load_scenario(scenario, overrides=tuple(overrides))
+    except ScenarioError as err:
+        _fail(err.problems or [str(err)])
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="drillsim")
+def main():
+    """Drilling-system dynamics with a positive displacement motor (Tikhonov et al. 2019)."""
+
+
+_set_option = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+                           help="Override a scenario value (dotted key, SI units), e.g. bit.wob_initial=52e3.")
+
+
+STEADY_TABLE = (
+    ("regime", "regime", "", None),
+    ("ROP", "rop_m_per_s", "m/h", 3600.0),
+    ("bit speed", "bit_speed_rad_s", "rpm", RPM),
+    ("stator speed", "stator_speed_rad_s", "rpm", RPM),
+    ("depth of cut", "depth_of_cut_m", "mm", 1e3),
+    ("WOB", "wob_N", "kN", 1e-3),
+    ("TOB", "tob_Nm", "kN·m", 1e-3),
+    ("relative motor flow Q̄", "motor_flow_rel", "", 1.0),
+    ("PDM pressure drop", "motor_dp_Pa", "MPa", 1e-6),
+    ("bit nozzle pressure drop", "nozzle_dp_Pa", "MPa", 1e-6),
+    ("standpipe pressure", "standpipe_pressure_Pa", "MPa", 1e-6),
+    ("bottom-hole pressure", "bottomhole_pressure_Pa", "MPa", 1e-6),
+    ("hook load", "hook_load_N", "kN", 1e-3),
+    ("surface torque", "surface_torque_Nm", "kN·m", 1e-3),
+    ("drawworks brake torque", "brake_torque_Nm", "kN·m", 1e-3),
+)
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")
+@click.option("--profiles", type=click.Path(dir_okay=False, writable=True),
+              help="Write the profiles along the well as CSV.")
+def steady(scenario, overrides, as_json, profiles):
+    """The steady operating point of SCENARIO (a shipped name or a TOML file)."""
+    from drillsim.steady import SteadyStateError, steady_state
+    sc = _load(scenario, overrides)
+    try:
+        st = steady_state(sc)
+    except SteadyStateError as err:
+        _fail(str(err))
+    if profiles:
+        names = list(st.profiles)
+        with open(profiles, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(names)
+            for row in zip(*(st.profiles[k] for k in names)):
+                w.writerow([repr(float(x)) for x in row])
+    if as_json:
+        click.echo(json.dumps({"scenario": sc["meta"]["name"], **st.point}, indent=2))
+        return
+    click.echo(f"Steady state of scenario '{sc['meta']['name']}' "
+               f"({st.model.n_cells} cells, scheme residual {st.residual:.1e})")
+    for label, key, unit, scale in STEADY_TABLE:
+        v = st.point[key]
+        text = v if scale is None else f"{v * scale:12.4f}"
+        click.echo(f"  {label:<26} {text:>12} {unit}")
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
+@click.option("--t-end", type=float, default=None, help="Simulated time (s); default numerics.t_end.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Output folder: results.csv, summary.json, transients.png.")
+@click.option("--no-plot", is_flag=True, help="Skip transients.png.")
+def run(scenario, overrides, t_end, out_dir, no_plot):
+    """Monolithic run of SCENARIO from its steady state."""
+    from tqdm import tqdm
+
+    from drillsim.monolithic import SolverDiverged, run as run_monolithic
+    from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
+    from drillsim.solver.model import CourantError
+    from drillsim.steady import SteadyStateError
+
+    sc = _load(scenario, overrides)
+    if t_end is not None and not (t_end > 0 and math.isfinite(t_end)):
+        _fail(f"--t-end = {t_end}: must be a finite number > 0")
+    os.makedirs(out_dir, exist_ok=True)
+    total = sc["numerics"]["t_end"] if t_end is None else t_end
+    csv_path = os.path.join(out_dir, "results.csv")
+    bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
+               bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+    interrupted = False
+    summary = None
+    with ResultsWriter(csv_path) as writer:
+        def progress(t):
+            bar.n = round(min(t, total), 6)
+            bar.refresh()
+        try:
+            _sim, summary = run_monolithic(sc, t_end=total, on_rows=writer.write, progress=progress)
+        except KeyboardInterrupt:
+            interrupted = True
+        except (CourantError, SteadyStateError) as err:
+            bar.close()
+            _fail(str(err))
+        except SolverDiverged as err:
+            bar.close()
+            raise click.ClickException(f"{err}; rows up to then are in {csv_path}")
+        finally:
+            bar.close()
+    if interrupted:
+        click.echo(f"interrupted: the rows computed so far are in {csv_path}", err=True)
+        sys.exit(130)
+    write_summary(os.path.join(out_dir, "summary.json"), summary)
+    if not no_plot:
+        plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
+                        title=f"{sc['meta']['name']}: {sc['meta']['description']}")
+    click.echo(f"{sc['meta']['name']}: {summary['steps']} steps of {summary['time_step_s']:.4g} s on "
+               f"{summary['cells']} cells in {summary['wall_time_s']:.2f} s wall → {out_dir}")
+
+
+if __name__ == "__main__":
+    main()

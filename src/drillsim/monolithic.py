@@ -1,0 +1,155 @@
+"""The whole system in one loop: the steady state, then the compiled stepper in chunks.
+
+`Simulation` is the one object that owns a running solver state; the monolithic CLI run, the
+DrillingSystem FMU and the StringHydraulics FMU all drive it.
+"""
+
+import copy
+import time
+
+import numpy as np
+
+from drillsim.results import row_from_output, RESULT_COLUMNS
+from drillsim.solver import layout as L
+from drillsim.solver.stepper import Workspace, advance
+from drillsim.steady import SteadyState, steady_state
+
+N_OUT = 1 + L.N_DIAG + L.N_BSTATE
+
+
+class SolverDiverged(RuntimeError):
+    """The state became non-finite."""
+
+
+class Simulation:
+    """A solver state started from the steady state of a scenario, advanced step by step."""
+
+    def __init__(self, sc, *, dt=None, steady: SteadyState | None = None):
+        self.steady = steady if steady is not None else steady_state(sc, dt=dt)
+        self.model = self.steady.model
+        self.U = self.steady.U.copy()
+        self.rho = self.steady.rho.copy()
+        self.bstate = self.steady.bstate.copy()
+        self.ws = Workspace(self.model.n_cells)
+        self.ws.inputs[:] = self.steady.inputs
+        self.ws.diag[:] = 0.0
+        self.step_index = 0
+        self.last_row = self._initial_row()
+
+    @property
+    def dt(self):
+        return self.model.dt
+
+    @property
+    def time(self):
+        return self.step_index * self.model.dt
+
+    def _initial_row(self):
+        p = self.steady.point
+        out = np.zeros(N_OUT)
+        d = out[1:1 + L.N_DIAG]
+        d[L.D_WOB] = p["wob_N"]
+        d[L.D_TOB] = p["tob_Nm"]
+        d[L.D_DOC] = p["depth_of_cut_m"]
+        d[L.D_ROP] = p["rop_m_per_s"]
+        d[L.D_QREL] = p["motor_flow_rel"]
+        d[L.D_PDM_DP] = p["motor_dp_Pa"]
+        d[L.D_NOZZLE_DP] = p["nozzle_dp_Pa"]
+        d[L.D_STATOR] = p["stator_speed_rad_s"]
+        d[L.D_HOOK] = p["hook_load_N"]
+        d[L.D_SPP] = p["standpipe_pressure_Pa"]
+        d[L.D_BHP] = p["bottomhole_pressure_Pa"]
+        d[L.D_SURF_TORQUE] = p["surface_torque_Nm"]
+        d[L.D_ON_BOTTOM] = 1.0 if p["wob_N"] > 0 else 0.0
+        d[L.D_SRP] = p["rop_m_per_s"]
+        d[L.D_BIT_SPEED] = p["bit_speed_rad_s"]
+        d[L.D_MOTOR_TORQUE] = p["tob_Nm"]
+        out[1 + L.N_DIAG:] = self.bstate
+        return out
+
+    def advance(self, n_steps, out_every=None):
+        """Advance n_steps; returns the output rows (t, diag, bstate) written every out_every
+        steps (default: the scenario's output interval)."""
+        m = self.model
+        every = m.out_every if out_every is None else out_every
+        n_rows = (self.step_index + n_steps) // every - self.step_index // every
+        out = np.zeros((max(n_rows, 1), N_OUT))
+        ws = self.ws
+        rows = advance(self.U, self.rho, self.bstate, 0.0, self.step_index, n_steps, m.dt, every,
+                       m.cells, m.faces, m.params, m.sched_keys, m.sched_values, m.sched_len,
+                       m.sched_kind, self.steady.control_base, ws.inputs, ws.aux, ws.q, ws.slope,
+                       ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt, ws.u1, ws.face_top,
+                       ws.face_bottom, ws.b1, ws.b2, ws.diag, ws.totals, out)
+        if rows < 0:
+            raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
+        self.step_index += n_steps
+        if rows:
+            self.last_row = out[rows - 1].copy()
+        return out[:rows]
+
+    def fluid_mass(self):
+        """Mass of mud in pipe and annulus Σ (m_i + m_o) Δs (kg)."""
+        ds = self.model.cells[L.C_DS]
+        return float(np.sum((self.U[L.M_I] + self.U[L.M_O]) * ds))
+
+    @property
+    def pumped_mass(self):
+        """Net mass that crossed the surface into the well since the start (kg)."""
+        return float(self.ws.totals[0])
+
+    def get_state(self):
+        """A deep copy of everything that evolves (for FMU get/set state)."""
+        return copy.deepcopy((self.U, self.rho, self.bstate, self.ws.inputs, self.ws.totals,
+                              self.step_index, self.last_row))
+
+    def set_state(self, state):
+        U, rho, bstate, inputs, totals, step_index, last_row = copy.deepcopy(state)
+        self.U[:] = U
+        self.rho[:] = rho
+        self.bstate[:] = bstate
+        self.ws.inputs[:] = inputs
+        self.ws.totals[:] = totals
+        self.step_index = step_index
+        self.last_row = last_row
+
+
+def run(sc, *, t_end=None, dt=None, on_rows=None, progress=None):
+    """Run scenario sc from its steady state to t_end (default numerics.t_end).
+
+    on_rows(rows) receives each chunk of results rows (RESULT_COLUMNS, drilling units) as it is
+    made, so that a caller can stream them to disk; progress(t) is told the simulated time.
+    Returns (simulation, summary dict).
+    """
+    t0 = time.perf_counter()
+    sim = Simulation(sc, dt=dt)
+    t_end = sc["numerics"]["t_end"] if t_end is None else t_end
+    m = sim.model
+    n_total = int(round(t_end / m.dt))
+    chunk = max(m.out_every, int(round(0.5 / m.dt / m.out_every)) * m.out_every)
+    if on_rows is not None:
+        on_rows(np.array([row_from_output(sim.last_row)]))
+    done = 0
+    t_start = time.perf_counter()
+    while done < n_total:
+        k = min(chunk, n_total - done)
+        out = sim.advance(k)
+        done += k
+        if on_rows is not None and len(out):
+            on_rows(np.array([row_from_output(r) for r in out]))
+        if progress is not None:
+            progress(sim.time)
+    wall = time.perf_counter() - t0
+    summary = {
+        "scenario": sc,
+        "wall_time_s": wall,
+        "wall_time_steady_s": t_start - t0,
+        "cells": int(m.n_cells),
+        "steps": int(done),
+        "time_step_s": m.dt,
+        "courant_limit_step_s": m.dt_max,
+        "courant_number": m.dt * m.max_wave_speed / float(m.well.cell_length.min()),
+        "t_end_s": sim.time,
+        "steady_state": sim.steady.point,
+        "columns": list(RESULT_COLUMNS),
+    }
+    return sim, summary
