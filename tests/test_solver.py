@@ -1,0 +1,147 @@
+"""Verification of the dynamic scheme: well balance, conservation, wave speeds, the Joukowsky
+pressure rise and the order of convergence on a smooth wave."""
+
+import numpy as np
+import pytest
+
+from drillsim.monolithic import Simulation
+from drillsim.scenario import load_scenario
+from drillsim.solver import layout as L
+from drillsim.solver.model import CourantError, build_model
+
+
+@pytest.fixture(scope="module")
+def paper_after_10s():
+    sim = Simulation(load_scenario("paper"))
+    U0, rho0 = sim.U.copy(), sim.rho.copy()
+    rows = sim.advance(int(round(10.0 / sim.dt)))
+    return sim, U0, rho0, rows
+
+
+def test_well_balanced_pressures_after_10s(paper_after_10s):
+    """No disturbance: after 10 s every cell pressure has moved by less than 1 Pa
+    (the paper reached 0.8 kPa)."""
+    sim, U0, rho0, _rows = paper_after_10s
+    c2 = sim.model.params[L.P_C] ** 2
+    drift = np.max(np.abs(c2 * (sim.rho - rho0)))
+    print(f"max pressure drift after 10 s: {drift:.3e} Pa")
+    assert drift < 1.0
+
+
+def test_well_balanced_velocities_after_10s(paper_after_10s):
+    sim, U0, _rho0, _rows = paper_after_10s
+    for field in (L.V_I, L.V_O, L.U_AX, L.OMEGA):
+        rel = np.max(np.abs(sim.U[field] - U0[field])) / np.max(np.abs(U0[field]))
+        print(f"field {field}: relative velocity drift {rel:.3e}")
+        assert rel < 1e-9
+
+
+def test_well_balanced_outputs_after_10s(paper_after_10s):
+    sim, _U0, _rho0, rows = paper_after_10s
+    p = sim.steady.point
+    last = rows[-1, 1:1 + L.N_DIAG]
+    assert abs(last[L.D_SPP] - p["standpipe_pressure_Pa"]) < 1.0
+    assert abs(last[L.D_BHP] - p["bottomhole_pressure_Pa"]) < 1.0
+    assert abs(last[L.D_HOOK] - p["hook_load_N"]) < 1e-6 * p["hook_load_N"]
+    assert abs(last[L.D_WOB] - p["wob_N"]) < 1e-6 * p["wob_N"]
+
+
+def test_fluid_mass_balance_fig9():
+    """Through the hardening transient the mud mass in pipe + annulus changes exactly by the mass
+    the surface boundary let in minus what it let out (bottom exchange is internal)."""
+    sim = Simulation(load_scenario("fig9"))
+    m_start = sim.fluid_mass()
+    sim.advance(int(round(10.0 / sim.dt)))
+    change = sim.fluid_mass() - m_start
+    pumped = sim.pumped_mass
+    print(f"mass change {change:.12e} kg, net inflow {pumped:.12e} kg")
+    assert abs(pumped) > 1e-3  # the transient really moved mass
+    assert abs(change - pumped) <= 1e-10 * abs(pumped)
+
+
+def _right_going_axial_pulse(sim, centre, width, amplitude=1e-3):
+    """Add a right-going axial wave δu = f(s), δT_e = −Z δu to the state."""
+    m = sim.model
+    s = m.well.md
+    du = amplitude * np.exp(-((s - centre) / width) ** 2)
+    sim.U[L.U_AX] += du
+    sim.U[L.EPS] += -m.cells[L.C_ZA] * du / m.cells[L.C_EA]
+    return du
+
+
+def test_axial_pulse_reaches_bit_after_travel_time():
+    """A velocity pulse started near the surface loads the bit (its WOB peaks) after
+    (L − s0)/c_a, within one cell's travel time."""
+    sc = load_scenario("paper", overrides=["numerics.elastic_areas=false"])
+    dt = 0.25 * build_model(sc).dt_max
+    sim = Simulation(sc, dt=dt)
+    centre = 150.0
+    _right_going_axial_pulse(sim, centre, 40.0)
+    c_a = sim.model.axial_wave_speed
+    expected = (sim.model.well.bit_depth - centre) / c_a
+    rows = sim.advance(int(round(1.3 * expected / dt)), out_every=1)
+    wob = rows[:, 1 + L.D_WOB] - sim.steady.point["wob_N"]
+    arrival = rows[np.argmax(wob), 0]
+    one_cell = sim.model.well.cell_length[-1] / c_a
+    print(f"arrival {arrival:.5f} s, expected {expected:.5f} s, one cell {one_cell:.5f} s")
+    assert wob.max() > 0.0
+    assert abs(arrival - expected) <= one_cell
+
+
+def test_joukowsky_pressure_rise():
+    """A pump-rate step ΔQ raises the standpipe pressure by ρ c_eff ΔQ / A_i before the first
+    reflection returns (2L/c ≈ 3 s). A near-inviscid mud keeps friction out of the comparison;
+    c_eff is the pipe's Korteweg wave speed."""
+    dq = 0.001
+    sc = load_scenario("paper", overrides=[
+        "mud.yield_stress=0", "mud.consistency=1e-6", "mud.flow_index=1.0",
+        f"surface.pump_rate={{time=[0, 0.1, 0.1], value=[0.025, 0.025, {0.025 + dq}]}}",
+        "numerics.output_interval=0.005"])
+    sim = Simulation(sc)
+    rows = sim.advance(int(round(0.6 / sim.dt)))
+    c = sim.model.cells
+    p0 = sim.steady.point["standpipe_pressure_Pa"]
+    rho = sc["mud"]["density"] + p0 / sc["mud"]["sound_speed"] ** 2
+    joukowsky = rho * c[L.C_CI, 0] * dq / c[L.C_AI0, 0]
+    after = rows[rows[:, 0] > 0.1 + 1e-9]
+    ratio = (after[:, 1 + L.D_SPP] - p0) / joukowsky
+    print(f"Joukowsky {joukowsky:.1f} Pa; measured/expected from {ratio.min():.4f} to {ratio.max():.4f}")
+    assert np.all(np.abs(ratio - 1.0) < 0.02)
+
+
+def _pulse_error(cell_length, reconstruction):
+    sc = load_scenario("paper", overrides=[
+        f"numerics.cell_length={cell_length}", "numerics.elastic_areas=false",
+        f'numerics.reconstruction="{reconstruction}"', "numerics.output_interval=1.0"])
+    c_a = build_model(sc).axial_wave_speed
+    dt = 0.8 * cell_length / c_a  # the same Courant number on every grid
+    sim = Simulation(sc, dt=dt)
+    s = sim.model.well.md
+    f = lambda x: 1e-3 * np.exp(-((x - 600.0) / 100.0) ** 2)  # noqa: E731
+    base = sim.U[L.U_AX].copy()
+    _right_going_axial_pulse(sim, 600.0, 100.0)
+    n = int(round(0.1 / dt))
+    sim.advance(n, out_every=10 ** 9)
+    t = n * dt
+    err = (sim.U[L.U_AX] - base) - f(s - c_a * t)
+    ds = sim.model.cells[L.C_DS]
+    return np.sum(np.abs(err) * ds) / np.sum(f(s) * ds)
+
+
+@pytest.mark.parametrize("reconstruction, claimed", [("muscl", 2.0), ("first_order", 1.0)])
+def test_convergence_order_smooth_wave(reconstruction, claimed):
+    """L1 error of a smooth right-going axial wave against d'Alembert's solution, Δs = 10, 5, 2.5 m
+    at Courant 0.8. The order of the finest pair is asserted ≥ claimed − 0.2 (docs/validation.md
+    gives the numbers; the MC limiter clips the pulse's peak, so MUSCL approaches 2 from below)."""
+    errors = [_pulse_error(ds, reconstruction) for ds in (10.0, 5.0, 2.5)]
+    orders = [np.log2(errors[i] / errors[i + 1]) for i in range(2)]
+    print(f"{reconstruction}: L1 errors {errors}, orders {orders}")
+    assert errors[2] < errors[1] < errors[0]
+    assert orders[-1] >= claimed - 0.2
+
+
+def test_time_step_over_courant_limit_is_refused():
+    sc = load_scenario("paper")
+    limit = build_model(sc).dt_max
+    with pytest.raises(CourantError, match="Courant"):
+        build_model(sc, dt=1.5 * limit)
