@@ -145,3 +145,26 @@ def test_time_step_over_courant_limit_is_refused():
     limit = build_model(sc).dt_max
     with pytest.raises(CourantError, match="Courant"):
         build_model(sc, dt=1.5 * limit)
+
+
+def test_muscl_keeps_a_fluid_pulse_that_first_order_smears():
+    """The fluid runs at Courant ≈ 0.23 when Δt is set by the axial wave. Over 0.5 s (≈ 700 m,
+    70 cells) the first-order scheme flattens a 60 m acoustic pulse to under 50 % of its peak;
+    the limited second-order reconstruction keeps over 85 % (docs/validation.md)."""
+    kept = {}
+    for rec in ("first_order", "muscl"):
+        sc = load_scenario("paper", overrides=[
+            "numerics.elastic_areas=false", f'numerics.reconstruction="{rec}"',
+            "mud.yield_stress=0", "mud.consistency=1e-6", "mud.flow_index=1.0"])
+        sim = Simulation(sc)
+        s = sim.model.well.md
+        c_eff = sim.model.cells[L.C_CI]
+        f = 0.05 * np.exp(-((s - 400.0) / 60.0) ** 2)
+        sim.U[L.V_I] += f
+        sim.U[L.M_I] *= 1.0 + f / c_eff  # right-going: δm/m = δv/c
+        sim.advance(int(round(0.5 / sim.dt)), out_every=10 ** 9)
+        dv = sim.U[L.V_I] - sim.steady.U[L.V_I]
+        kept[rec] = dv.max() / 0.05
+    print(f"peak kept after 0.5 s: {kept}")
+    assert kept["first_order"] < 0.5
+    assert kept["muscl"] > 0.85
