@@ -11,7 +11,7 @@ import numpy as np
 
 from drillsim.results import row_from_output, RESULT_COLUMNS
 from drillsim.solver import layout as L
-from drillsim.solver.stepper import Workspace, advance
+from drillsim.solver.stepper import MODE_SYSTEM, Workspace, advance
 from drillsim.steady import SteadyState, steady_state
 
 N_OUT = 1 + L.N_DIAG + L.N_BSTATE
@@ -34,6 +34,8 @@ class Simulation:
         self.ws.inputs[:] = self.steady.inputs
         self.ws.diag[:] = 0.0
         self.step_index = 0
+        self.mode = MODE_SYSTEM
+        self.follow_schedules = True
         self.last_row = self._initial_row()
 
     @property
@@ -76,10 +78,9 @@ class Simulation:
         out = np.zeros((max(n_rows, 1), N_OUT))
         ws = self.ws
         rows = advance(self.U, self.rho, self.bstate, 0.0, self.step_index, n_steps, m.dt, every,
-                       m.cells, m.faces, m.params, m.sched_keys, m.sched_values, m.sched_len,
-                       m.sched_kind, self.steady.control_base, ws.inputs, ws.aux, ws.q, ws.slope,
-                       ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt, ws.u1, ws.face_top,
-                       ws.face_bottom, ws.b1, ws.b2, ws.diag, ws.totals, out)
+                       self.mode, ws.bvel, self.follow_schedules, m.cells, m.faces, m.params,
+                       m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
+                       self.steady.control_base, ws.inputs, *ws.arrays(), out)
         if rows < 0:
             raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
         self.step_index += n_steps
@@ -100,15 +101,16 @@ class Simulation:
     def get_state(self):
         """A deep copy of everything that evolves (for FMU get/set state)."""
         return copy.deepcopy((self.U, self.rho, self.bstate, self.ws.inputs, self.ws.totals,
-                              self.step_index, self.last_row))
+                              self.ws.bvel, self.step_index, self.last_row))
 
     def set_state(self, state):
-        U, rho, bstate, inputs, totals, step_index, last_row = copy.deepcopy(state)
+        U, rho, bstate, inputs, totals, bvel, step_index, last_row = copy.deepcopy(state)
         self.U[:] = U
         self.rho[:] = rho
         self.bstate[:] = bstate
         self.ws.inputs[:] = inputs
         self.ws.totals[:] = totals
+        self.ws.bvel[:] = bvel
         self.step_index = step_index
         self.last_row = last_row
 

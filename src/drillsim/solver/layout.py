@@ -50,3 +50,20 @@ N_DIAG = 17
 
 # --- boundary face values: the fluxes a closure returns (pipe R, W; annulus R, W; T, u; B, ω)
 N_FACEVAL = 8
+
+# --- characteristic context of a boundary (what a string end exposes to its partners)
+(K_CI, K_CO, K_ZI, K_ZO, K_CA, K_ZA, K_CT, K_ZT, K_AREA_IN, K_AREA_OUT, K_DEPTH, K_RHO_IN,
+ K_RHO_OUT) = range(13)
+N_CONTEXT = 13
+
+# --- the bit's torque law as the motor sees it: exact (from the axial characteristic) or linear
+BL_LINEAR, BL_ON_BOTTOM, BL_E, BL_TOB0, BL_SLOPE, BL_OMEGA0 = range(6)
+N_BITLAW = 6
+
+# --- the nozzle law as the motor sees it: exact or linear ΔP_h ≈ dp0 + k (Q − Q0)
+NZ_LINEAR, NZ_DP0, NZ_SLOPE, NZ_Q0 = range(4)
+N_NOZZLE = 4
+
+# --- boundary velocities prescribed to a string-only stepper (co-simulation)
+BV_TOP_U, BV_BOTTOM_W, BV_BOTTOM_U, BV_BOTTOM_OMEGA = range(4)
+N_BVEL = 4

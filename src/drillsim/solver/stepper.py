@@ -11,12 +11,20 @@ the step the interior waves allow.
 import numpy as np
 
 from drillsim.jit import jit
-from drillsim.solver.boundary import bottom_closure, top_closure
+from drillsim.solver.boundary import (
+    bottom_closure, bottom_context, bottom_faces, bottomhole_pressure, top_axial_from_velocity,
+    top_closure, top_context, top_fluid_and_rotation,
+)
 from drillsim.solver.kernels import N_AUX, cell_rates, interface_fluxes, reconstruct
 from drillsim.solver.layout import (
-    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BSTATE,
-    N_DIAG, N_INPUT, N_RECON, Q_WI, Q_WO,
+    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W,
+    BV_TOP_U, D_BHP, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT,
+    N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO,
 )
+
+# what closes the two ends of the string
+MODE_SYSTEM = 0   # every boundary law inside the stage (monolithic)
+MODE_STRING = 1   # surface controls inside; drum, motor and bit velocities prescribed (co-simulation)
 
 # schedule rows
 S_QG, S_PG, S_OMG, S_BWG, S_E = range(5)
@@ -45,23 +53,40 @@ class Workspace:
         self.diag = np.zeros(N_DIAG)
         self.inputs = np.zeros(N_INPUT)
         self.totals = np.zeros(2)  # [mass pumped in − mass out at surface, steps taken]
+        self.ctx_top = np.zeros(N_CONTEXT)
+        self.ctx_bottom = np.zeros(N_CONTEXT)
+        self.bitlaw = np.zeros(N_BITLAW)
+        self.nozzle = np.zeros(N_NOZZLE)
+        self.bvel = np.zeros(N_BVEL)
 
     def arrays(self):
+        """The scratch arrays in the order step() and advance() take them."""
         return (self.aux, self.q, self.slope, self.sigma, self.q_left, self.q_right, self.flux,
                 self.dudt, self.u1, self.face_top, self.face_bottom, self.b1, self.b2, self.diag,
-                self.totals)
+                self.totals, self.ctx_top, self.ctx_bottom, self.bitlaw, self.nozzle)
 
 
 @jit
-def evaluate_stage(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma,
-                   q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag):
+def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, slope,
+                   sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag,
+                   ctx_top, ctx_bottom, bitlaw, nozzle):
     """L(U): reconstruct, close both ends (advancing the boundary ODEs into bstate_new), solve
     the interior Riemann problems and form dU/dt. Returns the net mass flux into the well."""
     for k in range(bstate.shape[0]):
         bstate_new[k] = bstate[k]
     reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right)
-    top_closure(U, q_left, aux, cells, faces, params, inputs, bstate, dt, bstate_new, face_top, diag)
-    bottom_closure(U, q_right, aux, cells, faces, params, inputs, bstate, dt, bstate_new, face_bottom, diag)
+    top_context(U, q_left, aux, cells, faces, ctx_top)
+    bottom_context(U, q_right, aux, cells, faces, ctx_bottom)
+    if mode == MODE_SYSTEM:
+        top_closure(ctx_top, params, inputs, bstate, dt, bstate_new, face_top, diag)
+        bottom_closure(ctx_bottom, params, inputs, bstate, dt, bstate_new, face_bottom, diag,
+                       bitlaw, nozzle)
+    else:
+        top_fluid_and_rotation(ctx_top, inputs[IN_QG], inputs[IN_PG], inputs[IN_OMG], params,
+                               face_top, diag)
+        top_axial_from_velocity(ctx_top, bvel[BV_TOP_U], face_top, diag)
+        bottom_faces(ctx_bottom, bvel[BV_BOTTOM_W], bvel[BV_BOTTOM_U], bvel[BV_BOTTOM_OMEGA], face_bottom)
+        diag[D_BHP] = bottomhole_pressure(ctx_bottom, face_bottom, params)
     interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux)
     cell_rates(flux, slope, aux, cells, dudt)
     n = U.shape[1]
@@ -69,17 +94,21 @@ def evaluate_stage(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slo
 
 
 @jit
-def step(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma, q_left,
-         q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals):
-    """One Heun step of the whole system, in place on U and bstate."""
+def step(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, slope, sigma,
+         q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals, ctx_top,
+         ctx_bottom, bitlaw, nozzle):
+    """One Heun step of the whole system (mode MODE_SYSTEM) or of the string alone with its
+    boundary velocities prescribed (MODE_STRING), in place on U and bstate."""
     nf, n = U.shape
-    f1 = evaluate_stage(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma,
-                        q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag)
+    f1 = evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q,
+                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
+                        ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
         for j in range(n):
             u1[k, j] = U[k, j] + dt * dudt[k, j]
-    f2 = evaluate_stage(u1, rho, b1, inputs, dt, cells, faces, params, aux, q, slope, sigma,
-                        q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag)
+    f2 = evaluate_stage(u1, rho, b1, inputs, dt, mode, bvel, cells, faces, params, aux, q,
+                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
+                        ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
         for j in range(n):
             U[k, j] = 0.5 * (U[k, j] + u1[k, j] + dt * dudt[k, j])
@@ -124,19 +153,22 @@ def evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, 
 
 
 @jit
-def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, cells, faces, params,
-            sched_keys, sched_values, sched_len, sched_kind, control_base, inputs,
-            aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1,
-            b2, diag, totals, out):
+def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, mode, bvel, follow_schedules,
+            cells, faces, params, sched_keys, sched_values, sched_len, sched_kind, control_base,
+            inputs, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom,
+            b1, b2, diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, out):
     """Advance n_steps from step number step_index (t = t0 + k dt from the counter, not a sum);
-    after every out_every-th step write (t, diag...) into the next row of out.
-    Returns the number of rows written; stops early (returning −1 − rows) on a non-finite state."""
+    after every out_every-th step write (t, diag..., bstate...) into the next row of out.
+    With follow_schedules the inputs follow the scenario's tables, else they are held.
+    Returns the number of rows written, or −1 − rows on a non-finite state."""
     rows = 0
     for k in range(n_steps):
         t = t0 + (step_index + k) * dt
-        evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
-        step(U, rho, bstate, inputs, dt, cells, faces, params, aux, q, slope, sigma, q_left,
-             q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals)
+        if follow_schedules:
+            evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
+        step(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, slope, sigma,
+             q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
+             ctx_top, ctx_bottom, bitlaw, nozzle)
         if not np.isfinite(diag[0] + diag[4] + diag[8] + diag[14] + U[0, 0] + U[4, 0]):
             return -1 - rows
         if (step_index + k + 1) % out_every == 0:
