@@ -179,3 +179,13 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, mode, bvel, 
                 out[rows, 1 + diag.shape[0] + d] = bstate[d]
             rows += 1
     return rows
+
+
+@jit
+def boundary_contexts(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right,
+                      ctx_top, ctx_bottom):
+    """The characteristic contexts of both string ends at the current state (what a
+    co-simulation partner needs to solve its law against the string)."""
+    reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right)
+    top_context(U, q_left, aux, cells, faces, ctx_top)
+    bottom_context(U, q_right, aux, cells, faces, ctx_bottom)

@@ -1,0 +1,652 @@
+"""Co-simulation units: each subsystem of MODEL.md §1 as a step-wise object with named inputs,
+outputs and parameters (SI), holding no physics of its own — every law is the shared solver's.
+
+A unit is what an FMU slave wraps (fmu_src/) and what the coordinator exchanges values between.
+Its variables are declared once, in VARIABLES tables (name, causality, unit, description,
+bounds); the FMU build reads the same tables for the modelDescription.
+
+Coupling design (docs/cosimulation.md): the string exposes, at each end, the characteristic
+invariants its waves carry to the boundary and its impedances; the partner units solve their
+laws against them (exactly the relation the monolithic closure solves) and return velocities —
+drum speed, mass flux through the motor, bit velocity, stator speed — from which the string
+rebuilds the boundary forces against its own current waves in every stage. The motor sees the
+bit's torque and the nozzle's loss through linearisations (value and slope) the bit unit
+supplies, so the stiff rotor–bit loop is solved implicitly inside the motor unit.
+"""
+
+import base64
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillsim.monolithic import Simulation
+from drillsim.scenario import ScenarioError, load_scenario
+from drillsim.solver import layout as L
+from drillsim.solver.boundary import (
+    bit_on_bottom, bit_response, drum_step, fluid_at_bit, nozzle_law, rotor_solve,
+)
+from drillsim.solver.stepper import (
+    MODE_STRING, boundary_contexts, schedule_value, S_BWG, S_E,
+)
+from drillsim.steady import steady_state
+
+
+class UnitError(ValueError):
+    """A refused value or call; the message names the variable and the value."""
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    causality: str          # "parameter" | "input" | "output"
+    unit: str               # SI unit name (declared in build_fmu's UnitDefinitions)
+    description: str
+    kind: str = "real"      # "real" | "bool" | "string"
+    minimum: float | None = None
+    maximum: float | None = None
+
+
+# Scenario values a user would change, exposed on every unit (the SSP sets them alike on all,
+# so that every unit starts from the same steady state). Names are the scenario's dotted keys.
+SCENARIO_PARAMETERS = (
+    Var("scenario", "parameter", "", "Shipped scenario name or path to a scenario TOML file", "string"),
+    Var("follow_scenario_schedules", "parameter", "",
+        "Take surface controls and rock energy from the scenario's time tables (else from the inputs)", "bool"),
+    Var("string.sections[0].length", "parameter", "m", "Drill-pipe length", minimum=0.0),
+    Var("string.sections[0].outer_diameter", "parameter", "m", "Drill-pipe outer diameter", minimum=0.0),
+    Var("string.sections[0].inner_diameter", "parameter", "m", "Drill-pipe inner diameter", minimum=0.0),
+    Var("string.sections[1].length", "parameter", "m", "BHA length (with the PDM)", minimum=0.0),
+    Var("string.sections[1].outer_diameter", "parameter", "m", "BHA outer diameter", minimum=0.0),
+    Var("string.sections[1].inner_diameter", "parameter", "m", "BHA inner diameter", minimum=0.0),
+    Var("hole.sections[0].depth", "parameter", "m", "Casing shoe measured depth", minimum=0.0),
+    Var("hole.sections[0].diameter", "parameter", "m", "Casing inner diameter", minimum=0.0),
+    Var("hole.sections[0].friction_factor", "parameter", "1", "Coulomb friction factor in casing", minimum=0.0),
+    Var("hole.sections[1].depth", "parameter", "m", "Open-hole measured depth", minimum=0.0),
+    Var("hole.sections[1].diameter", "parameter", "m", "Open-hole diameter", minimum=0.0),
+    Var("hole.sections[1].friction_factor", "parameter", "1", "Coulomb friction factor in open hole", minimum=0.0),
+    Var("mud.density", "parameter", "kg/m3", "Mud density at rest ρ0", minimum=0.0),
+    Var("mud.sound_speed", "parameter", "m/s", "Sound speed of the mud at rest c", minimum=0.0),
+    Var("mud.yield_stress", "parameter", "Pa", "Herschel–Bulkley yield stress τy", minimum=0.0),
+    Var("mud.consistency", "parameter", "Pa.s^n", "Herschel–Bulkley consistency K", minimum=0.0),
+    Var("mud.flow_index", "parameter", "1", "Herschel–Bulkley flow index n", minimum=0.0),
+    Var("steel.density", "parameter", "kg/m3", "Steel density", minimum=0.0),
+    Var("steel.youngs_modulus", "parameter", "Pa", "Young's modulus E", minimum=0.0),
+    Var("steel.poisson_ratio", "parameter", "1", "Poisson's ratio ν", minimum=0.0, maximum=0.5),
+    Var("pdm.rated_flow", "parameter", "m3/s", "Rated motor flow Q_nom", minimum=0.0),
+    Var("pdm.idle_speed", "parameter", "rad/s", "Idle speed at rated flow Ω_I", minimum=0.0),
+    Var("pdm.stall_torque", "parameter", "N.m", "Braking (stall) torque at rated flow B_max", minimum=0.0),
+    Var("pdm.nonlinearity", "parameter", "1", "Nonlinearity of the mechanical characteristic β", minimum=0.0),
+    Var("pdm.rotor_inertia", "parameter", "kg.m2", "Effective rotor + bit inertia J_r", minimum=0.0),
+    Var("pdm.drag_coefficient", "parameter", "1/(m.s)", "Idle drag coefficient ξ_d", minimum=0.0),
+    Var("bit.diameter", "parameter", "m", "Bit diameter", minimum=0.0),
+    Var("bit.nozzle_area", "parameter", "m2", "Total nozzle area", minimum=0.0),
+    Var("bit.wob_initial", "parameter", "N", "Weight on bit of the initial steady state", minimum=0.0),
+    Var("bit.wear_flat_width", "parameter", "m", "Total wear-flat width l (0: sharp)", minimum=0.0),
+    Var("bit.cutting_ratio", "parameter", "1", "Cutting-force ratio ζ", minimum=0.0),
+    Var("bit.contact_slope", "parameter", "1", "Contact slope κ", minimum=0.0),
+    Var("bit.wear_friction", "parameter", "1", "Wear-flat friction μ", minimum=0.0),
+    Var("drawworks.drum_inertia", "parameter", "kg.m2", "Drum inertia J_w", minimum=0.0),
+    Var("drawworks.drum_radius", "parameter", "m", "Mean spooling radius r_w", minimum=0.0),
+    Var("drawworks.brake_time_constant", "parameter", "s", "Brake time constant T_w", minimum=0.0),
+    Var("numerics.cell_length", "parameter", "m", "Finite-volume cell length Δs", minimum=0.0),
+    Var("numerics.courant", "parameter", "1", "Courant number K", minimum=0.0, maximum=1.0),
+)
+
+_SCENARIO_DEFAULT = "paper"
+
+
+def _b64(a):
+    return base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")
+
+
+def _unb64(s, shape):
+    return np.frombuffer(base64.b64decode(s), dtype=np.float64).reshape(shape).copy()
+
+
+class Unit:
+    """Common part: parameters → scenario → shared steady state; named values; state."""
+
+    VARIABLES: tuple = ()
+    DESCRIPTION = ""
+
+    def __init__(self):
+        self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True}
+        self.overrides = {}
+        self.values = {}
+        self.initialised = False
+        self.terminated = False
+        self._configure()
+
+    # -- variables
+    @classmethod
+    def variables(cls):
+        return SCENARIO_PARAMETERS + cls.VARIABLES
+
+    @classmethod
+    def variable(cls, name):
+        for v in cls.variables():
+            if v.name == name:
+                return v
+        raise UnitError(f"unknown variable {name!r}")
+
+    def get(self, name):
+        v = self.variable(name)
+        if v.causality == "parameter":
+            if name in self.parameters:
+                return self.parameters[name]
+            return self._scenario_value(name)
+        return self.values[name]
+
+    def set(self, name, value):
+        v = self.variable(name)
+        if self.terminated:
+            raise UnitError(f"{name} = {value!r}: the unit is terminated")
+        if v.causality == "output":
+            raise UnitError(f"{name} is an output and cannot be set")
+        if v.kind == "real":
+            value = float(value)
+            if not math.isfinite(value):
+                raise UnitError(f"{name} = {value!r}: not a finite number")
+            if v.minimum is not None and value < v.minimum:
+                raise UnitError(f"{name} = {value!r}: below its minimum {v.minimum}")
+            if v.maximum is not None and value > v.maximum:
+                raise UnitError(f"{name} = {value!r}: above its maximum {v.maximum}")
+        if v.causality == "parameter":
+            if self.initialised:
+                raise UnitError(f"{name} = {value!r}: parameters are fixed after initialisation")
+            if name in ("scenario", "follow_scenario_schedules"):
+                self.parameters[name] = value
+            else:
+                self.overrides[name] = value
+            self._configure()
+        else:
+            self.values[name] = value
+
+    def _scenario_value(self, dotted):
+        node = self.scenario
+        for part in dotted.replace("[", ".").replace("]", "").split("."):
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        return node
+
+    def _configure(self):
+        """Scenario + overrides → steady state → start values. Called on every parameter change
+        before initialisation, so that the start values always match the parameters."""
+        overrides = [f"{k.replace('[', '.').replace(']', '')}={v!r}" for k, v in self.overrides.items()]
+        try:
+            self.scenario = load_scenario(self.parameters["scenario"], overrides=overrides)
+        except ScenarioError as err:
+            raise UnitError("; ".join(err.problems or [str(err)])) from None
+        self.steady = _steady_cached(self.scenario)
+        self.dt = self.steady.model.dt
+        self._start()
+
+    def _start(self):
+        raise NotImplementedError
+
+    # -- lifecycle
+    def initialise(self):
+        self.initialised = True
+
+    def check_step(self, t, h):
+        if self.terminated:
+            raise UnitError("do_step after terminate")
+        if not self.initialised:
+            raise UnitError("do_step before initialisation")
+        if not (h > 0.0 and math.isfinite(h)):
+            raise UnitError(f"communication step {h!r} s: must be a finite number > 0")
+        n = h / self.dt
+        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+            raise UnitError(f"communication step {h!r} s: must be a whole multiple of the solver "
+                            f"step {self.dt!r} s")
+        return int(round(n))
+
+    def step(self, t, h):
+        raise NotImplementedError
+
+    def terminate(self):
+        self.terminated = True
+
+    # -- state (for rollback and serialisation): JSON-able
+    def get_state(self):
+        return {"values": dict(self.values)}
+
+    def set_state(self, state):
+        self.values = dict(state["values"])
+
+
+_STEADY_CACHE = {}
+
+
+def _steady_cached(sc):
+    """The steady state of a scenario, computed once per process per scenario content."""
+    import json
+    key = json.dumps(sc, sort_keys=True)
+    st = _STEADY_CACHE.get(key)
+    if st is None:
+        st = steady_state(sc)
+        _STEADY_CACHE.clear()  # keep one: a sweep of parameters should not grow memory
+        _STEADY_CACHE[key] = st
+    return st
+
+
+def _schedule_at(model, row, x):
+    return float(schedule_value(model.sched_keys[row], model.sched_values[row], model.sched_len[row], x))
+
+
+# ----------------------------------------------------------------------------- string
+
+class StringHydraulicsUnit(Unit):
+    """Mud in pipe and annulus, axial and torsional string: the PDE part."""
+    DESCRIPTION = ("Drill string and mud (pipe + annulus): compressible flow, axial and torsional "
+                   "waves; Godunov-type finite volumes (Tikhonov et al. 2019).")
+    VARIABLES = (
+        Var("pump_rate", "input", "m3/s", "Pump rate at the standpipe Q_g", minimum=0.0),
+        Var("back_pressure", "input", "Pa", "Wellhead back-pressure P_g", minimum=0.0),
+        Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g"),
+        Var("surface_velocity", "input", "m/s", "String top velocity u(0) from the drawworks (down +)"),
+        Var("motor_mass_flow", "input", "kg/s", "Mass flux through motor and bit W"),
+        Var("bit_velocity", "input", "m/s", "Axial velocity of the bit u(L)"),
+        Var("stator_speed", "input", "rad/s", "Motor housing (string bottom) speed ω_s"),
+        Var("top_axial_invariant", "output", "N", "Left-going axial invariant at the top T_e + Z u"),
+        Var("top_axial_impedance", "output", "N.s/m", "Axial impedance at the top Z = m0 c_a", minimum=0.0),
+        Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
+        Var("standpipe_pressure", "output", "Pa", "Pipe pressure at the surface P_i(0)"),
+        Var("surface_torque", "output", "N.m", "Torque at the rotary table −B(0)"),
+        Var("bottomhole_pressure", "output", "Pa", "Annulus pressure at the bit P_o(L)"),
+        Var("pipe_invariant", "output", "m2/s2", "Right-going pipe invariant at the bit R_i + z_i W_i"),
+        Var("annulus_invariant", "output", "m2/s2", "Right-going annulus invariant at the bit R_o + z_o W_o"),
+        Var("pipe_impedance", "output", "m2/(kg.s)", "Pipe flow impedance at the bit z_i = c_eff/m_i", minimum=0.0),
+        Var("annulus_impedance", "output", "m2/(kg.s)", "Annulus flow impedance at the bit z_o", minimum=0.0),
+        Var("axial_invariant", "output", "N", "Right-going axial invariant at the bit T_e − Z u"),
+        Var("axial_impedance", "output", "N.s/m", "Axial impedance at the bit Z = m0 c_a", minimum=0.0),
+        Var("torsional_invariant", "output", "N.m", "Right-going torsional invariant at the bit B − Z_t ω"),
+        Var("torsional_impedance", "output", "N.m.s", "Torsional impedance at the bit Z_t = ρ I_p c_t", minimum=0.0),
+        Var("bit_bore_area", "output", "m2", "Bore area at the bit A_i(L)", minimum=0.0),
+        Var("bit_annulus_area", "output", "m2", "Annulus area at the bit A_o(L)", minimum=0.0),
+        Var("bit_tvd", "output", "m", "True vertical depth of the bit"),
+        Var("bit_pipe_density", "output", "kg/m3", "Mud density in the pipe's last cell", minimum=0.0),
+        Var("bit_annulus_density", "output", "kg/m3", "Mud density in the annulus's last cell", minimum=0.0),
+    )
+    _BOTTOM = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
+               ("annulus_impedance", L.K_ZO), ("axial_invariant", L.K_CA), ("axial_impedance", L.K_ZA),
+               ("torsional_invariant", L.K_CT), ("torsional_impedance", L.K_ZT),
+               ("bit_bore_area", L.K_AREA_IN), ("bit_annulus_area", L.K_AREA_OUT),
+               ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN),
+               ("bit_annulus_density", L.K_RHO_OUT))
+
+    def _start(self):
+        self.sim = Simulation(self.scenario, steady=self.steady)
+        self.sim.mode = MODE_STRING
+        p = self.steady.point
+        inp = self.steady.inputs
+        self.values.update({
+            "pump_rate": float(inp[L.IN_QG]), "back_pressure": float(inp[L.IN_PG]),
+            "rotary_speed": float(inp[L.IN_OMG]), "surface_velocity": p["rop_m_per_s"],
+            "motor_mass_flow": p["mass_flow_kg_s"], "bit_velocity": p["rop_m_per_s"],
+            "stator_speed": p["stator_speed_rad_s"],
+            "hook_load": p["hook_load_N"], "standpipe_pressure": p["standpipe_pressure_Pa"],
+            "surface_torque": p["surface_torque_Nm"], "bottomhole_pressure": p["bottomhole_pressure_Pa"],
+        })
+        self._publish_contexts()
+
+    def _publish_contexts(self):
+        s, m, ws = self.sim, self.sim.model, self.sim.ws
+        boundary_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma,
+                          ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)
+        self.values["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
+        self.values["top_axial_impedance"] = float(ws.ctx_top[L.K_ZA])
+        for name, k in self._BOTTOM:
+            self.values[name] = float(ws.ctx_bottom[k])
+
+    def step(self, t, h):
+        n = self.check_step(t, h)
+        s = self.sim
+        s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
+        if not s.follow_schedules:
+            s.ws.inputs[L.IN_QG] = self.values["pump_rate"]
+            s.ws.inputs[L.IN_PG] = self.values["back_pressure"]
+            s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
+        s.ws.bvel[L.BV_TOP_U] = self.values["surface_velocity"]
+        s.ws.bvel[L.BV_BOTTOM_W] = self.values["motor_mass_flow"]
+        s.ws.bvel[L.BV_BOTTOM_U] = self.values["bit_velocity"]
+        s.ws.bvel[L.BV_BOTTOM_OMEGA] = self.values["stator_speed"]
+        s.advance(n, out_every=1)
+        d = s.ws.diag
+        self.values["hook_load"] = float(d[L.D_HOOK])
+        self.values["standpipe_pressure"] = float(d[L.D_SPP])
+        self.values["surface_torque"] = float(d[L.D_SURF_TORQUE])
+        self.values["bottomhole_pressure"] = float(d[L.D_BHP])
+        self._publish_contexts()
+
+    def get_state(self):
+        s = self.sim
+        return {"values": dict(self.values), "U": _b64(s.U), "rho": _b64(s.rho),
+                "bstate": _b64(s.bstate), "inputs": _b64(s.ws.inputs), "totals": _b64(s.ws.totals),
+                "diag": _b64(s.ws.diag), "step_index": s.step_index}
+
+    def set_state(self, state):
+        s = self.sim
+        self.values = dict(state["values"])
+        s.U[:] = _unb64(state["U"], s.U.shape)
+        s.rho[:] = _unb64(state["rho"], s.rho.shape)
+        s.bstate[:] = _unb64(state["bstate"], s.bstate.shape)
+        s.ws.inputs[:] = _unb64(state["inputs"], s.ws.inputs.shape)
+        s.ws.totals[:] = _unb64(state["totals"], s.ws.totals.shape)
+        s.ws.diag[:] = _unb64(state["diag"], s.ws.diag.shape)
+        s.step_index = int(state["step_index"])
+
+
+# ----------------------------------------------------------------------------- drawworks
+
+class DrawworksUnit(Unit):
+    """Drum and brake (eqs. 28, 30) against the string's axial characteristic at the top."""
+    DESCRIPTION = "Drawworks: drum inertia and brake time constant, solved against the string's top wave."
+    VARIABLES = (
+        Var("top_axial_invariant", "input", "N", "Left-going axial invariant at the top T_e + Z u"),
+        Var("top_axial_impedance", "input", "N.s/m", "Axial impedance at the top Z", minimum=0.0),
+        Var("control_torque_offset", "input", "N.m", "Control torque B_wg as a change from the steady brake torque"),
+        Var("surface_velocity", "output", "m/s", "Drum-driven string top velocity u(0) (the SRP)"),
+        Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
+        Var("brake_torque", "output", "N.m", "Brake torque B_w"),
+        Var("block_position", "output", "m", "Travelling-block displacement since the start (down +)"),
+    )
+
+    def _start(self):
+        p = self.steady.point
+        self.brake_base = p["brake_torque_Nm"]
+        z = float(self.steady.model.cells[L.C_ZA, 0])
+        self.values.update({
+            "top_axial_invariant": p["hook_load_N"] + z * p["rop_m_per_s"], "top_axial_impedance": z,
+            "control_torque_offset": _schedule_at(self.steady.model, S_BWG, 0.0),
+            "surface_velocity": p["rop_m_per_s"], "hook_load": p["hook_load_N"],
+            "brake_torque": p["brake_torque_Nm"], "block_position": 0.0,
+        })
+
+    def step(self, t, h):
+        self.check_step(t, h)
+        offset = (_schedule_at(self.steady.model, S_BWG, t)
+                  if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
+        ctx = np.zeros(L.N_CONTEXT)
+        ctx[L.K_CA] = self.values["top_axial_invariant"]
+        ctx[L.K_ZA] = self.values["top_axial_impedance"]
+        u, brake = drum_step(ctx, self.values["surface_velocity"], self.values["brake_torque"],
+                             self.brake_base + offset, h, self.steady.model.params)
+        self.values["block_position"] += 0.5 * h * (u + self.values["surface_velocity"])
+        self.values["surface_velocity"] = float(u)
+        self.values["brake_torque"] = float(brake)
+        self.values["hook_load"] = float(ctx[L.K_CA] - ctx[L.K_ZA] * u)
+
+
+# ----------------------------------------------------------------------------- motor
+
+class PdmUnit(Unit):
+    """Positive displacement motor: rotor ODE, characteristic, pressure drop — solved against the
+    string's torsional and fluid characteristics at the bit, with the bit's torque and nozzle
+    loss linearised by the bit unit."""
+    DESCRIPTION = "PDM: rotor (J_r), mechanical and hydro-mechanical characteristics, with the bit's laws linearised."
+    VARIABLES = (
+        Var("pipe_invariant", "input", "m2/s2", "Right-going pipe invariant at the bit"),
+        Var("annulus_invariant", "input", "m2/s2", "Right-going annulus invariant at the bit"),
+        Var("pipe_impedance", "input", "m2/(kg.s)", "Pipe flow impedance at the bit", minimum=0.0),
+        Var("annulus_impedance", "input", "m2/(kg.s)", "Annulus flow impedance at the bit", minimum=0.0),
+        Var("torsional_invariant", "input", "N.m", "Right-going torsional invariant at the bit"),
+        Var("torsional_impedance", "input", "N.m.s", "Torsional impedance at the bit", minimum=0.0),
+        Var("bit_bore_area", "input", "m2", "Bore area at the bit", minimum=0.0),
+        Var("bit_annulus_area", "input", "m2", "Annulus area at the bit", minimum=0.0),
+        Var("bit_tvd", "input", "m", "True vertical depth of the bit"),
+        Var("bit_pipe_density", "input", "kg/m3", "Mud density in the pipe's last cell", minimum=0.0),
+        Var("bit_on_bottom", "input", "1", "1 when the bit is in contact with the rock", minimum=0.0, maximum=1.0),
+        Var("bit_torque", "input", "N.m", "TOB B_c at the linearisation point"),
+        Var("bit_torque_slope", "input", "N.m.s", "dB_c/dΩ at the linearisation point"),
+        Var("bit_torque_speed", "input", "rad/s", "Bit speed Ω of the linearisation point"),
+        Var("nozzle_pressure_drop", "input", "Pa", "Nozzle loss ΔP_h at the linearisation point"),
+        Var("nozzle_slope", "input", "Pa.s/m3", "dΔP_h/dQ at the linearisation point", minimum=0.0),
+        Var("nozzle_flow", "input", "m3/s", "Flow Q of the linearisation point"),
+        Var("bit_speed", "output", "rad/s", "Rotor (bit) speed Ω"),
+        Var("motor_torque", "output", "N.m", "Motor torque B_m"),
+        Var("stator_speed", "output", "rad/s", "Motor housing speed ω_s from the torsional characteristic"),
+        Var("motor_mass_flow", "output", "kg/s", "Mass flux through motor and bit W"),
+        Var("motor_flow", "output", "m3/s", "Volumetric flow at the motor inlet Q_i(L)"),
+        Var("motor_flow_rel", "output", "1", "Relative motor flow Q̄ = Q_i(L)/Q_nom"),
+        Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
+        Var("motor_density", "output", "kg/m3", "Mud density at the motor inlet ρ_i(L)", minimum=0.0),
+        Var("stalled", "output", "1", "1 when the bit is stuck (Ω = 0 on bottom)", minimum=0.0, maximum=1.0),
+    )
+    _CTX = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
+            ("annulus_impedance", L.K_ZO), ("torsional_invariant", L.K_CT),
+            ("torsional_impedance", L.K_ZT), ("bit_bore_area", L.K_AREA_IN),
+            ("bit_annulus_area", L.K_AREA_OUT), ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN))
+
+    def _start(self):
+        st = self.steady
+        sim = Simulation(self.scenario, steady=st)
+        ws = sim.ws
+        m = st.model
+        boundary_contexts(sim.U, sim.rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope,
+                          ws.sigma, ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)
+        p = st.point
+        for name, k in self._CTX:
+            self.values[name] = float(ws.ctx_bottom[k])
+        bit = BitUnit.linearisation(ws.ctx_bottom, p["bit_speed_rad_s"], True, False,
+                                    p["intrinsic_energy_Pa"], p["tob_Nm"], p["motor_flow_rel"] * m.params[L.P_QNOM],
+                                    ws.ctx_bottom[L.K_RHO_IN], m.params)
+        self.values.update(bit)
+        self.values.update({
+            "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"],
+            "stator_speed": p["stator_speed_rad_s"], "motor_mass_flow": p["mass_flow_kg_s"],
+            "motor_flow": p["motor_flow_rel"] * m.params[L.P_QNOM], "motor_flow_rel": p["motor_flow_rel"],
+            "pdm_pressure_drop": p["motor_dp_Pa"], "stalled": 0.0,
+            "motor_density": p["mass_flow_kg_s"] / (p["motor_flow_rel"] * m.params[L.P_QNOM]),
+        })
+
+    def step(self, t, h):
+        self.check_step(t, h)
+        params = self.steady.model.params
+        ctx = np.zeros(L.N_CONTEXT)
+        for name, k in self._CTX:
+            ctx[k] = self.values[name]
+        bitlaw = np.zeros(L.N_BITLAW)
+        bitlaw[L.BL_LINEAR] = 1.0
+        bitlaw[L.BL_ON_BOTTOM] = 1.0 if self.values["bit_on_bottom"] >= 0.5 else 0.0
+        bitlaw[L.BL_TOB0] = self.values["bit_torque"]
+        bitlaw[L.BL_SLOPE] = self.values["bit_torque_slope"]
+        bitlaw[L.BL_OMEGA0] = self.values["bit_torque_speed"]
+        nozzle = np.zeros(L.N_NOZZLE)
+        nozzle[L.NZ_LINEAR] = 1.0
+        nozzle[L.NZ_DP0] = self.values["nozzle_pressure_drop"]
+        nozzle[L.NZ_SLOPE] = self.values["nozzle_slope"]
+        nozzle[L.NZ_Q0] = self.values["nozzle_flow"]
+        omega, bm, stuck = rotor_solve(self.values["bit_speed"], h, self.values["motor_torque"],
+                                       ctx, bitlaw, nozzle, params)
+        w, rho, q, dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
+        self.values.update({
+            "bit_speed": float(omega), "motor_torque": float(bm),
+            "stator_speed": float((-bm - ctx[L.K_CT]) / ctx[L.K_ZT]), "motor_mass_flow": float(w),
+            "motor_flow": float(q), "motor_flow_rel": float(q / params[L.P_QNOM]),
+            "pdm_pressure_drop": float(dpi + params[L.P_KP] * bm), "motor_density": float(rho),
+            "stalled": 1.0 if stuck else 0.0,
+        })
+
+
+# ----------------------------------------------------------------------------- bit
+
+class BitUnit(Unit):
+    """Bit–rock interaction, hole depth and nozzle loss, solved against the string's axial
+    characteristic at the bit for the motor's bit speed."""
+    DESCRIPTION = "PDC bit: cutting and wear-flat law, hole depth, nozzle loss."
+    VARIABLES = (
+        Var("axial_invariant", "input", "N", "Right-going axial invariant at the bit T_e − Z u"),
+        Var("axial_impedance", "input", "N.s/m", "Axial impedance at the bit", minimum=0.0),
+        Var("bit_speed", "input", "rad/s", "Bit speed Ω from the motor"),
+        Var("motor_torque", "input", "N.m", "Motor torque (the bit holds it when stuck)"),
+        Var("stalled", "input", "1", "1 when the motor reports the bit stuck", minimum=0.0, maximum=1.0),
+        Var("motor_flow", "input", "m3/s", "Flow through the nozzles"),
+        Var("motor_density", "input", "kg/m3", "Mud density at the nozzles", minimum=0.0),
+        Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
+        Var("wob", "output", "N", "Weight on bit G_b"),
+        Var("tob", "output", "N.m", "Torque on bit B_c"),
+        Var("bit_torque", "output", "N.m", "TOB at the linearisation point (for the motor)"),
+        Var("bit_torque_slope", "output", "N.m.s", "dB_c/dΩ against the axial characteristic"),
+        Var("bit_torque_speed", "output", "rad/s", "Bit speed of the linearisation point"),
+        Var("bit_on_bottom", "output", "1", "1 when the bit is in contact", minimum=0.0, maximum=1.0),
+        Var("bit_velocity", "output", "m/s", "Axial velocity of the bit u(L)"),
+        Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
+        Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
+        Var("bit_depth", "output", "m", "Measured depth of the bit"),
+        Var("hole_depth", "output", "m", "Measured depth of the hole bottom"),
+        Var("nozzle_pressure_drop", "output", "Pa", "Nozzle loss ΔP_h"),
+        Var("nozzle_slope", "output", "Pa.s/m3", "dΔP_h/dQ", minimum=0.0),
+        Var("nozzle_flow", "output", "m3/s", "Flow of the nozzle linearisation point"),
+    )
+
+    @staticmethod
+    def linearisation(ctx, omega, on_bottom, stuck, e, motor_torque, q, rho, params):
+        """The bit's outputs for the motor: TOB and its slope at Ω against the axial wave, and
+        the nozzle loss with its slope at Q."""
+        h, u, wob, tob, dtob = bit_response(omega, stuck, on_bottom, ctx, e, params)
+        if stuck:
+            tob = motor_torque
+        nz = np.zeros(L.N_NOZZLE)
+        dph, dph_dq = nozzle_law(q, rho, nz, params)
+        return {"bit_torque": float(tob), "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
+                "bit_on_bottom": 1.0 if on_bottom else 0.0, "nozzle_pressure_drop": float(dph),
+                "nozzle_slope": float(dph_dq), "nozzle_flow": float(q),
+                "wob": float(wob), "tob": float(tob), "bit_velocity": float(u),
+                "rop": float(u) if on_bottom else 0.0, "depth_of_cut": float(h)}
+
+    def _start(self):
+        st = self.steady
+        p = st.point
+        m = st.model
+        z = float(m.cells[L.C_ZA, -1])
+        q = p["motor_flow_rel"] * m.params[L.P_QNOM]
+        rho = p["mass_flow_kg_s"] / q if q != 0 else m.params[L.P_RHO0]
+        self.values.update({
+            "axial_invariant": -p["wob_N"] - z * p["rop_m_per_s"], "axial_impedance": z,
+            "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"], "stalled": 0.0,
+            "motor_flow": q, "motor_density": rho,
+            "intrinsic_energy": p["intrinsic_energy_Pa"],
+            "bit_depth": m.well.bit_depth, "hole_depth": m.well.bit_depth,
+        })
+        ctx = self._ctx()
+        self.values.update(self.linearisation(ctx, p["bit_speed_rad_s"], p["wob_N"] > 0, False,
+                                              p["intrinsic_energy_Pa"], p["tob_Nm"], q, rho, m.params))
+
+    def _ctx(self):
+        ctx = np.zeros(L.N_CONTEXT)
+        ctx[L.K_CA] = self.values["axial_invariant"]
+        ctx[L.K_ZA] = self.values["axial_impedance"]
+        return ctx
+
+    def _energy(self, t):
+        if not self.parameters["follow_scenario_schedules"]:
+            return self.values["intrinsic_energy"]
+        m = self.steady.model
+        x = self.values["hole_depth"] if m.sched_kind[S_E] == 1 else t
+        return _schedule_at(m, S_E, x)
+
+    def step(self, t, h):
+        self.check_step(t, h)
+        ctx = self._ctx()
+        e = self._energy(t)
+        on_bottom = bit_on_bottom(ctx, self.values["bit_depth"], self.values["hole_depth"], h)
+        stuck = on_bottom and self.values["stalled"] >= 0.5
+        out = self.linearisation(ctx, self.values["bit_speed"], on_bottom, stuck, e,
+                                 self.values["motor_torque"], self.values["motor_flow"],
+                                 self.values["motor_density"], self.steady.model.params)
+        self.values.update(out)
+        bit = self.values["bit_depth"] + h * out["bit_velocity"]
+        self.values["bit_depth"] = bit
+        self.values["hole_depth"] = max(self.values["hole_depth"], bit)
+
+
+# ----------------------------------------------------------------------------- system
+
+class DrillingSystemUnit(Unit):
+    """The whole monolithic system as one unit."""
+    DESCRIPTION = ("Drilling system with a PDM (Tikhonov et al. 2019): string, mud, motor, bit and "
+                   "drawworks in one monolithic solver.")
+    VARIABLES = (
+        Var("pump_rate", "input", "m3/s", "Pump rate at the standpipe Q_g", minimum=0.0),
+        Var("back_pressure", "input", "Pa", "Wellhead back-pressure P_g", minimum=0.0),
+        Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g"),
+        Var("control_torque_offset", "input", "N.m", "Drawworks control torque as a change from the steady brake torque"),
+        Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
+        Var("rop", "output", "m/s", "Rate of penetration"),
+        Var("srp", "output", "m/s", "Surface rate of penetration u(0)"),
+        Var("hook_load", "output", "N", "Hook load T_e(0)"),
+        Var("wob", "output", "N", "Weight on bit"),
+        Var("bit_speed", "output", "rad/s", "Bit (rotor) speed"),
+        Var("stator_speed", "output", "rad/s", "Motor housing speed"),
+        Var("tob", "output", "N.m", "Torque on bit"),
+        Var("motor_flow_rel", "output", "1", "Relative motor flow Q̄"),
+        Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop"),
+        Var("standpipe_pressure", "output", "Pa", "Standpipe pressure"),
+        Var("bottomhole_pressure", "output", "Pa", "Bottom-hole annulus pressure"),
+        Var("surface_torque", "output", "N.m", "Surface torque"),
+        Var("bit_depth", "output", "m", "Measured depth of the bit"),
+        Var("depth_of_cut", "output", "m", "Depth of cut per revolution"),
+    )
+    OUTPUT_DIAG = (("rop", L.D_ROP), ("srp", L.D_SRP), ("hook_load", L.D_HOOK), ("wob", L.D_WOB),
+                   ("bit_speed", L.D_BIT_SPEED), ("stator_speed", L.D_STATOR), ("tob", L.D_TOB),
+                   ("motor_flow_rel", L.D_QREL), ("pdm_pressure_drop", L.D_PDM_DP),
+                   ("standpipe_pressure", L.D_SPP), ("bottomhole_pressure", L.D_BHP),
+                   ("surface_torque", L.D_SURF_TORQUE), ("depth_of_cut", L.D_DOC))
+
+    def _start(self):
+        self.sim = Simulation(self.scenario, steady=self.steady)
+        inp = self.steady.inputs
+        self.values.update({
+            "pump_rate": float(inp[L.IN_QG]), "back_pressure": float(inp[L.IN_PG]),
+            "rotary_speed": float(inp[L.IN_OMG]),
+            "control_torque_offset": float(inp[L.IN_BWG] - self.steady.control_base),
+            "intrinsic_energy": float(inp[L.IN_E]),
+        })
+        self._publish(self.sim.last_row)
+
+    def _publish(self, row):
+        d = row[1:1 + L.N_DIAG]
+        for name, k in self.OUTPUT_DIAG:
+            self.values[name] = float(d[k])
+        self.values["bit_depth"] = float(row[1 + L.N_DIAG + L.B_BIT_DEPTH])
+
+    def step(self, t, h):
+        n = self.check_step(t, h)
+        s = self.sim
+        s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
+        if not s.follow_schedules:
+            s.ws.inputs[L.IN_QG] = self.values["pump_rate"]
+            s.ws.inputs[L.IN_PG] = self.values["back_pressure"]
+            s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
+            s.ws.inputs[L.IN_BWG] = self.steady.control_base + self.values["control_torque_offset"]
+            s.ws.inputs[L.IN_E] = self.values["intrinsic_energy"]
+        s.advance(n, out_every=1)
+        self._publish(s.last_row)
+
+    def get_state(self):
+        s = self.sim
+        return {"values": dict(self.values), "U": _b64(s.U), "rho": _b64(s.rho),
+                "bstate": _b64(s.bstate), "inputs": _b64(s.ws.inputs), "totals": _b64(s.ws.totals),
+                "last_row": _b64(s.last_row), "step_index": s.step_index}
+
+    def set_state(self, state):
+        s = self.sim
+        self.values = dict(state["values"])
+        s.U[:] = _unb64(state["U"], s.U.shape)
+        s.rho[:] = _unb64(state["rho"], s.rho.shape)
+        s.bstate[:] = _unb64(state["bstate"], s.bstate.shape)
+        s.ws.inputs[:] = _unb64(state["inputs"], s.ws.inputs.shape)
+        s.ws.totals[:] = _unb64(state["totals"], s.ws.totals.shape)
+        s.last_row = _unb64(state["last_row"], s.last_row.shape)
+        s.step_index = int(state["step_index"])
+
+
+UNITS = {
+    "StringHydraulics": StringHydraulicsUnit,
+    "Pdm": PdmUnit,
+    "Bit": BitUnit,
+    "Drawworks": DrawworksUnit,
+    "DrillingSystem": DrillingSystemUnit,
+}
+
