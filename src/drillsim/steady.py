@@ -154,7 +154,7 @@ def steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
         Rf_i[n] = Rb
         # the motor: running on the characteristic, or stalled with the bit held
         qrel = qb / params[L.P_QNOM]
-        slope = pumping_slope(params[L.P_XI], rho_b, qb, params[L.P_VDISP], params[L.P_OMI], params[L.P_QNOM])
+        slope = pumping_slope(params[L.P_XI], rho_b, qb, params[L.P_VDISP], params[L.P_OMI])
         if qrel > 0.0:
             omega_bit = omega_g + relative_speed(tob_cutting, qrel, params[L.P_OMI], params[L.P_BMAX],
                                                  params[L.P_BETA], slope)

@@ -13,17 +13,14 @@ which is the paper's regime (b)/(c) made continuous. The overrun branch mirrors 
 (odd in B_m) so that a step that overshoots idle never takes a root of a negative number.
 The whole curve is continuous and strictly decreasing in B_m, so it inverts uniquely.
 
-Below MIN_RELATIVE_FLOW the running branch is that of MIN_RELATIVE_FLOW: the characteristic
-degenerates at zero flow and a motor with no flow still has its leakage path (documented in
-docs/model.md).
+The rated values scale with Q̄, so as Q̄ → 0⁺ every branch tends to zero torque continuously
+(the overrun branch as Q̄^(1 − 1/β)); at Q̄ ≤ 0 the motor delivers no torque — callers handle
+that case before calling (relative_speed needs Q̄ > 0).
 """
 
 import math
 
 from drillsim.jit import jit
-
-MIN_RELATIVE_FLOW = 0.01
-
 
 @jit
 def displacement(rated_flow, idle_speed):
@@ -56,18 +53,13 @@ def motor_pressure_drop(idle_dp, pressure_slope, motor_torque):
 
 
 @jit
-def _regularised_flow(flow_rel):
-    return flow_rel if flow_rel > MIN_RELATIVE_FLOW else MIN_RELATIVE_FLOW
-
-
-@jit
 def relative_speed(motor_torque, flow_rel, idle_speed, stall_torque, nonlinearity, pumping_slope):
     """Rotor speed relative to the stator Δω = Ω − ω_s (rad/s) that the motor runs at while
     delivering torque B_m, eq. 23 extended (see module docstring).
 
     pumping_slope is B_I/Ω_I (N·m·s), the torque per unit backward relative speed past stall.
     """
-    q = _regularised_flow(flow_rel)
+    q = flow_rel
     b_stall = q * stall_torque
     if motor_torque > b_stall:
         return -(motor_torque - b_stall) / pumping_slope
@@ -81,7 +73,9 @@ def relative_speed(motor_torque, flow_rel, idle_speed, stall_torque, nonlinearit
 def motor_torque(rel_speed, flow_rel, idle_speed, stall_torque, nonlinearity, pumping_slope):
     """Torque B_m delivered at relative speed Δω = Ω − ω_s: the inverse of relative_speed,
     B_m = Q̄ B_max [1 − Δω/(Q̄ Ω_I)]^(1/β) on the running branch."""
-    q = _regularised_flow(flow_rel)
+    q = flow_rel
+    if q <= 0.0:
+        return 0.0
     b_stall = q * stall_torque
     if rel_speed < 0.0:
         return b_stall - rel_speed * pumping_slope
@@ -92,9 +86,7 @@ def motor_torque(rel_speed, flow_rel, idle_speed, stall_torque, nonlinearity, pu
 
 
 @jit
-def pumping_slope(drag_coefficient, density, flow_rate, motor_displacement, idle_speed,
-                  rated_flow):
-    """B_I/Ω_I (N·m·s) with B_I = ξ_d ρ Q V/2π, eq. 24; the flow is regularised like the
-    running branch so that the pumping branch keeps a positive slope at zero flow."""
-    q = flow_rate if flow_rate > MIN_RELATIVE_FLOW * rated_flow else MIN_RELATIVE_FLOW * rated_flow
+def pumping_slope(drag_coefficient, density, flow_rate, motor_displacement, idle_speed):
+    """B_I/Ω_I (N·m·s) with B_I = ξ_d ρ Q V/2π (eq. 24); zero at zero or reversed flow."""
+    q = flow_rate if flow_rate > 0.0 else 0.0
     return idle_torque(idle_pressure_drop(drag_coefficient, density, q), motor_displacement) / idle_speed

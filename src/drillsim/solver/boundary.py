@@ -235,12 +235,15 @@ def fluid_at_bit(motor_torque_value, ctx, nozzle, params):
         q = w / rho
         dph, dph_dq = nozzle_law(q, rho, nozzle, params)
         res = (c_in - c_out - (z_in + z_out) * w) * rho - (xi * rho * q + kp * motor_torque_value + dph)
+        if res == 0.0:
+            break
         if res > 0.0:
             w_lo = w
         else:
             w_hi = w
         w_new = w - res / (-(z_in + z_out) * rho - xi - dph_dq / rho)
-        if w_new <= w_lo or w_new >= w_hi:
+        # bisect only inside a finite bracket; until both ends are known, trust Newton
+        if (w_new <= w_lo or w_new >= w_hi) and w_lo > -1e29 and w_hi < 1e29:
             w_new = 0.5 * (w_lo + w_hi)
         if abs(w_new - w) <= 1e-14 * (abs(w) + 1e-6):
             w = w_new
@@ -261,7 +264,7 @@ def _motor_residual(b, rotor_speed, ctx, nozzle, params):
     qrel = q / params[P_QNOM]
     if qrel <= 0.0:
         return b
-    slope = pumping_slope(params[P_XI], rho, q, params[P_VDISP], params[P_OMI], params[P_QNOM])
+    slope = pumping_slope(params[P_XI], rho, q, params[P_VDISP], params[P_OMI])
     return b - motor_torque(rotor_speed - stator, qrel, params[P_OMI], params[P_BMAX], params[P_BETA], slope)
 
 

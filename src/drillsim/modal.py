@@ -1,0 +1,892 @@
+"""Modal analysis independent of the finite-volume solver: natural periods of the axial,
+torsional and fluid systems from the geometry and boundary conditions, and the linear stability
+of the torsional string against the linearised bit/motor boundary (MODEL.md §3–§8, §11).
+
+Plain numpy/scipy, Python-side (not a hot loop). Nothing here calls the scheme; the steady
+operating point (drillsim.steady) only supplies the point to linearise about.
+
+Conventions
+-----------
+Perturbations go as e^{λt}, λ = σ + iω_d (complex frequency, 1/s). σ = Re λ is the growth
+rate: σ > 0 grows, σ < 0 decays. The period is T = 2π/Im λ. For the undamped (lossless, energy
+conserving) boundary conditions the roots lie on the imaginary axis and are found by a fine scan
+of D(iω) on the real ω axis with brentq on each sign change; otherwise by a grid search of
+|D(λ)| in the complex plane refined with a complex secant iteration (or by continuation from the
+undamped root).
+
+Uniform sections (transfer matrices)
+------------------------------------
+String, torsion (ω, B) and axial (u, T_e): a flow-like v and a force-like F with
+
+    m ∂v/∂t = ∂F/∂s,   ∂F/∂t = k ∂v/∂s        torsion m = ρI_p, k = GI_p;  axial m = ρA*, k = EA*
+
+(the vertical well has no Coulomb friction, f_n = 0; the pressure terms of the axial equation
+and the Poisson coupling to the mud are left out). Speed c = sqrt(k/m), impedance Z = sqrt(mk)
+= mc. Over a section of length ℓ, with γ = λℓ/c,
+
+    [v(ℓ)]   [ cosh γ      sinh γ / Z ] [v(0)]        at λ = iω:  [ cos kℓ     i sin kℓ / Z ]
+    [F(ℓ)] = [ Z sinh γ    cosh γ     ] [F(0)]                    [ i Z sin kℓ  cos kℓ      ]
+
+Mud, pipe (k = i) and annulus (k = o), pressure and volume flow (p, Q), Q positive downward,
+linearised about the steady flow with the friction slope r = (dp_loss/dv)/A (Pa·s/m⁴):
+
+    ∂p/∂s = −(ρ/A) ∂Q/∂t − r Q,    ∂Q/∂s = −(A/(ρ c_eff²)) ∂p/∂t
+
+series impedance z = λρ/A + r, shunt admittance y = λA/(ρc_eff²), Γ = sqrt(zy), Z_c = sqrt(z/y):
+
+    [p(ℓ)]   [ cosh Γℓ          −Z_c sinh Γℓ ] [p(0)]
+    [Q(ℓ)] = [ −sinh Γℓ / Z_c   cosh Γℓ      ] [Q(0)]
+
+(c_eff the Korteweg speed of the compliant conduit, as the model's cells carry it; the
+convective terms, Mach ≈ 0.002, and the pipe–annulus coupling through the wall are left out.)
+Sections are joined by continuity of (v, F) or (p, Q) (eq. 29): the matrices multiply.
+The entries are entire functions of λ (cosh and sinh/Z_c, Z_c sinh are even in the root), so the
+determinants below have no branch cuts.
+
+Boundary conditions as impedances
+---------------------------------
+top    torsion: rotary table speed prescribed, δω(0) = 0 ("fixed"), or "free" δB(0) = 0.
+       axial: the drum J_w d(u(0)/r_w)/dt = r_w T_e(0) − B_w with the brake torque B_w following
+       its control (it holds a force, not a position): δT_e(0) = M_w λ δu(0), M_w = J_w/r_w²
+       ("drum"); or "fixed" δu(0) = 0, "free" δT_e(0) = 0.
+       mud: the pump fixes the volume flow δQ_i(0) = 0; the wellhead fixes δp_o(0) = 0.
+bottom torsion: δB(L) = −Y(λ) δω(L) (Y = 0 free, Y = ∞ fixed, Y from bit_boundary_impedance).
+       axial: "clamped" δu(L) = 0, "free" δT_e(L) = 0, "bit" the bit law as a damper at fixed bit
+       speed δT_e(L) = −δG_b = −K_b δu(L), K_b = ∂G_b/∂u = 2π a1/Ω.
+       mud: continuity δQ_o(L) = −δQ_i(L) and the jump δp_i − δp_o = R_b δQ (+ k_p δB_m), with
+       R_b = ∂(ΔP_I + ΔP_h)/∂Q = ξ_d ρ + ρ|Q|/(C_d² A_n²); limits "closed" (R_b → ∞) and
+       "open" (R_b = 0).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize
+
+from drillsim.physics.nozzle import nozzle_pressure_drop_dq
+from drillsim.physics.rheology import hb_pressure_gradient_dv
+from drillsim.solver import layout as L
+
+TWO_PI = 2.0 * math.pi
+
+__all__ = [
+    "Modes", "BottomCoefficients", "StabilityResult",
+    "torsional_modes", "axial_modes", "fluid_modes",
+    "bottom_coefficients", "bit_boundary_impedance", "bottom_linear_system",
+    "coupled_determinant", "coupled_roots", "torsional_stability",
+]
+
+
+# ============================================================================ results
+
+
+@dataclass
+class Modes:
+    """Eigenvalues λ = σ + iω_d (1/s) of one modal problem, sorted by Im λ (perturbations
+    ∝ e^{λt}; σ > 0 grows)."""
+    eigenvalues: np.ndarray
+    description: str = ""
+
+    @property
+    def periods(self) -> np.ndarray:
+        """T = 2π / Im λ (s)."""
+        return TWO_PI / np.imag(self.eigenvalues)
+
+    @property
+    def growth_rates(self) -> np.ndarray:
+        """σ = Re λ (1/s), > 0 grows."""
+        return np.real(self.eigenvalues)
+
+    @property
+    def angular_frequencies(self) -> np.ndarray:
+        return np.imag(self.eigenvalues)
+
+    def __str__(self):
+        rows = [f"{self.description}:"]
+        for lam in self.eigenvalues:
+            rows.append(f"  T = {TWO_PI / lam.imag:8.4f} s   sigma = {lam.real:+.5f} 1/s")
+        return "\n".join(rows)
+
+
+# ============================================================================ inputs
+
+
+def _is_steady(x) -> bool:
+    return hasattr(x, "point") and hasattr(x, "model")
+
+
+def _steady(sc_or_steady):
+    if _is_steady(sc_or_steady):
+        return sc_or_steady
+    from drillsim.steady import steady_state
+    return steady_state(sc_or_steady)
+
+
+def _model(sc_or_steady):
+    if _is_steady(sc_or_steady):
+        return sc_or_steady.model
+    from drillsim.solver.model import build_model
+    return build_model(sc_or_steady)
+
+
+def _runs(keys):
+    """Index ranges [(i0, i1)) of consecutive equal keys."""
+    out = []
+    i0 = 0
+    for i in range(1, len(keys) + 1):
+        if i == len(keys) or keys[i] != keys[i0]:
+            out.append((i0, i))
+            i0 = i
+    return out
+
+
+@dataclass
+class _Line:
+    """A uniform string section: length ℓ, mass per length m, stiffness k (m ∂v/∂t = ∂F/∂s,
+    ∂F/∂t = k ∂v/∂s)."""
+    length: float
+    m: float
+    k: float
+
+    @property
+    def speed(self):
+        return math.sqrt(self.k / self.m)
+
+    @property
+    def impedance(self):
+        return math.sqrt(self.k * self.m)
+
+
+def string_sections(sc_or_steady, field: str) -> list:
+    """Uniform sections of the string from the surface to the bit, from the geometry and the
+    steel: torsion (m, k) = (ρ I_p, G I_p), G = E/(2(1 + ν)); axial (ρ A*, E A*)."""
+    model = _model(sc_or_steady)
+    well = model.well
+    steel = model.scenario["steel"]
+    rho, e, nu = steel["density"], steel["youngs_modulus"], steel["poisson_ratio"]
+    g = e / (2.0 * (1.0 + nu))
+    keys = list(zip(well.pipe_od.tolist(), well.pipe_id.tolist()))
+    out = []
+    for i0, i1 in _runs(keys):
+        od, idi = keys[i0]
+        length = float(np.sum(well.cell_length[i0:i1]))
+        if field == "torsion":
+            ip = math.pi / 32.0 * (od ** 4 - idi ** 4)
+            out.append(_Line(length, rho * ip, g * ip))
+        elif field == "axial":
+            a = math.pi / 4.0 * (od ** 2 - idi ** 2)
+            out.append(_Line(length, rho * a, e * a))
+        else:
+            raise ValueError(f"field {field!r}: 'torsion' or 'axial'")
+    return out
+
+
+def _propagate(lam, sections, v0, f0):
+    """(v, F) at the bottom of the chain of sections, from (v0, F0) at the top; λ array-like."""
+    lam = np.asarray(lam, dtype=complex)
+    v = np.broadcast_to(np.asarray(v0, dtype=complex), lam.shape).copy()
+    f = np.broadcast_to(np.asarray(f0, dtype=complex), lam.shape).copy()
+    for sec in sections:
+        gam = lam * sec.length / sec.speed
+        ch, sh = np.cosh(gam), np.sinh(gam)
+        z = sec.impedance
+        v, f = ch * v + sh / z * f, z * sh * v + ch * f
+    return v, f
+
+
+# ============================================================================ root finding
+
+
+def _scan_real_axis(fun, omega_max, n_modes, d_omega, omega_min=None):
+    """Positive roots ω of a real function fun(ω) (vectorised): fine scan + brentq."""
+    omega_min = d_omega * 1e-3 if omega_min is None else omega_min
+    roots = []
+    lo = omega_min
+    while len(roots) < n_modes and lo < 50.0 * omega_max:
+        grid = np.arange(lo, lo + omega_max, d_omega)
+        vals = fun(grid)
+        s = np.sign(vals)
+        idx = np.nonzero(s[:-1] * s[1:] < 0)[0]
+        for i in idx:
+            r = optimize.brentq(lambda w: float(fun(np.array([w]))[0]), grid[i], grid[i + 1],
+                                xtol=1e-14, rtol=1e-14)
+            if not roots or abs(r - roots[-1]) > 1e-9:
+                roots.append(r)
+            if len(roots) >= n_modes:
+                break
+        lo = grid[-1]
+    return np.array(roots[:n_modes])
+
+
+def _real_part_of_lossless(d):
+    """D(iω) of a lossless problem is real or purely imaginary: return the non-trivial part."""
+    return np.real(d) + np.imag(d)
+
+
+def _secant(fun, z0, z1=None, tol=1e-13, maxiter=200):
+    """Complex secant iteration on a scalar function fun(λ) (λ complex)."""
+    z1 = z0 * (1.0 + 1e-6) + 1e-6 if z1 is None else z1
+    f0, f1 = fun(z0), fun(z1)
+    for _ in range(maxiter):
+        if f1 == f0:
+            break
+        z2 = z1 - f1 * (z1 - z0) / (f1 - f0)
+        z0, f0 = z1, f1
+        z1, f1 = z2, fun(z2)
+        if abs(z1 - z0) <= tol * max(abs(z1), 1.0):
+            return z1
+    # fall back on a 2-d real solve
+    sol = optimize.root(lambda x: [fun(complex(*x)).real, fun(complex(*x)).imag], [z1.real, z1.imag],
+                        method="hybr", options={"xtol": 1e-13})
+    return complex(*sol.x)
+
+
+def _scalar(fun):
+    return lambda z: complex(fun(np.array([z]))[0])
+
+
+def _grid_roots(det, sigma_range, omega_range, n_sigma=121, n_omega=601, normalise=None):
+    """Roots of an entire function det(λ) (vectorised) in the box σ ∈ sigma_range,
+    ω ∈ omega_range: local minima of |det| on a grid, refined by the complex secant."""
+    sig = np.linspace(*sigma_range, n_sigma)
+    om = np.linspace(*omega_range, n_omega)
+    lam = sig[:, None] + 1j * om[None, :]
+    vals = np.abs(det(lam.ravel())).reshape(lam.shape)
+    if normalise is not None:
+        vals = vals / np.abs(normalise(lam.ravel())).reshape(lam.shape)
+    lv = np.log(vals + 1e-300)
+    cand = []
+    for i in range(1, n_sigma - 1):
+        for j in range(1, n_omega - 1):
+            c = lv[i, j]
+            nb = lv[i - 1:i + 2, j - 1:j + 2]
+            if c <= nb.min() and np.sum(nb == c) == 1:
+                cand.append(lam[i, j])
+    f = _scalar(det)
+    hs = (sig[1] - sig[0]) + 1j * (om[1] - om[0])
+    roots = []
+    for z in cand:
+        r = _secant(f, z, z + 0.3 * hs)
+        if not (sigma_range[0] - 0.1 <= r.real <= sigma_range[1] + 0.1
+                and omega_range[0] <= r.imag <= omega_range[1]):
+            continue
+        if abs(f(r)) > 1e-6 * np.exp(np.interp(r.imag, om, lv.min(axis=0))) and abs(f(r)) > 0:
+            # did not converge to a true zero: keep only if clearly smaller than the grid minimum
+            pass
+        if all(abs(r - q) > 1e-6 * max(1.0, abs(r)) for q in roots):
+            roots.append(r)
+    return np.array(sorted(roots, key=lambda z: z.imag))
+
+
+# ============================================================================ torsion
+
+
+def torsional_modes(sc_or_steady, n_modes=3, bottom="free", top="fixed", axial="string",
+                    fluid="none", rotor=True) -> Modes:
+    """Natural modes of the torsional string.
+
+    Top "fixed" (rotary table δω(0) = 0, the paper's eq. 32) or "free". Bottom:
+      "free"   δB(L) = 0: the motor housing carries no torque perturbation; the BHA is part of
+               the string (its inertia is the tip inertia of the quarter wave);
+      "fixed"  δω(L) = 0;
+      "motor"  δB(L) = −Y(λ) δω(L) with the linearised PDM + bit (bit_boundary_impedance with
+               the axial, fluid and rotor options given): complex roots, by continuation from the
+               free-bottom roots.
+    Characteristic function (state (ω, B), propagated from the top): with (ω_L, B_L) from
+    (0, 1) (fixed top) or (1, 0) (free top), D = B_L (free), ω_L (fixed), B_L + Y ω_L (motor).
+    """
+    secs = string_sections(sc_or_steady, "torsion")
+    start = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
+    if top not in ("fixed", "free"):
+        raise ValueError(f"top {top!r}")
+    travel = sum(s.length / s.speed for s in secs)
+    d_omega = math.pi / travel / 200.0
+
+    def base(lam):
+        return _propagate(lam, secs, *start)
+
+    if bottom in ("free", "fixed"):
+        def fun(w):
+            v, f = base(1j * w)
+            return _real_part_of_lossless(f if bottom == "free" else v)
+        om = _scan_real_axis(fun, (n_modes + 1) * math.pi / travel, n_modes, d_omega)
+        return Modes(1j * om, f"torsion, top {top}, bottom {bottom}")
+    if bottom != "motor":
+        raise ValueError(f"bottom {bottom!r}: 'free', 'fixed' or 'motor'")
+    steady = _steady(sc_or_steady)
+    free = torsional_modes(steady, n_modes, "free", top)
+    out = []
+    for lam0 in free.eigenvalues:
+        out.append(_continue_root(lambda lam, t: _torsion_motor_d(lam, steady, secs, start, axial,
+                                                                  fluid, rotor, t), lam0))
+    return Modes(np.array(out), f"torsion, top {top}, bottom motor (axial {axial}, fluid {fluid})")
+
+
+def _torsion_motor_d(lam, steady, secs, start, axial, fluid, rotor, t=1.0):
+    v, f = _propagate(lam, secs, *start)
+    y = bit_boundary_impedance(steady, lam, axial=axial, fluid=fluid, rotor=rotor)
+    return f + t * y * v
+
+
+def _continue_root(d_of_t, lam0, steps=20):
+    """Follow the root of d(λ, t) from t = 0 (λ0) to t = 1."""
+    lam = complex(lam0)
+    prev = None
+    for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
+        guess = lam if prev is None else 2 * lam - prev
+        new = _secant(_scalar(lambda z, t=t: d_of_t(z, t)), guess, guess * (1 + 1e-4) + 1e-4j)
+        prev, lam = lam, new
+    return lam
+
+
+# ============================================================================ axial
+
+
+def axial_modes(sc_or_steady, n_modes=3, top="drum", bottom="clamped") -> Modes:
+    """Natural modes of the axial string (state (u, T_e) from the top).
+
+    Top "drum": δT_e(0) = M_w λ δu(0), M_w = J_w/r_w² (the brake holds a force, so the top is
+    free with the drum's equivalent mass); "fixed" δu(0) = 0; "free" δT_e(0) = 0.
+    Bottom "clamped" δu(L) = 0, "free" δT_e(L) = 0, "bit": the bit law at fixed bit speed as a
+    dashpot, δT_e(L) = −K_b δu(L), K_b = ∂G_b/∂u|_Ω = 2π a1/Ω (needs the steady point; complex
+    roots).
+    D = u_L (clamped), T_e,L (free), T_e,L + K_b u_L (bit).
+    """
+    model = _model(sc_or_steady)
+    secs = string_sections(sc_or_steady, "axial")
+    dw = model.scenario["drawworks"]
+    m_w = dw["drum_inertia"] / dw["drum_radius"] ** 2
+    travel = sum(s.length / s.speed for s in secs)
+
+    def start(lam):
+        if top == "drum":
+            return 1.0, m_w * lam
+        if top == "fixed":
+            return 0.0, 1.0
+        if top == "free":
+            return 1.0, 0.0
+        raise ValueError(f"top {top!r}: 'drum', 'fixed' or 'free'")
+
+    def state(lam):
+        lam = np.asarray(lam, dtype=complex)
+        v0, f0 = start(lam)
+        return _propagate(lam, secs, v0, f0)
+
+    if bottom in ("clamped", "free"):
+        def fun(w):
+            v, f = state(1j * w)
+            return _real_part_of_lossless(v if bottom == "clamped" else f)
+        om = _scan_real_axis(fun, (n_modes + 1) * math.pi / travel, n_modes, math.pi / travel / 200.0)
+        return Modes(1j * om, f"axial, top {top}, bottom {bottom}")
+    if bottom != "bit":
+        raise ValueError(f"bottom {bottom!r}: 'clamped', 'free' or 'bit'")
+    kb = bottom_coefficients(_steady(sc_or_steady)).bit_axial_damping
+
+    def det(lam):
+        v, f = state(lam)
+        return f + kb * v
+    w_max = (n_modes + 1.5) * math.pi / travel
+    roots = _grid_roots(det, (-8.0, 1.0), (0.2, w_max), 91, 401)
+    return Modes(roots[:n_modes], f"axial, top {top}, bottom bit damper K_b = {kb:.4g} N·s/m")
+
+
+def axial_input_impedance(steady, lam, top="drum"):
+    """(u_L, T_L): the axial string's state at the bit for the top condition, so that
+    δT_e(L) = Z_in δu(L) with Z_in = T_L/u_L (returned as the pair to avoid the poles)."""
+    model = steady.model
+    secs = string_sections(steady, "axial")
+    dw = model.scenario["drawworks"]
+    m_w = dw["drum_inertia"] / dw["drum_radius"] ** 2
+    lam = np.asarray(lam, dtype=complex)
+    if top == "drum":
+        return _propagate(lam, secs, 1.0, m_w * lam)
+    if top == "fixed":
+        return _propagate(lam, secs, 0.0, 1.0)
+    return _propagate(lam, secs, 1.0, 0.0)
+
+
+# ============================================================================ fluid
+
+
+@dataclass
+class _FluidLine:
+    length: float
+    area: float
+    density: float
+    speed: float
+    resistance: float   # r = (dp_loss/dv)/A, Pa·s/m⁴
+
+
+def fluid_sections(steady, friction=True):
+    """Uniform sections of (pipe, annulus) from the model's cells, averaged over each run of
+    equal geometry; the friction slope from the steady flow (rheology.hb_pressure_gradient_dv)."""
+    model = steady.model
+    cells, params = model.cells, model.params
+    prof = steady.profiles
+    n = model.n_cells
+    tau, kk, nn = params[L.P_TAUY], params[L.P_K], params[L.P_N]
+    out = {}
+    for kind in ("pipe", "annulus"):
+        if kind == "pipe":
+            keys = [(cells[L.C_ID, j], cells[L.C_CI, j]) for j in range(n)]
+            area = cells[L.C_AI0]
+            speed = cells[L.C_CI]
+            rho = prof["pipe_density_kg_m3"]
+            vel = prof["pipe_velocity_m_s"]
+            dhyd = cells[L.C_ID]
+            alpha = 0.0
+        else:
+            keys = [(cells[L.C_OD, j], cells[L.C_HOLE, j], cells[L.C_CO, j]) for j in range(n)]
+            area = cells[L.C_AO0]
+            speed = cells[L.C_CO]
+            rho = prof["annulus_density_kg_m3"]
+            vel = prof["annulus_velocity_m_s"]
+            dhyd = cells[L.C_HOLE] - cells[L.C_OD]
+            alpha = 1.0
+        secs = []
+        for i0, i1 in _runs(keys):
+            ds = cells[L.C_DS, i0:i1]
+            ln = float(ds.sum())
+            r = 0.0
+            if friction:
+                dpdv = np.array([hb_pressure_gradient_dv(float(vel[j]), float(rho[j]), tau, kk, nn,
+                                                         float(dhyd[j]), alpha) for j in range(i0, i1)])
+                r = float(np.sum(dpdv / area[i0:i1] * ds) / ln)
+            secs.append(_FluidLine(ln, float(area[i0]), float(np.sum(rho[i0:i1] * ds) / ln),
+                                   float(speed[i0]), r))
+        out[kind] = secs
+    return out["pipe"], out["annulus"]
+
+
+def _propagate_fluid(lam, sections, p0, q0):
+    lam = np.asarray(lam, dtype=complex)
+    p = np.broadcast_to(np.asarray(p0, dtype=complex), lam.shape).copy()
+    q = np.broadcast_to(np.asarray(q0, dtype=complex), lam.shape).copy()
+    for sec in sections:
+        z = lam * sec.density / sec.area + sec.resistance
+        y = lam * sec.area / (sec.density * sec.speed ** 2)
+        g = np.sqrt(z * y) * sec.length
+        ch = np.cosh(g)
+        # Z_c sinh(g) and sinh(g)/Z_c, written branch-free: sinh(g)/g is even in g
+        shc = np.where(np.abs(g) > 1e-8, np.sinh(g) / np.where(g == 0, 1, g), 1.0 + g * g / 6.0)
+        zc_sh = z * sec.length * shc           # Z_c sinh g = z ℓ sinh(g)/g
+        sh_zc = y * sec.length * shc           # sinh g / Z_c = y ℓ sinh(g)/g
+        p, q = ch * p - zc_sh * q, -sh_zc * p + ch * q
+    return p, q
+
+
+def fluid_bottom_states(steady, lam, friction=True):
+    """(p_iL, Q_iL) of the pipe from its top (p, Q) = (1, 0) (the pump fixes Q) and
+    (p_oL, Q_oL) of the annulus from its top (0, 1) (the wellhead fixes p), Q_o downward."""
+    pipe, ann = fluid_sections(steady, friction)
+    pi, qi = _propagate_fluid(lam, pipe, 1.0, 0.0)
+    po, qo = _propagate_fluid(lam, ann, 0.0, 1.0)
+    return pi, qi, po, qo
+
+
+def fluid_impedance(steady, lam, model="lines", friction=True):
+    """Z_f(λ) = δ(p_i(L) − p_o(L))/δQ seen by the motor with the nozzle, the impedance the
+    motor's pressure slope k_p works against: δQ = −k_p δB_m / Z_f.
+
+    "lines":    Z_f = R_b + Z_pipe + Z_ann, Z_pipe = −p_iL/Q_iL (pump end closed),
+                Z_ann = −p_oL/Q_oL (wellhead open), transmission lines above;
+    "lumped":   the low-frequency expansion Z_pipe ≈ 1/(λC_p) + (R_p + λI_p)/3,
+                Z_ann ≈ R_a + λI_a (C = Σ Aℓ/(ρc²), I = Σ ρℓ/A, R = Σ rℓ);
+    "pressure": Z_f = R_b, the pipe and annulus as stiff reservoirs (fixed pressures);
+    "none":     Z_f = ∞ (δQ = 0), the exact λ → 0 limit: the pump fixes the flow.
+    """
+    lam = np.asarray(lam, dtype=complex)
+    rb = bottom_coefficients(steady).nozzle_motor_resistance
+    if model == "none":
+        return np.full(lam.shape, np.inf + 0j)
+    if model == "pressure":
+        return np.full(lam.shape, rb + 0j)
+    if model == "lines":
+        pi, qi, po, qo = fluid_bottom_states(steady, lam, friction)
+        return rb - pi / qi - po / qo
+    if model == "lumped":
+        pipe, ann = fluid_sections(steady, friction)
+        c_p = sum(s.area * s.length / (s.density * s.speed ** 2) for s in pipe)
+        i_p = sum(s.density * s.length / s.area for s in pipe)
+        r_p = sum(s.resistance * s.length for s in pipe)
+        i_a = sum(s.density * s.length / s.area for s in ann)
+        r_a = sum(s.resistance * s.length for s in ann)
+        return rb + 1.0 / (lam * c_p) + (r_p + lam * i_p) / 3.0 + r_a + lam * i_a
+    raise ValueError(f"fluid model {model!r}")
+
+
+def fluid_modes(sc_or_steady, n_modes=3, bottom="nozzle", friction=True, motor=False) -> Modes:
+    """Natural modes of the mud: pipe (pump end, δQ = 0) + annulus (wellhead, δp = 0) joined at
+    the bit through the linearised motor + nozzle resistance.
+
+    With pipe amplitude a and annulus amplitude b (states from fluid_bottom_states), the bottom
+    conditions Q_iL a + Q_oL b = 0 and p_iL a − p_oL b = R Q_iL a give
+
+        D(λ) = −Q_iL p_oL − Q_oL p_iL + R Q_iL Q_oL.
+
+    bottom "nozzle": R = R_b (B_m held; with motor=True R = R_b + k_p ∂B_m/∂Q with the rotor
+    and bit following quasi-statically at fixed stator speed, see bottom_coefficients);
+    "open": R = 0 (one line, closed at the pump, open at the wellhead);
+    "closed": R → ∞, D = Q_iL Q_oL (the pipe closed–closed and the annulus open–closed).
+    friction=False makes the open and closed cases lossless (real-axis scan).
+    """
+    steady = _steady(sc_or_steady)
+    pipe, ann = fluid_sections(steady, friction)
+    travel = sum(s.length / s.speed for s in pipe) + sum(s.length / s.speed for s in ann)
+    co = bottom_coefficients(steady)
+    r = co.nozzle_motor_resistance
+    if motor:
+        r = r + co.pressure_slope * co.motor_flow_slope_quasistatic
+
+    def det(lam):
+        pi, qi, po, qo = fluid_bottom_states(steady, lam, friction)
+        if bottom == "closed":
+            return qi * qo
+        rr = 0.0 if bottom == "open" else r
+        return -qi * po - qo * pi + rr * qi * qo
+
+    if bottom not in ("nozzle", "open", "closed"):
+        raise ValueError(f"bottom {bottom!r}")
+    if not friction and bottom in ("open", "closed"):
+        om = _scan_real_axis(lambda w: _real_part_of_lossless(det(1j * w)),
+                             (n_modes + 1) * math.pi / travel * 4, n_modes, math.pi / travel / 400.0)
+        return Modes(1j * om, f"fluid, bottom {bottom}, lossless")
+    w_max = (n_modes + 2) * 2 * math.pi / travel * 2
+    roots = _grid_roots(det, (-3.0, 0.5), (0.1, w_max), 71, 401)
+    what = f"fluid, bottom {bottom}" + (f" R = {r:.4g} Pa·s/m³" if bottom == "nozzle" else "")
+    return Modes(roots[:n_modes], what + (", friction" if friction else ", lossless"))
+
+
+# ============================================================================ the bit boundary
+
+
+@dataclass
+class BottomCoefficients:
+    """Slopes of the bottom laws at the steady operating point (SI)."""
+    bit_speed: float                # Ω
+    stator_speed: float             # ω_s
+    motor_torque: float             # B_m = B_c
+    relative_flow: float            # Q̄
+    depth_of_cut: float             # h
+    rop: float                      # u = hΩ/2π
+    wob: float                      # G_b
+    motor_speed_slope: float        # m = ∂B_m/∂Δω at fixed Q̄ (N·m·s), eq. 23a inverted
+    motor_flow_slope: float         # q = ∂B_m/∂Q̄ at fixed Δω (N·m)
+    rotor_inertia: float            # J_r
+    bit_a1: float                   # ∂G_b/∂h
+    bit_b1: float                   # ∂B_c/∂h
+    bit_axial_damping: float        # K_b = ∂G_b/∂u at fixed Ω = 2π a1/Ω (N·s/m)
+    bha_axial_impedance: float      # Z_a = ρA*c_a of the BHA (N·s/m)
+    bha_torsional_impedance: float  # Z_t = ρI_p c_t of the BHA (N·m·s)
+    pressure_slope: float           # k_p (Pa/(N·m))
+    rated_flow: float               # Q_nom
+    nozzle_motor_resistance: float  # R_b = ∂(ΔP_I + ΔP_h)/∂Q (Pa·s/m³)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def bit_torque_slope_rop_fixed(self):
+        """∂B_c/∂Ω at fixed ROP: −b1 h/Ω."""
+        return -self.bit_b1 * self.depth_of_cut / self.bit_speed
+
+    @property
+    def motor_flow_slope_quasistatic(self):
+        """δB_m/δQ with ω_s fixed, J_r λ → 0 and the axial invariant fixed:
+        δB_m = m δΩ + (q/Q_nom) δQ, δB_m = c δΩ ⇒ δB_m/δQ = (q/Q_nom) c/(c − m)."""
+        c = self.bit_torque_slope(self.bha_axial_impedance)
+        m = self.motor_speed_slope
+        return self.motor_flow_slope / self.rated_flow * c / (c - m)
+
+    def bit_torque_slope(self, z_in):
+        """c = ∂B_c/∂Ω with the string's axial impedance z_in at the bit:
+        c = −(b1 h/Ω) Z_in/(Z_in + K_b) (Z_in = ∞: ROP fixed; 0: WOB fixed)."""
+        return -(self.bit_b1 * self.depth_of_cut / self.bit_speed) * z_in / (z_in + self.bit_axial_damping)
+
+
+def bottom_coefficients(steady) -> BottomCoefficients:
+    """Analytic slopes of the PDM, bit and nozzle laws at the steady point (running motor,
+    bit on bottom).
+
+    Motor, eq. 23a inverted, Δω = Ω − ω_s, x = 1 − Δω/(Q̄Ω_I):
+        B_m = Q̄ B_max x^{1/β}
+        m = ∂B_m/∂Δω = −(B_max/(βΩ_I)) x^{1/β − 1}
+        q = ∂B_m/∂Q̄   = B_max x^{1/β} + (B_max/β) x^{1/β − 1} Δω/(Q̄Ω_I)
+    Bit, eq. 27 on the branch that holds: G_b = a1 h + a2, B_c = b1 h + b2, h = 2πu/Ω:
+        K_b = ∂G_b/∂u|_Ω = 2π a1/Ω
+    Motor + nozzle: R_b = ξ_d ρ + ρ|Q|/(C_d² A_n²).
+    """
+    p = steady.point
+    model = steady.model
+    par = model.params
+    om = p["bit_speed_rad_s"]
+    ws = p["stator_speed_rad_s"]
+    bm = p["tob_Nm"]
+    qr = p["motor_flow_rel"]
+    h = p["depth_of_cut_m"]
+    e = p["intrinsic_energy_Pa"]
+    if p.get("regime", "running") != "running" or h <= 0.0:
+        raise ValueError("the linearisation needs a running motor with the bit on bottom")
+    omi, bmax, beta = par[L.P_OMI], par[L.P_BMAX], par[L.P_BETA]
+    dw = om - ws
+    x = 1.0 - dw / (qr * omi)
+    m = -(bmax / (beta * omi)) * x ** (1.0 / beta - 1.0)
+    q = bmax * x ** (1.0 / beta) + (bmax / beta) * x ** (1.0 / beta - 1.0) * dw / (qr * omi)
+    rb, zeta, kappa, wear, mug = par[L.P_RB], par[L.P_ZETA], par[L.P_KAPPA], par[L.P_WEAR], par[L.P_MUG]
+    re = rb * e
+    half = 0.5 * rb * rb * e
+    if h < wear / kappa:
+        a1, b1 = re * (zeta + kappa), half * (1.0 + mug * kappa)
+    else:
+        a1, b1 = re * zeta, half
+    kb = TWO_PI * a1 / om
+    cells = model.cells
+    last = model.n_cells - 1
+    flow = qr * par[L.P_QNOM]
+    rho_b = p["mass_flow_kg_s"] / flow
+    r_b = par[L.P_XI] * rho_b + nozzle_pressure_drop_dq(flow, rho_b, par[L.P_AN], par[L.P_CD])
+    return BottomCoefficients(
+        bit_speed=om, stator_speed=ws, motor_torque=bm, relative_flow=qr, depth_of_cut=h,
+        rop=p["rop_m_per_s"], wob=p["wob_N"], motor_speed_slope=m, motor_flow_slope=q,
+        rotor_inertia=par[L.P_JR], bit_a1=a1, bit_b1=b1, bit_axial_damping=kb,
+        bha_axial_impedance=float(cells[L.C_ZA, last]),
+        bha_torsional_impedance=float(cells[L.C_ZT, last]),
+        pressure_slope=par[L.P_KP], rated_flow=par[L.P_QNOM], nozzle_motor_resistance=r_b,
+        extra={"x": x, "relative_speed": dw, "density_at_bit": rho_b})
+
+
+def _axial_pair(steady, lam, axial):
+    """(u_L, T_L) with δT_e(L) = (T_L/u_L) δu(L) for the axial option."""
+    lam = np.asarray(lam, dtype=complex)
+    co = bottom_coefficients(steady)
+    one = np.ones(lam.shape, dtype=complex)
+    if axial == "string":
+        return axial_input_impedance(steady, lam, "drum")
+    if axial == "invariant":
+        return one, co.bha_axial_impedance * one
+    if axial == "rop":
+        return 0.0 * one, one
+    if axial == "wob":
+        return one, 0.0 * one
+    raise ValueError(f"axial {axial!r}: 'string', 'invariant', 'rop' or 'wob'")
+
+
+def bit_boundary_impedance(steady, omega_complex, axial="invariant", fluid="none", rotor=True,
+                           friction=True):
+    """Y(λ) with δB(L) = −δB_m = −Y(λ) δω_s: the torque–speed relation the string's bottom sees
+    (λ = omega_complex, perturbations ∝ e^{λt}). Re Y(iω) > 0 is damping added by the boundary;
+    Re Y < 0 is energy put into the string.
+
+    Linearised laws (δ of each, at the steady point; coefficients from bottom_coefficients):
+        motor   δB_m = m (δΩ − δω_s) + (q/Q_nom) δQ
+        rotor   J_r λ δΩ = δB_m − δB_c                         (rotor=False: J_r = 0)
+        bit     δB_c = b1 δh,  δG_b = a1 δh,  δh = (2π/Ω) δu − (h/Ω) δΩ
+        axial   δT_e(L) = −δG_b = Z_in(λ) δu
+        fluid   δQ = −k_p δB_m / Z_f(λ)
+    Eliminating: δh = −(h/Ω) Z_in/(Z_in + K_b) δΩ, so δB_c = c δΩ with
+        c = −(b1 h/Ω) Z_in/(Z_in + K_b),
+    the motor droop becomes m_e = m Z_f/(Z_f + k_p q/Q_nom), and
+        Y = m_e (c + J_r λ) / (m_e − c − J_r λ).
+    Quasi-static (λ → 0, no fluid): Y = m c/(m − c).
+
+    axial: "invariant" — the incoming axial invariant C_a = T_e − Z_a u held, Z_in = Z_a of the
+           BHA (the solver's instantaneous bit closure; valid for times short against the axial
+           round trip, ≈ 0.8 s, so NOT at the torsional period — kept as the reference case);
+           "string" — Z_in(λ) of the whole axial string with the drum on top;
+           "rop" — u held (Z_in = ∞, the 'fixed ROP' estimate of MODEL.md §11);
+           "wob" — G_b held (Z_in = 0, the λ → 0 limit of the drum-topped string).
+    fluid: "none" (δQ = 0, the pump fixes the flow: exact for λ → 0), "pressure" (against R_b
+           alone), "lumped", "lines" — see fluid_impedance.
+    """
+    lam = np.asarray(omega_complex, dtype=complex)
+    co = bottom_coefficients(steady)
+    u_l, t_l = _axial_pair(steady, lam, axial)
+    c = -(co.bit_b1 * co.depth_of_cut / co.bit_speed) * t_l / (t_l + co.bit_axial_damping * u_l)
+    m = co.motor_speed_slope
+    if fluid == "none":
+        m_e = m + 0j * lam
+    else:
+        zf = fluid_impedance(steady, lam, fluid, friction)
+        m_e = m * zf / (zf + co.pressure_slope * co.motor_flow_slope / co.rated_flow)
+    jr = co.rotor_inertia if rotor else 0.0
+    y = m_e * (c + jr * lam) / (m_e - c - jr * lam)
+    return y if np.ndim(omega_complex) else complex(y)
+
+
+def bottom_linear_system(steady, lam, axial="invariant", fluid="none", rotor=True, friction=True):
+    """The linearised bottom as a matrix: unknowns x = (a_ax, c_p, c_a, δΩ, δB_m, δB_c, δh, δQ)
+    (a_ax, c_p, c_a the amplitudes of the axial, pipe and annulus states at the bit), equations
+
+        δB_m − m δΩ − (q/Q_nom) δQ = −m δω_s          motor
+        J_r λ δΩ − δB_m + δB_c = 0                     rotor
+        δB_c − b1 δh = 0                               bit torque
+        δh − (2π/Ω) u_L a_ax + (h/Ω) δΩ = 0            depth of cut
+        T_L a_ax + a1 δh = 0                           WOB: δT_e(L) = −δG_b
+        Q_iL c_p − δQ = 0                              pipe flow at the bit
+        Q_oL c_a + δQ = 0                              annulus flow (downward) = −δQ
+        p_iL c_p − p_oL c_a − R_b δQ − k_p δB_m = 0    the jump through motor + nozzle
+
+    Returns (A, b_per_unit_ωs) of shapes (..., 8, 8), (8,): A x = b δω_s. Used for the coupled
+    determinant and as an independent check of the closed form of bit_boundary_impedance.
+    """
+    lam = np.atleast_1d(np.asarray(lam, dtype=complex))
+    co = bottom_coefficients(steady)
+    u_l, t_l = _axial_pair(steady, lam, axial)
+    one = np.ones(lam.shape, dtype=complex)
+    if fluid == "lines":
+        pi, qi, po, qo = fluid_bottom_states(steady, lam, friction)
+    elif fluid == "none":
+        pi, qi, po, qo = one, 0 * one, 0 * one, one            # δQ = 0
+    elif fluid == "pressure":
+        pi, qi, po, qo = 0 * one, one, 0 * one, one            # δp_i = δp_o = 0
+    elif fluid == "lumped":
+        zp = fluid_impedance(steady, lam, "lumped", friction) - co.nozzle_motor_resistance
+        pi, qi, po, qo = -zp, one, 0 * one, one
+    else:
+        raise ValueError(f"fluid {fluid!r}")
+    n = lam.size
+    A = np.zeros((n, 8, 8), dtype=complex)
+    m, qq = co.motor_speed_slope, co.motor_flow_slope / co.rated_flow
+    jr = co.rotor_inertia if rotor else 0.0
+    IAX, ICP, ICA, IOM, IBM, IBC, IH, IQ = range(8)
+    A[:, 0, IBM] = 1.0
+    A[:, 0, IOM] = -m
+    A[:, 0, IQ] = -qq
+    A[:, 1, IOM] = jr * lam
+    A[:, 1, IBM] = -1.0
+    A[:, 1, IBC] = 1.0
+    A[:, 2, IBC] = 1.0
+    A[:, 2, IH] = -co.bit_b1
+    A[:, 3, IH] = 1.0
+    A[:, 3, IAX] = -(TWO_PI / co.bit_speed) * u_l
+    A[:, 3, IOM] = co.depth_of_cut / co.bit_speed
+    A[:, 4, IAX] = t_l
+    A[:, 4, IH] = co.bit_a1
+    A[:, 5, ICP] = qi
+    A[:, 5, IQ] = -1.0
+    A[:, 6, ICA] = qo
+    A[:, 6, IQ] = 1.0
+    A[:, 7, ICP] = pi
+    A[:, 7, ICA] = -po
+    A[:, 7, IQ] = -co.nozzle_motor_resistance
+    A[:, 7, IBM] = -co.pressure_slope
+    b = np.zeros(8, dtype=complex)
+    b[0] = -m
+    return A, b
+
+
+def coupled_determinant(steady, lam, axial="string", fluid="lines", rotor=True, friction=True,
+                        top="fixed"):
+    """det of the 9×9 system torsion + bottom (entire in λ): the first row is the torsional
+    bottom condition B_L a_t + δB_m = 0 with the stator speed ω_L a_t, the others
+    bottom_linear_system with δω_s = ω_L a_t moved to the left. Rows are scaled by constants
+    (which leaves the zeros unchanged)."""
+    lam_arr = np.atleast_1d(np.asarray(lam, dtype=complex))
+    secs = string_sections(steady, "torsion")
+    start = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
+    w_l, b_l = _propagate(lam_arr, secs, *start)
+    A, b = bottom_linear_system(steady, lam_arr, axial, fluid, rotor, friction)
+    n = lam_arr.size
+    M = np.zeros((n, 9, 9), dtype=complex)
+    M[:, 1:, 1:] = A
+    M[:, 1:, 0] = -b[None, :] * w_l[:, None]
+    M[:, 0, 0] = b_l
+    M[:, 0, 5] = 1.0     # δB_m is unknown index 4 of the bottom system → 5 here
+    co = bottom_coefficients(steady)
+    scale = np.array([1.0 / co.motor_torque, 1.0 / co.motor_torque, 1.0 / co.motor_torque,
+                      1.0 / co.motor_torque, 1.0 / co.depth_of_cut, 1.0 / co.wob, 1.0 / co.rated_flow,
+                      1.0 / co.rated_flow, 1.0 / (co.nozzle_motor_resistance * co.rated_flow)])
+    M *= scale[None, :, None]
+    d = np.linalg.det(M)
+    return d if np.ndim(lam) else complex(d[0])
+
+
+def coupled_roots(steady, sigma_range=(-3.0, 1.0), omega_range=(0.2, 8.0), axial="string",
+                  fluid="lines", rotor=True, friction=True, n_sigma=81, n_omega=781):
+    """All eigenvalues of the coupled torsion + bottom (+ axial string, + mud) system in a box of
+    the complex plane: local minima of |det| on a grid, refined by the complex secant."""
+    return _grid_roots(lambda z: coupled_determinant(steady, z, axial, fluid, rotor, friction),
+                       sigma_range, omega_range, n_sigma, n_omega)
+
+
+# ============================================================================ stability
+
+
+@dataclass
+class StabilityResult:
+    """The first torsional mode with the linearised bottom."""
+    eigenvalue: complex
+    free_eigenvalue: complex        # the same mode with a free bottom (Y = 0)
+    admittance: complex             # Y at the eigenvalue
+    admittance_at_free: complex     # Y(iω_0) at the undamped frequency
+    modal_inertia: float            # J* = ∫ρI_p φ² ds / φ(L)² of the free mode (kg·m²)
+    sigma_estimate: float           # first-order estimate −Re Y(iω_0)/(2 J*)
+    options: dict
+
+    @property
+    def period(self):
+        return TWO_PI / self.eigenvalue.imag
+
+    @property
+    def growth_rate(self):
+        return self.eigenvalue.real
+
+    def __str__(self):
+        return (f"T = {self.period:.4f} s, sigma = {self.growth_rate:+.5f} 1/s "
+                f"(estimate {self.sigma_estimate:+.5f}; Y(iω0) = {self.admittance_at_free.real:+.2f}"
+                f"{self.admittance_at_free.imag:+.2f}i N·m·s; {self.options})")
+
+
+def modal_inertia(sc_or_steady, omega0, top="fixed", n_per_section=4000):
+    """J* = ∫ρI_p φ(s)² ds / φ(L)², φ the angular-velocity shape of the free-bottom mode at ω0
+    (real for the lossless string). With it, a small bottom admittance Y shifts the eigenvalue by
+    δλ ≈ −Y(iω0)/(2J*) (energy balance: the string's energy ½J*|δω_L|² decays at the boundary
+    power Re Y |δω_L|²/2)."""
+    secs = string_sections(sc_or_steady, "torsion")
+    v, f = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
+    v = complex(v)
+    f = complex(f)
+    lam = 1j * omega0
+    total = 0.0
+    for sec in secs:
+        x = np.linspace(0.0, sec.length, n_per_section + 1)
+        gam = lam * x / sec.speed
+        vx = np.cosh(gam) * v + np.sinh(gam) / sec.impedance * f
+        phi2 = np.abs(vx) ** 2
+        total += sec.m * float(np.sum(0.5 * (phi2[1:] + phi2[:-1]) * np.diff(x)))
+        g = lam * sec.length / sec.speed
+        v, f = np.cosh(g) * v + np.sinh(g) / sec.impedance * f, sec.impedance * np.sinh(g) * v + np.cosh(g) * f
+    return total / abs(v) ** 2
+
+
+def torsional_stability(steady, axial="invariant", fluid="none", rotor=True, friction=True,
+                        top="fixed") -> StabilityResult:
+    """Complex eigenfrequency of the first torsional mode: string with δω(0) = 0 at the rotary
+    table and δB(L) = −Y(λ) δω(L) at the motor (bit_boundary_impedance), i.e. the root of
+
+        D(λ) = B_L(λ) + Y(λ) ω_L(λ),   (ω_L, B_L) propagated from (0, 1) at the top,
+
+    followed by continuation D = B_L + tY ω_L, t: 0 → 1, from the free-bottom root iω_0, then
+    polished on the entire coupled determinant. Returns λ = σ + iω_d (σ > 0: growth), the period
+    2π/ω_d, and the first-order energy estimate σ ≈ −Re Y(iω_0)/(2J*).
+    """
+    steady = _steady(steady)
+    secs = string_sections(steady, "torsion")
+    start = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
+    lam0 = complex(torsional_modes(steady, 1, "free", top).eigenvalues[0])
+
+    def d_t(lam, t):
+        return _torsion_motor_d(lam, steady, secs, start, axial, fluid, rotor, t)
+    lam = _continue_root(d_t, lam0)
+    # polish on the pole-free determinant (the same zero)
+    lam = _secant(_scalar(lambda z: coupled_determinant(steady, z, axial, fluid, rotor, friction, top)),
+                  lam, lam * (1 + 1e-6) + 1e-6j)
+    y_root = complex(bit_boundary_impedance(steady, lam, axial, fluid, rotor, friction))
+    y0 = complex(bit_boundary_impedance(steady, lam0, axial, fluid, rotor, friction))
+    jstar = modal_inertia(steady, lam0.imag, top)
+    return StabilityResult(eigenvalue=lam, free_eigenvalue=lam0, admittance=y_root,
+                           admittance_at_free=y0, modal_inertia=jstar,
+                           sigma_estimate=-y0.real / (2.0 * jstar),
+                           options={"axial": axial, "fluid": fluid, "rotor": rotor})
