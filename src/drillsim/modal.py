@@ -145,7 +145,7 @@ def _runs(keys):
 
 
 @dataclass
-class _Line:
+class Section:
     """A uniform string section: length ℓ, mass per length m, stiffness k (m ∂v/∂t = ∂F/∂s,
     ∂F/∂t = k ∂v/∂s)."""
     length: float
@@ -176,16 +176,16 @@ def string_sections(sc_or_steady, field: str) -> list:
         length = float(np.sum(well.cell_length[i0:i1]))
         if field == "torsion":
             ip = math.pi / 32.0 * (od ** 4 - idi ** 4)
-            out.append(_Line(length, rho * ip, g * ip))
+            out.append(Section(length, rho * ip, g * ip))
         elif field == "axial":
             a = math.pi / 4.0 * (od ** 2 - idi ** 2)
-            out.append(_Line(length, rho * a, e * a))
+            out.append(Section(length, rho * a, e * a))
         else:
             raise ValueError(f"field {field!r}: 'torsion' or 'axial'")
     return out
 
 
-def _propagate(lam, sections, v0, f0):
+def propagate(lam, sections, v0, f0):
     """(v, F) at the bottom of the chain of sections, from (v0, F0) at the top; λ array-like."""
     lam = np.asarray(lam, dtype=complex)
     v = np.broadcast_to(np.asarray(v0, dtype=complex), lam.shape).copy()
@@ -196,6 +196,43 @@ def _propagate(lam, sections, v0, f0):
         z = sec.impedance
         v, f = ch * v + sh / z * f, z * sh * v + ch * f
     return v, f
+
+
+def natural_modes(sections, n_modes=3, top="fixed", bottom="free", top_mass=0.0, bottom_mass=0.0,
+                  description="") -> Modes:
+    """Undamped modes of a chain of uniform sections (v, F) between lossless end conditions.
+
+    top:    "fixed" v(0) = 0 → start (0, 1);  "free" F(0) = 0 → (1, 0);
+            "mass" a rigid mass M_t on top, M_t λ v(0) = F(0) → (1, M_t λ) (the drum);
+    bottom: "fixed" D = v_L;  "free" D = F_L;  "mass" a rigid mass M_b below the last section,
+            M_b λ v_L = −F_L → D = F_L + M_b λ v_L.
+    Roots of D(iω) (real or purely imaginary on the axis) by a fine scan and brentq.
+    """
+    travel = sum(s.length / s.speed for s in sections)
+
+    def fun(w):
+        lam = 1j * np.asarray(w, dtype=float)
+        if top == "fixed":
+            v0, f0 = 0.0, 1.0
+        elif top == "free":
+            v0, f0 = 1.0, 0.0
+        elif top == "mass":
+            v0, f0 = 1.0, top_mass * lam
+        else:
+            raise ValueError(f"top {top!r}: 'fixed', 'free' or 'mass'")
+        v, f = propagate(lam, sections, v0, f0)
+        if bottom == "fixed":
+            d = v
+        elif bottom == "free":
+            d = f
+        elif bottom == "mass":
+            d = f + bottom_mass * lam * v
+        else:
+            raise ValueError(f"bottom {bottom!r}: 'fixed', 'free' or 'mass'")
+        return _real_part_of_lossless(d)
+
+    om = _scan_real_axis(fun, (n_modes + 1) * math.pi / travel, n_modes, math.pi / travel / 200.0)
+    return Modes(1j * om, description or f"chain, top {top}, bottom {bottom}")
 
 
 # ============================================================================ root finding
@@ -274,9 +311,9 @@ def _grid_roots(det, sigma_range, omega_range, n_sigma=121, n_omega=601, normali
         if not (sigma_range[0] - 0.1 <= r.real <= sigma_range[1] + 0.1
                 and omega_range[0] <= r.imag <= omega_range[1]):
             continue
-        if abs(f(r)) > 1e-6 * np.exp(np.interp(r.imag, om, lv.min(axis=0))) and abs(f(r)) > 0:
-            # did not converge to a true zero: keep only if clearly smaller than the grid minimum
-            pass
+        fr, fn = abs(f(r)), abs(f(r + hs))
+        if not fr <= 1e-6 * fn:      # the secant did not land on a zero
+            continue
         if all(abs(r - q) > 1e-6 * max(1.0, abs(r)) for q in roots):
             roots.append(r)
     return np.array(sorted(roots, key=lambda z: z.imag))
@@ -286,7 +323,7 @@ def _grid_roots(det, sigma_range, omega_range, n_sigma=121, n_omega=601, normali
 
 
 def torsional_modes(sc_or_steady, n_modes=3, bottom="free", top="fixed", axial="string",
-                    fluid="none", rotor=True) -> Modes:
+                    fluid="lines", rotor=True) -> Modes:
     """Natural modes of the torsional string.
 
     Top "fixed" (rotary table δω(0) = 0, the paper's eq. 32) or "free". Bottom:
@@ -307,14 +344,11 @@ def torsional_modes(sc_or_steady, n_modes=3, bottom="free", top="fixed", axial="
     d_omega = math.pi / travel / 200.0
 
     def base(lam):
-        return _propagate(lam, secs, *start)
+        return propagate(lam, secs, *start)
 
     if bottom in ("free", "fixed"):
-        def fun(w):
-            v, f = base(1j * w)
-            return _real_part_of_lossless(f if bottom == "free" else v)
-        om = _scan_real_axis(fun, (n_modes + 1) * math.pi / travel, n_modes, d_omega)
-        return Modes(1j * om, f"torsion, top {top}, bottom {bottom}")
+        return natural_modes(secs, n_modes, top, bottom,
+                             description=f"torsion, top {top}, bottom {bottom}")
     if bottom != "motor":
         raise ValueError(f"bottom {bottom!r}: 'free', 'fixed' or 'motor'")
     steady = _steady(sc_or_steady)
@@ -327,7 +361,7 @@ def torsional_modes(sc_or_steady, n_modes=3, bottom="free", top="fixed", axial="
 
 
 def _torsion_motor_d(lam, steady, secs, start, axial, fluid, rotor, t=1.0):
-    v, f = _propagate(lam, secs, *start)
+    v, f = propagate(lam, secs, *start)
     y = bit_boundary_impedance(steady, lam, axial=axial, fluid=fluid, rotor=rotor)
     return f + t * y * v
 
@@ -374,14 +408,12 @@ def axial_modes(sc_or_steady, n_modes=3, top="drum", bottom="clamped") -> Modes:
     def state(lam):
         lam = np.asarray(lam, dtype=complex)
         v0, f0 = start(lam)
-        return _propagate(lam, secs, v0, f0)
+        return propagate(lam, secs, v0, f0)
 
     if bottom in ("clamped", "free"):
-        def fun(w):
-            v, f = state(1j * w)
-            return _real_part_of_lossless(v if bottom == "clamped" else f)
-        om = _scan_real_axis(fun, (n_modes + 1) * math.pi / travel, n_modes, math.pi / travel / 200.0)
-        return Modes(1j * om, f"axial, top {top}, bottom {bottom}")
+        return natural_modes(secs, n_modes, "mass" if top == "drum" else top,
+                             "fixed" if bottom == "clamped" else "free", top_mass=m_w,
+                             description=f"axial, top {top}, bottom {bottom}")
     if bottom != "bit":
         raise ValueError(f"bottom {bottom!r}: 'clamped', 'free' or 'bit'")
     kb = bottom_coefficients(_steady(sc_or_steady)).bit_axial_damping
@@ -403,17 +435,17 @@ def axial_input_impedance(steady, lam, top="drum"):
     m_w = dw["drum_inertia"] / dw["drum_radius"] ** 2
     lam = np.asarray(lam, dtype=complex)
     if top == "drum":
-        return _propagate(lam, secs, 1.0, m_w * lam)
+        return propagate(lam, secs, 1.0, m_w * lam)
     if top == "fixed":
-        return _propagate(lam, secs, 0.0, 1.0)
-    return _propagate(lam, secs, 1.0, 0.0)
+        return propagate(lam, secs, 0.0, 1.0)
+    return propagate(lam, secs, 1.0, 0.0)
 
 
 # ============================================================================ fluid
 
 
 @dataclass
-class _FluidLine:
+class FluidSection:
     length: float
     area: float
     density: float
@@ -456,13 +488,13 @@ def fluid_sections(steady, friction=True):
                 dpdv = np.array([hb_pressure_gradient_dv(float(vel[j]), float(rho[j]), tau, kk, nn,
                                                          float(dhyd[j]), alpha) for j in range(i0, i1)])
                 r = float(np.sum(dpdv / area[i0:i1] * ds) / ln)
-            secs.append(_FluidLine(ln, float(area[i0]), float(np.sum(rho[i0:i1] * ds) / ln),
+            secs.append(FluidSection(ln, float(area[i0]), float(np.sum(rho[i0:i1] * ds) / ln),
                                    float(speed[i0]), r))
         out[kind] = secs
     return out["pipe"], out["annulus"]
 
 
-def _propagate_fluid(lam, sections, p0, q0):
+def propagate_fluid(lam, sections, p0, q0):
     lam = np.asarray(lam, dtype=complex)
     p = np.broadcast_to(np.asarray(p0, dtype=complex), lam.shape).copy()
     q = np.broadcast_to(np.asarray(q0, dtype=complex), lam.shape).copy()
@@ -483,8 +515,8 @@ def fluid_bottom_states(steady, lam, friction=True):
     """(p_iL, Q_iL) of the pipe from its top (p, Q) = (1, 0) (the pump fixes Q) and
     (p_oL, Q_oL) of the annulus from its top (0, 1) (the wellhead fixes p), Q_o downward."""
     pipe, ann = fluid_sections(steady, friction)
-    pi, qi = _propagate_fluid(lam, pipe, 1.0, 0.0)
-    po, qo = _propagate_fluid(lam, ann, 0.0, 1.0)
+    pi, qi = propagate_fluid(lam, pipe, 1.0, 0.0)
+    po, qo = propagate_fluid(lam, ann, 0.0, 1.0)
     return pi, qi, po, qo
 
 
@@ -673,7 +705,7 @@ def _axial_pair(steady, lam, axial):
     raise ValueError(f"axial {axial!r}: 'string', 'invariant', 'rop' or 'wob'")
 
 
-def bit_boundary_impedance(steady, omega_complex, axial="invariant", fluid="none", rotor=True,
+def bit_boundary_impedance(steady, omega_complex, axial="string", fluid="lines", rotor=True,
                            friction=True):
     """Y(λ) with δB(L) = −δB_m = −Y(λ) δω_s: the torque–speed relation the string's bottom sees
     (λ = omega_complex, perturbations ∝ e^{λt}). Re Y(iω) > 0 is damping added by the boundary;
@@ -715,7 +747,7 @@ def bit_boundary_impedance(steady, omega_complex, axial="invariant", fluid="none
     return y if np.ndim(omega_complex) else complex(y)
 
 
-def bottom_linear_system(steady, lam, axial="invariant", fluid="none", rotor=True, friction=True):
+def bottom_linear_system(steady, lam, axial="string", fluid="lines", rotor=True, friction=True):
     """The linearised bottom as a matrix: unknowns x = (a_ax, c_p, c_a, δΩ, δB_m, δB_c, δh, δQ)
     (a_ax, c_p, c_a the amplitudes of the axial, pipe and annulus states at the bit), equations
 
@@ -786,7 +818,7 @@ def coupled_determinant(steady, lam, axial="string", fluid="lines", rotor=True, 
     lam_arr = np.atleast_1d(np.asarray(lam, dtype=complex))
     secs = string_sections(steady, "torsion")
     start = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
-    w_l, b_l = _propagate(lam_arr, secs, *start)
+    w_l, b_l = propagate(lam_arr, secs, *start)
     A, b = bottom_linear_system(steady, lam_arr, axial, fluid, rotor, friction)
     n = lam_arr.size
     M = np.zeros((n, 9, 9), dtype=complex)
@@ -861,7 +893,7 @@ def modal_inertia(sc_or_steady, omega0, top="fixed", n_per_section=4000):
     return total / abs(v) ** 2
 
 
-def torsional_stability(steady, axial="invariant", fluid="none", rotor=True, friction=True,
+def torsional_stability(steady, axial="string", fluid="lines", rotor=True, friction=True,
                         top="fixed") -> StabilityResult:
     """Complex eigenfrequency of the first torsional mode: string with δω(0) = 0 at the rotary
     table and δB(L) = −Y(λ) δω(L) at the motor (bit_boundary_impedance), i.e. the root of

@@ -117,6 +117,7 @@ class Unit:
         self.initialised = False
         self.terminated = False
         self._configure()
+        self._ensure_started()
 
     # -- variables
     @classmethod
@@ -136,6 +137,7 @@ class Unit:
             if name in self.parameters:
                 return self.parameters[name]
             return self._scenario_value(name)
+        self._ensure_started()
         return self.values[name]
 
     def set(self, name, value):
@@ -155,12 +157,19 @@ class Unit:
         if v.causality == "parameter":
             if self.initialised:
                 raise UnitError(f"{name} = {value!r}: parameters are fixed after initialisation")
+            old = (dict(self.parameters), dict(self.overrides))
             if name in ("scenario", "follow_scenario_schedules"):
                 self.parameters[name] = value
             else:
                 self.overrides[name] = value
-            self._configure()
+            try:
+                self._configure()
+            except UnitError:
+                self.parameters, self.overrides = old
+                self._configure()
+                raise
         else:
+            self._ensure_started()
             self.values[name] = value
 
     def _scenario_value(self, dotted):
@@ -170,22 +179,31 @@ class Unit:
         return node
 
     def _configure(self):
-        """Scenario + overrides → steady state → start values. Called on every parameter change
-        before initialisation, so that the start values always match the parameters."""
+        """Scenario + overrides, validated now (cheap); the steady state and the start values
+        follow on first use, so that setting many parameters costs one steady state."""
         overrides = [f"{k.replace('[', '.').replace(']', '')}={v!r}" for k, v in self.overrides.items()]
         try:
             self.scenario = load_scenario(self.parameters["scenario"], overrides=overrides)
         except ScenarioError as err:
             raise UnitError("; ".join(err.problems or [str(err)])) from None
-        self.steady = _steady_cached(self.scenario)
-        self.dt = self.steady.model.dt
-        self._start()
+        except (KeyError, IndexError) as err:
+            raise UnitError(f"parameter refers to a missing scenario entry: {err}") from None
+        self._started = False
+
+    def _ensure_started(self):
+        if not self._started:
+            self.steady = _steady_cached(self.scenario)
+            self.dt = self.steady.model.dt
+            self.values = {}
+            self._start()
+            self._started = True
 
     def _start(self):
         raise NotImplementedError
 
     # -- lifecycle
     def initialise(self):
+        self._ensure_started()
         self.initialised = True
 
     def check_step(self, t, h):

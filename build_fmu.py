@@ -1,0 +1,151 @@
+"""Build the project's FMI 2.0 co-simulation FMUs into models/.
+
+    python build_fmu.py                 # all five
+    python build_fmu.py --only Bit Pdm  # some
+    python build_fmu.py --out DIR
+
+Each FMU packs the shared solver (src/drillsim) with its thin slave from fmu_src/, then its
+modelDescription.xml is completed: UnitDefinitions (SI base-unit exponents, display units rpm,
+m/h, kN, kN·m, bar, L/s), unit / displayUnit / min / max on every Real, InitialUnknowns, and the
+DefaultExperiment (0 … 60 s at the solver's natural step). `fmpy validate` is clean on each.
+"""
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.dom import minidom
+from xml.etree import ElementTree as ET
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "src"))
+sys.path.insert(0, str(HERE / "fmu_src"))
+
+FMU_NAMES = ("StringHydraulics", "Pdm", "Bit", "Drawworks", "DrillingSystem")
+
+# unit name → (base-unit exponents, display units {name: factor})
+UNITS = {
+    "1": ({}, {}),
+    "s": ({"s": 1}, {}),
+    "m": ({"m": 1}, {"mm": 1e3}),
+    "m2": ({"m": 2}, {}),
+    "m/s": ({"m": 1, "s": -1}, {"m/h": 3600.0}),
+    "m3/s": ({"m": 3, "s": -1}, {"L/s": 1e3}),
+    "kg/s": ({"kg": 1, "s": -1}, {}),
+    "kg/m3": ({"kg": 1, "m": -3}, {}),
+    "kg.m2": ({"kg": 1, "m": 2}, {}),
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, {"bar": 1e-5, "MPa": 1e-6}),
+    "Pa.s^n": ({"kg": 1, "m": -1, "s": -1}, {}),  # exponent of s is the flow index n; SI for n = 1
+    "Pa.s/m3": ({"kg": 1, "m": -4, "s": -1}, {}),
+    "N": ({"kg": 1, "m": 1, "s": -2}, {"kN": 1e-3}),
+    "N.s/m": ({"kg": 1, "s": -1}, {}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {"kN.m": 1e-3}),
+    "N.m.s": ({"kg": 1, "m": 2, "s": -1}, {}),
+    "rad/s": ({"rad": 1, "s": -1}, {"rpm": 30.0 / math.pi}),
+    "m2/s2": ({"m": 2, "s": -2}, {}),
+    "m2/(kg.s)": ({"kg": -1, "m": 2, "s": -1}, {}),
+    "1/(m.s)": ({"m": -1, "s": -1}, {}),
+}
+DISPLAY = {"rad/s": "rpm", "m/s": "m/h", "N": "kN", "N.m": "kN.m", "Pa": "bar"}
+
+
+def complete_model_description(xml_bytes, unit_class):
+    """Add units, bounds and InitialUnknowns to pythonfmu's modelDescription.xml."""
+    root = ET.fromstring(xml_bytes)
+    table = {v.name: v for v in unit_class.variables()}
+    used = set()
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    for sv in svs:
+        v = table[sv.get("name")]
+        real = sv.find("Real")
+        if real is None:
+            continue
+        real.set("unit", v.unit or "1")
+        used.add(v.unit or "1")
+        if v.unit in DISPLAY:
+            real.set("displayUnit", DISPLAY[v.unit])
+        if v.minimum is not None:
+            real.set("min", repr(float(v.minimum)))
+        if v.maximum is not None:
+            real.set("max", repr(float(v.maximum)))
+    # UnitDefinitions go right after the co-simulation / log-category header elements
+    unit_defs = ET.Element("UnitDefinitions")
+    for name in sorted(used):
+        base, displays = UNITS[name]
+        u = ET.SubElement(unit_defs, "Unit", {"name": name})
+        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in base.items()})
+        for dname, factor in displays.items():
+            ET.SubElement(u, "DisplayUnit", {"name": dname, "factor": repr(factor)})
+    children = list(root)
+    idx = next(i for i, c in enumerate(children) if c.tag not in ("CoSimulation", "ModelExchange"))
+    root.insert(idx, unit_defs)
+    # ModelStructure: outputs and initial unknowns (every output is computed at initialisation)
+    structure = root.find("ModelStructure")
+    outputs = [i + 1 for i, sv in enumerate(svs) if sv.get("causality") == "output"]
+    for child in list(structure):
+        structure.remove(child)
+    out_node = ET.SubElement(structure, "Outputs")
+    init_node = ET.SubElement(structure, "InitialUnknowns")
+    for i in outputs:
+        ET.SubElement(out_node, "Unknown", {"index": str(i)})
+        ET.SubElement(init_node, "Unknown", {"index": str(i)})
+    if not outputs:
+        structure.remove(out_node)
+        structure.remove(init_node)
+    for el in root.iter():  # drop pythonfmu's whitespace so the pretty-printer starts clean
+        if el.text is not None and not el.text.strip():
+            el.text = None
+        if el.tail is not None and not el.tail.strip():
+            el.tail = None
+    text = ET.tostring(root, encoding="UTF-8")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+
+
+def _rewrite_model_description(fmu_path, unit_class):
+    with zipfile.ZipFile(fmu_path) as z:
+        entries = {n: z.read(n) for n in z.namelist()}
+    entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], unit_class)
+    tmp = fmu_path.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    os.replace(tmp, fmu_path)
+
+
+def build(name, out_dir):
+    """Build one FMU; returns its path."""
+    from pythonfmu import FmuBuilder
+
+    from drillsim.cosim.units import UNITS as UNIT_CLASSES
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="drillsim_fmu_") as tmp:
+        # a clean copy of the package: no caches, no build leftovers
+        pkg = Path(tmp) / "drillsim"
+        shutil.copytree(HERE / "src" / "drillsim", pkg,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
+        path = FmuBuilder.build_FMU(HERE / "fmu_src" / f"{name}.py", dest=out_dir,
+                                    project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py", pkg],
+                                    canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+                                    canHandleVariableCommunicationStepSize=True)
+    _rewrite_model_description(Path(path), UNIT_CLASSES[name])
+    return Path(path)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", choices=FMU_NAMES, help="build only these FMUs")
+    parser.add_argument("--out", default=str(HERE / "models"), help="output folder (default models/)")
+    args = parser.parse_args(argv)
+    for name in args.only or FMU_NAMES:
+        path = build(name, args.out)
+        print(f"built {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,117 @@
+"""What every FMU slave of the project is made of: `unit_slave(UnitClass)` turns an FMU script's
+`class Name(Fmi2Slave)` into a slave over a unit. It registers the unit's variables from its
+table, forwards get/set/do_step to the unit, logs refused values with fmi2Error status naming the
+variable and value, and saves the full solver state for get/set/serialize FMU state. The FMU
+scripts in fmu_src/ only name their unit."""
+
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from drillsim.cosim.units import UnitError
+
+_KINDS = {"real": Real, "bool": Boolean, "string": String}
+
+
+LOG_CATEGORIES = {
+    "logStatusWarning": "Messages with fmi2Warning status.",
+    "logStatusDiscard": "Messages with fmi2Discard status.",
+    "logStatusError": "Messages with fmi2Error status: refused values and steps.",
+    "logStatusFatal": "Messages with fmi2Fatal status.",
+    "logAll": "All messages.",
+}
+
+
+class _SlaveMethods:
+    """The methods every FMU class receives from unit_slave (a plain holder, never a base:
+    pythonfmu's binary finds the slave class only as `class Name(Fmi2Slave):` in the script
+    and mishandles references to classes derived further)."""
+
+    def __init__(self, **kwargs):
+        Fmi2Slave.__init__(self, **kwargs)
+        self.unit = self.unit_class()
+        self._refused = {}
+        self.description = self.unit_class.DESCRIPTION
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=self.unit.dt)
+        for v in self.unit_class.variables():
+            self.register_variable(self._fmi_variable(v), nested=False)
+
+    def _fmi_variable(self, v):
+        kind = _KINDS[v.kind]
+        getter = (lambda name=v.name: self.unit.get(name))
+        setter = (lambda value, name=v.name: self._set(name, value))
+        if v.causality == "parameter":
+            return kind(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                        initial=Fmi2Initial.exact, description=v.description, getter=getter, setter=setter)
+        if v.causality == "input":
+            variability = Fmi2Variability.continuous if v.kind == "real" else Fmi2Variability.discrete
+            return kind(v.name, causality=Fmi2Causality.input, variability=variability,
+                        description=v.description, getter=getter, setter=setter)
+        return kind(v.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                    initial=Fmi2Initial.calculated, description=v.description, getter=getter)
+
+    def _refuse(self, err):
+        self.log(f"{self.instance_name}: {err}", Fmi2Status.error, "logStatusError")
+
+    def _set(self, name, value):
+        # pythonfmu reports any Python exception as fmi2Fatal and tears the instance down, so a
+        # refused value is logged with fmi2Error status, the old value kept, and every doStep
+        # is discarded until the variable gets a valid value.
+        try:
+            self.unit.set(name, value)
+        except UnitError as err:
+            self._refused[name] = str(err)
+            self._refuse(err)
+        else:
+            self._refused.pop(name, None)
+
+    def exit_initialization_mode(self):
+        try:
+            self.unit.initialise()
+        except UnitError as err:
+            self._refused["initialisation"] = str(err)
+            self._refuse(err)
+
+    def do_step(self, current_time, step_size):
+        if self._refused:
+            self._refuse("step refused while these values stand refused: " + "; ".join(self._refused.values()))
+            return False
+        try:
+            self.unit.step(current_time, step_size)
+        except UnitError as err:
+            self._refuse(err)
+            return False
+        except Exception as err:  # a solver failure must not take the host process down
+            self._refuse(f"step at t = {current_time!r} s failed: {type(err).__name__}: {err}")
+            return False
+        return True
+
+    def terminate(self):
+        self.unit.terminate()
+
+    def _get_fmu_state(self):
+        return {"parameters": dict(self.unit.parameters), "overrides": dict(self.unit.overrides),
+                "initialised": self.unit.initialised, "unit": self.unit.get_state()}
+
+    def _set_fmu_state(self, state):
+        if state["parameters"] != self.unit.parameters or state["overrides"] != self.unit.overrides:
+            self.unit.parameters = dict(state["parameters"])
+            self.unit.overrides = dict(state["overrides"])
+            self.unit._configure()
+        self.unit.initialised = bool(state["initialised"])
+        self.unit.set_state(state["unit"])
+
+
+def unit_slave(unit):
+    """Class decorator: make `class Name(Fmi2Slave)` in an FMU script a slave over `unit`."""
+    def decorate(cls):
+        cls.unit_class = unit
+        cls.author = "drillsim"
+        cls.license = "MIT"
+        cls.version = "0.1.0"
+        cls.log_categories = dict(LOG_CATEGORIES)
+        for name, fn in vars(_SlaveMethods).items():
+            if callable(fn) and not name.startswith("__") or name == "__init__":
+                setattr(cls, name, fn)
+        cls.__abstractmethods__ = frozenset()
+        return cls
+    return decorate

@@ -1,0 +1,273 @@
+"""The FMUs: build, validate, simulate with fmpy (API and command line), agree with the shared
+solver, roll back and serialise state, refuse bad input without taking the process down."""
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+
+from fmpy import read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from drillsim.cosim.units import UNITS  # noqa: E402
+from drillsim.monolithic import Simulation  # noqa: E402
+from drillsim.scenario import load_scenario  # noqa: E402
+from drillsim.solver import layout as L  # noqa: E402
+from drillsim.solver.boundary import bit_on_bottom, bit_response, drum_step  # noqa: E402
+from drillsim.solver.stepper import MODE_STRING  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import build_fmu  # noqa: E402
+
+FMPY_CLI = str(Path(sys.executable).parent / "fmpy")
+
+
+@pytest.fixture(scope="session")
+def models(tmp_path_factory):
+    out = tmp_path_factory.mktemp("models")
+    return {name: build_fmu.build(name, out) for name in build_fmu.FMU_NAMES}
+
+
+@pytest.mark.parametrize("name", build_fmu.FMU_NAMES)
+def test_fmu_validates(models, name):
+    problems = validate_fmu(str(models[name]))
+    assert problems == [], problems
+
+
+@pytest.mark.parametrize("name", build_fmu.FMU_NAMES)
+def test_model_description_is_complete(models, name):
+    md = read_model_description(str(models[name]))
+    assert md.coSimulation.modelIdentifier == name
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    de = md.defaultExperiment
+    assert float(de.startTime) == 0.0 and float(de.stopTime) == 60.0
+    assert abs(float(de.stepSize) - 1.0 / 600.0) < 1e-12
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if v.type == "Real":
+            assert v.unit, f"{v.name} has no unit"
+            assert v.unit in units
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert len(md.outputs) == len(outputs) and len(md.initialUnknowns) == len(outputs)
+    assert {v.name for v in md.modelVariables} >= {"scenario", "bit.wob_initial", "mud.sound_speed"}
+
+
+def _cli_simulate(path, tmp_path, *extra):
+    out = tmp_path / f"{Path(path).stem}.csv"
+    proc = subprocess.run([FMPY_CLI, "simulate", str(path), "--output-file", str(out), *extra],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return np.genfromtxt(out, delimiter=",", names=True)
+
+
+@pytest.mark.parametrize("name", ["StringHydraulics", "DrillingSystem"])
+def test_cli_simulate_holds_steady_state(models, tmp_path, name):
+    """`fmpy simulate` with defaults (the paper's case, no input set) for 2 s: every output
+    stays at its steady value within 1e-6 relative."""
+    data = _cli_simulate(models[name], tmp_path, "--stop-time", "2")
+    assert abs(data["time"][-1] - 2.0) < 1e-9
+    for col in data.dtype.names[1:]:
+        x = data[col]
+        if col == "bit_depth":  # steady drilling: the bit advances at the steady ROP
+            x = x - data["rop"][0] * data["time"]
+        scale = max(abs(x[0]), 1e-12)
+        assert np.max(np.abs(x - x[0])) <= 1e-6 * scale, col
+
+
+def test_drilling_system_fmu_matches_monolithic_run(models):
+    """DrillingSystem.fmu on fig9 (through the hardening at 1 s) equals the monolithic run of
+    `drillsim run fig9` to 1e-9 relative on every shared output."""
+    sim = Simulation(load_scenario("fig9"))
+    rows = sim.advance(int(round(3.0 / sim.dt)))
+    result = simulate_fmu(str(models["DrillingSystem"]), start_values={"scenario": "fig9"},
+                          stop_time=3.0, output_interval=sim.dt * sim.model.out_every)
+    pairs = {"rop": L.D_ROP, "srp": L.D_SRP, "hook_load": L.D_HOOK, "wob": L.D_WOB,
+             "bit_speed": L.D_BIT_SPEED, "stator_speed": L.D_STATOR, "tob": L.D_TOB,
+             "motor_flow_rel": L.D_QREL, "pdm_pressure_drop": L.D_PDM_DP,
+             "standpipe_pressure": L.D_SPP, "bottomhole_pressure": L.D_BHP,
+             "surface_torque": L.D_SURF_TORQUE}
+    times = rows[:, 0]
+    fmu_t = result["time"]
+    for name, d in pairs.items():
+        expected = rows[:, 1 + d]
+        idx = [int(np.argmin(np.abs(fmu_t - t))) for t in times]
+        got = result[name][idx]
+        scale = np.max(np.abs(expected))
+        assert np.max(np.abs(got - expected)) <= 1e-9 * scale, name
+    assert np.ptp(rows[:, 1 + L.D_ROP]) > 1e-3  # the disturbance is in the compared span
+
+
+def _write_inputs(path, times, columns):
+    names = ["time", *columns]
+    with open(path, "w") as f:
+        f.write(",".join(f'"{n}"' for n in names) + "\n")
+        for i, t in enumerate(times):
+            f.write(",".join(repr(float(x)) for x in [t, *(columns[c][i] for c in columns)]) + "\n")
+
+
+def test_drawworks_fmu_equals_shared_drum_law(models, tmp_path):
+    unit = UNITS["Drawworks"]()
+    dt = unit.dt
+    n = 60
+    t = np.arange(n + 1) * dt
+    c0 = unit.get("top_axial_invariant")
+    z = unit.get("top_axial_impedance")
+    inv = c0 + 2e4 * np.sin(2 * np.pi * t / 0.05)
+    inputs = tmp_path / "drawworks_in.csv"
+    _write_inputs(inputs, t, {"top_axial_invariant": inv, "top_axial_impedance": np.full_like(t, z)})
+    data = _cli_simulate(models["Drawworks"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
+    params = unit.steady.model.params
+    u, brake = unit.get("surface_velocity"), unit.get("brake_torque")
+    base = unit.get("brake_torque")
+    ctx = np.zeros(L.N_CONTEXT)
+    for k in range(n):
+        ctx[L.K_CA], ctx[L.K_ZA] = inv[k], z
+        u, brake = drum_step(ctx, u, brake, base, dt, params)
+        row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
+        assert abs(data["surface_velocity"][row] - u) <= 1e-12 * max(abs(u), 1e-3)
+        assert abs(data["hook_load"][row] - (inv[k] - z * u)) <= 1e-9 * abs(inv[k])
+
+
+def test_bit_fmu_equals_shared_bit_law(models, tmp_path):
+    unit = UNITS["Bit"]()
+    dt = unit.dt
+    n = 60
+    t = np.arange(n + 1) * dt
+    ca = unit.get("axial_invariant") * (1.0 + 0.05 * np.sin(2 * np.pi * t / 0.04))
+    omega = unit.get("bit_speed") * (1.0 + 0.1 * np.cos(2 * np.pi * t / 0.03))
+    za = unit.get("axial_impedance")
+    inputs = tmp_path / "bit_in.csv"
+    _write_inputs(inputs, t, {"axial_invariant": ca, "axial_impedance": np.full_like(t, za), "bit_speed": omega})
+    data = _cli_simulate(models["Bit"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
+    params = unit.steady.model.params
+    e = unit.steady.point["intrinsic_energy_Pa"]
+    depth = hole = unit.get("bit_depth")
+    ctx = np.zeros(L.N_CONTEXT)
+    for k in range(n):
+        ctx[L.K_CA], ctx[L.K_ZA] = ca[k], za
+        on = bit_on_bottom(ctx, depth, hole, dt)
+        h, u, wob, tob, _s = bit_response(omega[k], False, on, ctx, e, params)
+        depth += dt * u
+        hole = max(hole, depth)
+        row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
+        assert abs(data["wob"][row] - wob) <= 1e-9 * abs(wob)
+        assert abs(data["tob"][row] - tob) <= 1e-9 * abs(tob)
+        assert abs(data["bit_depth"][row] - depth) <= 1e-12 * depth
+
+
+def test_pdm_fmu_equals_its_unit(models, tmp_path):
+    """The Pdm FMU through fmpy's command line and the same unit called in-process (which calls
+    rotor_solve and fluid_at_bit) give identical outputs for the same input history."""
+    unit = UNITS["Pdm"]()
+    unit.initialise()
+    dt = unit.dt
+    n = 60
+    t = np.arange(n + 1) * dt
+    ct = unit.get("torsional_invariant") + 300.0 * np.sin(2 * np.pi * t / 0.05)
+    inputs = tmp_path / "pdm_in.csv"
+    _write_inputs(inputs, t, {"torsional_invariant": ct})
+    data = _cli_simulate(models["Pdm"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
+    for k in range(n):
+        unit.set("torsional_invariant", ct[k])
+        unit.step(t[k], dt)
+        row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
+        for name in ("bit_speed", "motor_torque", "stator_speed", "motor_mass_flow"):
+            assert abs(data[name][row] - unit.get(name)) <= 1e-12 * abs(unit.get(name)), name
+    assert np.ptp(data["bit_speed"]) > 0.1
+
+
+def test_string_fmu_equals_string_stepper(models, tmp_path):
+    """StringHydraulics through fmpy with a bit-velocity history equals the shared stepper in
+    string mode driven the same way."""
+    sim = Simulation(load_scenario("paper"))
+    sim.mode = MODE_STRING
+    dt = sim.dt
+    n = 60
+    t = np.arange(n + 1) * dt
+    p = sim.steady.point
+    ub = p["rop_m_per_s"] * (1.0 + 0.5 * np.sin(2 * np.pi * t / 0.05))
+    inputs = tmp_path / "string_in.csv"
+    _write_inputs(inputs, t, {"bit_velocity": ub})
+    data = _cli_simulate(models["StringHydraulics"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
+    ws = sim.ws
+    ws.bvel[:] = [p["rop_m_per_s"], p["mass_flow_kg_s"], 0.0, p["stator_speed_rad_s"]]
+    for k in range(n):
+        ws.bvel[L.BV_BOTTOM_U] = ub[k]
+        sim.advance(1, out_every=1)
+        row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
+        assert abs(data["hook_load"][row] - ws.diag[L.D_HOOK]) <= 1e-9 * abs(ws.diag[L.D_HOOK])
+    assert np.ptp(data["axial_invariant"]) > 10.0
+
+
+def _instance(path, name="inst"):
+    """An initialised instance; fmpy's default logger prints the FMU's messages to stdout."""
+    md = read_model_description(str(path))
+    unzip = fmpy.extract(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=name)
+    fmu.instantiate(loggingOn=True)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    return fmu, vr, unzip, md
+
+
+@pytest.mark.parametrize("name", ["DrillingSystem", "StringHydraulics", "Bit", "Pdm", "Drawworks"])
+def test_state_roll_back_and_serialise(models, name):
+    fmu, vr, unzip, md = _instance(models[name])
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    dt = float(md.defaultExperiment.stepSize)
+    try:
+        if name == "DrillingSystem":  # leave the steady state so that the steps differ
+            fmu.setReal([vr["intrinsic_energy"]], [150e6])
+            fmu.setReal([vr["pump_rate"]], [0.026])
+        fmu.doStep(0.0, dt)
+        state = fmu.getFMUstate()
+        fmu.doStep(dt, dt)
+        first = fmu.getReal(outs)
+        fmu.setFMUstate(state)
+        fmu.doStep(dt, dt)
+        again = fmu.getReal(outs)
+        assert first == again
+        blob = fmu.serializeFMUstate(state)
+        restored = fmu.deSerializeFMUstate(blob)
+        fmu.setFMUstate(restored)
+        fmu.doStep(dt, dt)
+        assert fmu.getReal(outs) == first
+        fmu.freeFMUstate(state)
+        fmu.freeFMUstate(restored)
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
+def test_nan_input_is_refused_and_the_process_survives(models, capfd):
+    fmu, vr, unzip, md = _instance(models["Bit"], name="bit_nan")
+    dt = float(md.defaultExperiment.stepSize)
+    try:
+        fmu.setReal([vr["bit_speed"]], [math.nan])
+        with pytest.raises(FMICallException) as err:
+            fmu.doStep(0.0, dt)
+        assert err.value.status in (2, 3)  # fmi2Discard / fmi2Error
+        logged = capfd.readouterr().out
+        assert "bit_speed = nan" in logged
+        fmu.setReal([vr["bit_speed"]], [27.0])
+        fmu.doStep(0.0, dt)  # a valid value clears the refusal
+        with pytest.raises(FMICallException):
+            fmu.doStep(dt, 0.5 * dt)  # not a whole multiple of the solver step
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
