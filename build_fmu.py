@@ -137,11 +137,34 @@ def build(name, out_dir):
     return Path(path)
 
 
+def variable_tables():
+    """Markdown tables of every FMU's variables, from the same tables the FMUs are built from."""
+    from drillsim.cosim.units import SCENARIO_PARAMETERS, UNITS as UNIT_CLASSES
+
+    def table(variables):
+        rows = ["| name | causality | unit | display | description |", "|---|---|---|---|---|"]
+        for v in variables:
+            unit = v.unit or ("—" if v.kind != "real" else "1")
+            rows.append(f"| `{v.name}` | {v.causality} | {unit} | {DISPLAY.get(v.unit, '')} | {v.description} |")
+        return "\n".join(rows)
+
+    parts = ["### Parameters of every FMU\n", table(SCENARIO_PARAMETERS), ""]
+    for name in FMU_NAMES:
+        cls = UNIT_CLASSES[name]
+        parts += [f"### {name}\n", cls.DESCRIPTION + "\n", table(cls.VARIABLES), ""]
+    return "\n".join(parts)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", choices=FMU_NAMES, help="build only these FMUs")
     parser.add_argument("--out", default=str(HERE / "models"), help="output folder (default models/)")
+    parser.add_argument("--print-variables", action="store_true",
+                        help="print the variable tables (Markdown) for docs/fmus.md and exit")
     args = parser.parse_args(argv)
+    if args.print_variables:
+        print(variable_tables())
+        return
     for name in args.only or FMU_NAMES:
         path = build(name, args.out)
         print(f"built {path}")

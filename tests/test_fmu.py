@@ -271,3 +271,42 @@ def test_nan_input_is_refused_and_the_process_survives(models, capfd):
     finally:
         fmu.freeInstance()
         shutil.rmtree(unzip, ignore_errors=True)
+
+
+def test_fmu_runs_in_a_non_python_host(models, tmp_path):
+    """A 40-line C host (tests/c_host/host.c) with the exports `drillsim fmu-env` prints loads
+    Bit.fmu's binary, runs 10 steps and reads the WOB back."""
+    import os
+    import zipfile
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    host = tmp_path / "host"
+    subprocess.run([cc, "-O1", f"-I{headers}", str(ROOT / "tests" / "c_host" / "host.c"), "-o", str(host), "-ldl"],
+                   check=True)
+    unzip = tmp_path / "bit"
+    with zipfile.ZipFile(models["Bit"]) as z:
+        z.extractall(unzip)
+    md = read_model_description(str(models["Bit"]))
+    vr = next(v.valueReference for v in md.modelVariables if v.name == "wob")
+    exports = subprocess.run([str(Path(sys.executable).parent / "drillsim"), "fmu-env"],
+                             capture_output=True, text=True, check=True).stdout
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "LD_PRELOAD")}
+    script = f'{exports}\nexec "{host}" "{unzip}/binaries/linux64/Bit.so" "{md.guid}" "file://{unzip}/resources" ' \
+             f'{md.defaultExperiment.stepSize} 10 {vr}\n'
+    proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, env=env, timeout=300)
+    print(proc.stdout, proc.stderr, f"exit status {proc.returncode}")
+    lines = proc.stdout.splitlines()
+    value = float(next(line for line in lines if line.startswith("value ")).split()[1])
+    assert abs(value - 37000.0) < 1e-6 * 37000.0
+    assert "freed" in lines and "unloaded" in lines
+
+
+def test_docs_list_every_variable():
+    text = (ROOT / "docs" / "fmus.md").read_text()
+    for name, cls in UNITS.items():
+        assert f"### {name}" in text
+        for v in cls.variables():
+            assert f"`{v.name}`" in text, f"{name}.{v.name} missing from docs/fmus.md"

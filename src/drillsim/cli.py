@@ -147,5 +147,30 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
                f"{summary['cells']} cells in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
 
+@main.command("fmu-env")
+def fmu_env():
+    """Print the shell exports a non-Python FMI host needs to run drillsim FMUs."""
+    import site
+    import sysconfig
+
+    import drillsim
+
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    lib = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    libpython = os.path.join(libdir, lib)
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not os.path.exists(libpython):
+        _fail(f"this Python ({sys.executable}) has no shared libpython ({libpython or 'none'}): "
+              "pythonfmu FMUs need one in a non-Python host; use a Python built with --enable-shared")
+    paths = [p for p in site.getsitepackages() + [site.getusersitepackages()] if os.path.isdir(p)]
+    package_root = os.path.dirname(os.path.dirname(os.path.abspath(drillsim.__file__)))
+    if package_root not in paths:
+        paths.append(package_root)  # an editable install is found through a .pth file PYTHONPATH skips
+    click.echo(f"# drillsim FMUs in a non-Python FMI host, with the Python of {sys.executable}")
+    click.echo(f'export LD_PRELOAD="{libpython}${{LD_PRELOAD:+:$LD_PRELOAD}}"')
+    click.echo(f'export PYTHONHOME="{sys.base_prefix}"')
+    click.echo(f'export PYTHONPATH="{os.pathsep.join(paths)}${{PYTHONPATH:+:$PYTHONPATH}}"')
+    click.echo(f'export NUMBA_CACHE_DIR="{os.environ["NUMBA_CACHE_DIR"]}"')
+
+
 if __name__ == "__main__":
     main()

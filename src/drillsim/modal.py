@@ -526,8 +526,11 @@ def fluid_impedance(steady, lam, model="lines", friction=True):
 
     "lines":    Z_f = R_b + Z_pipe + Z_ann, Z_pipe = −p_iL/Q_iL (pump end closed),
                 Z_ann = −p_oL/Q_oL (wellhead open), transmission lines above;
-    "lumped":   the low-frequency expansion Z_pipe ≈ 1/(λC_p) + (R_p + λI_p)/3,
-                Z_ann ≈ R_a + λI_a (C = Σ Aℓ/(ρc²), I = Σ ρℓ/A, R = Σ rℓ);
+    "lumped":   the first two terms of the low-frequency expansion,
+                Z_pipe ≈ 1/(λC_p) + ∫ (r + λρ/A) (C(s)/C_p)² ds,  Z_ann ≈ Σ (r + λρ/A) ℓ,
+                C(s) = ∫_0^s A/(ρc²) the pipe's compliance above s, C_p = C(L) (at low
+                frequency the flow through s is the compression flow of the mud above it:
+                for a uniform pipe 1/(λC) + (rL + λρL/A)/3);
     "pressure": Z_f = R_b, the pipe and annulus as stiff reservoirs (fixed pressures);
     "none":     Z_f = ∞ (δQ = 0), the exact λ → 0 limit: the pump fixes the flow.
     """
@@ -543,11 +546,15 @@ def fluid_impedance(steady, lam, model="lines", friction=True):
     if model == "lumped":
         pipe, ann = fluid_sections(steady, friction)
         c_p = sum(s.area * s.length / (s.density * s.speed ** 2) for s in pipe)
-        i_p = sum(s.density * s.length / s.area for s in pipe)
-        r_p = sum(s.resistance * s.length for s in pipe)
-        i_a = sum(s.density * s.length / s.area for s in ann)
-        r_a = sum(s.resistance * s.length for s in ann)
-        return rb + 1.0 / (lam * c_p) + (r_p + lam * i_p) / 3.0 + r_a + lam * i_a
+        z_p = 1.0 / (lam * c_p)
+        c_above = 0.0
+        for s in pipe:
+            dc = s.area * s.length / (s.density * s.speed ** 2)
+            weight = ((c_above + dc) ** 3 - c_above ** 3) / (3.0 * dc * c_p ** 2) * s.length
+            z_p = z_p + (s.resistance + lam * s.density / s.area) * weight
+            c_above += dc
+        z_a = sum((s.resistance + lam * s.density / s.area) * s.length for s in ann)
+        return rb + z_p + z_a
     raise ValueError(f"fluid model {model!r}")
 
 
