@@ -200,7 +200,10 @@ def test_string_fmu_equals_string_stepper(models, tmp_path):
     _write_inputs(inputs, t, {"bit_velocity": ub})
     data = _cli_simulate(models["StringHydraulics"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
     ws = sim.ws
-    ws.bvel[:] = [p["rop_m_per_s"], p["mass_flow_kg_s"], 0.0, p["stator_speed_rad_s"]]
+    ws.bvel[:] = 0.0
+    ws.bvel[L.BV_TOP_U] = p["rop_m_per_s"]
+    ws.bvel[L.BV_BOTTOM_W] = p["mass_flow_kg_s"]
+    ws.bvel[L.BV_BOTTOM_OMEGA] = p["stator_speed_rad_s"]
     for k in range(n):
         ws.bvel[L.BV_BOTTOM_U] = ub[k]
         sim.advance(1, out_every=1)

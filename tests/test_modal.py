@@ -240,7 +240,7 @@ def _laws(steady):
 
     def motor_torque_at_stator(ws, bit_torque):
         om0 = p["bit_speed_rad_s"]
-        om = optimize.brentq(lambda om: motor(om - ws) - bit_torque(om), om0 - 3.0, om0 + 3.0,
+        om = optimize.brentq(lambda om: motor(om - ws) - bit_torque(om), om0 - 0.3, om0 + 0.3,
                              xtol=1e-15, rtol=1e-15)
         return motor(om - ws), om
 
@@ -282,7 +282,7 @@ def test_quasi_static_boundary_damping_against_finite_differences(paper, points,
     st = paper if wob == 37e3 else points["52 kN, e 120 MPa"]
     co, motor, bt_inv, bt_rop, at_stator, *_ = _laws(st)
     ws = co.stator_speed
-    d = 1e-3
+    d = 1e-5  # small: at 52 kN with the ROP held the map is near its fold (m − c ≈ −14 N·m·s)
     for axial, bt in (("invariant", bt_inv), ("rop", bt_rop)):
         y_fd = (at_stator(ws + d, bt)[0] - at_stator(ws - d, bt)[0]) / (2 * d)
         y = modal.bit_boundary_impedance(st, 0.0, axial=axial, fluid="none")
@@ -348,7 +348,10 @@ def test_energy_estimate_agrees_with_the_root(stability):
 
 
 def test_torsional_modes_motor_bottom_and_coupled_determinant(paper, stability):
-    modes = modal.torsional_modes(paper, 2, bottom="motor", axial="string", fluid="lines")
+    modes = modal.torsional_modes(paper, 3, bottom="motor", axial="string", fluid="lines")
+    # the third torsional mode (free bottom 0.583 s) sits next to the second axial mode (0.570 s):
+    # through the bit (δh ↔ δΩ) the pair exchanges energy and the torsional one grows
+    assert modes.growth_rates[2] > 0.02
     first = stability[("37 kN, e 120 MPa", "string", "lines")]
     assert modes.eigenvalues[0] == pytest.approx(first.eigenvalue, rel=1e-8)
     # the same root is a zero of the pole-free 9×9 determinant

@@ -5,13 +5,32 @@ annulus, axial and torsional drill-string waves, the PDM characteristic, PDC bit
 and the drawworks, integrated with a Godunov-type finite-volume scheme.
 """
 
+import hashlib as _hashlib
 import os as _os
+
+
+def _source_digest():
+    """Hash of the package's sources: numba invalidates a cached kernel only when the file that
+    defines it changes, not when a function it inlines from another file does, so the cache
+    folder is keyed by the whole package."""
+    root = _os.path.dirname(_os.path.abspath(__file__))
+    digest = _hashlib.sha256()
+    for folder, dirs, files in _os.walk(root):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = _os.path.join(folder, name)
+                digest.update(_os.path.relpath(path, root).encode())
+                with open(path, "rb") as f:
+                    digest.update(f.read())
+    return digest.hexdigest()[:16]
+
 
 # Compiled kernels are cached per user so that a second process (an FMU instance, a sweep
 # worker) loads them instead of recompiling. Set before numba is imported anywhere.
 _os.environ.setdefault(
     "NUMBA_CACHE_DIR",
-    _os.path.join(_os.path.expanduser("~"), ".cache", "drillsim", "numba"),
+    _os.path.join(_os.path.expanduser("~"), ".cache", "drillsim", "numba", _source_digest()),
 )
 
 __version__ = "0.1.0"

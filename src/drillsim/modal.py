@@ -43,6 +43,13 @@ Sections are joined by continuity of (v, F) or (p, Q) (eq. 29): the matrices mul
 The entries are entire functions of λ (cosh and sinh/Z_c, Z_c sinh are even in the root), so the
 determinants below have no branch cuts.
 
+Left out (the solver has them): the mud's forces on the string (pressure-gradient terms of the
+axial equation, the wall shear τ_pipe, the Poisson terms of the strain law and the strain
+dependence of the conduit areas) and Coulomb friction (zero in a vertical well). The mud enters
+only through the motor (δQ̄ against Z_f). These couplings leave the torsional modes unchanged to
+the digits compared (first-order solver runs converge on the torsional roots below) but change
+the axial modes' damping by a few hundredths of 1/s and their periods by ~2 %.
+
 Boundary conditions as impedances
 ---------------------------------
 top    torsion: rotary table speed prescribed, δω(0) = 0 ("fixed"), or "free" δB(0) = 0.
@@ -337,15 +344,9 @@ def torsional_modes(sc_or_steady, n_modes=3, bottom="free", top="fixed", axial="
     (0, 1) (fixed top) or (1, 0) (free top), D = B_L (free), ω_L (fixed), B_L + Y ω_L (motor).
     """
     secs = string_sections(sc_or_steady, "torsion")
-    start = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
     if top not in ("fixed", "free"):
         raise ValueError(f"top {top!r}")
-    travel = sum(s.length / s.speed for s in secs)
-    d_omega = math.pi / travel / 200.0
-
-    def base(lam):
-        return propagate(lam, secs, *start)
-
+    start = (0.0, 1.0) if top == "fixed" else (1.0, 0.0)
     if bottom in ("free", "fixed"):
         return natural_modes(secs, n_modes, top, bottom,
                              description=f"torsion, top {top}, bottom {bottom}")
@@ -730,6 +731,7 @@ def bit_boundary_impedance(steady, omega_complex, axial="string", fluid="lines",
         Y = m_e (c + J_r λ) / (m_e − c − J_r λ).
     Quasi-static (λ → 0, no fluid): Y = m c/(m − c).
 
+    Defaults: the complete linear model (axial "string", fluid "lines").
     axial: "invariant" — the incoming axial invariant C_a = T_e − Z_a u held, Z_in = Z_a of the
            BHA (the solver's instantaneous bit closure; valid for times short against the axial
            round trip, ≈ 0.8 s, so NOT at the torsional period — kept as the reference case);
@@ -866,6 +868,9 @@ class StabilityResult:
 
     @property
     def period(self):
+        """2π/Im λ (s); inf for a non-oscillatory (real) root."""
+        if abs(self.eigenvalue.imag) < 1e-9:
+            return math.inf
         return TWO_PI / self.eigenvalue.imag
 
     @property

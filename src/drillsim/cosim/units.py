@@ -21,10 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from drillsim.monolithic import Simulation
+from drillsim.physics.bit import cutting_coefficients
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import layout as L
 from drillsim.solver.boundary import (
-    bit_on_bottom, bit_response, drum_step, fluid_at_bit, nozzle_law, rotor_solve,
+    bit_on_bottom, bit_response, drum_step, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
 )
 from drillsim.solver.stepper import (
     MODE_STRING, boundary_contexts, schedule_value, S_BWG, S_E,
@@ -266,6 +267,14 @@ class StringHydraulicsUnit(Unit):
         Var("motor_mass_flow", "input", "kg/s", "Mass flux through motor and bit W"),
         Var("bit_velocity", "input", "m/s", "Axial velocity of the bit u(L)"),
         Var("stator_speed", "input", "rad/s", "Motor housing (string bottom) speed ω_s"),
+        Var("surface_velocity_slope", "input", "m/(N.s)", "d u(0) / d(top axial invariant) of the drum law"),
+        Var("surface_velocity_invariant", "input", "N", "Top axial invariant surface_velocity was solved for"),
+        Var("motor_mass_flow_slope", "input", "kg.s/m2", "dW / d(C_i − C_o) of the motor + nozzle law"),
+        Var("motor_mass_flow_invariant", "input", "m2/s2", "C_i − C_o that motor_mass_flow was solved for"),
+        Var("bit_velocity_slope", "input", "m/(N.s)", "d u(L) / d(axial invariant) of the bit law"),
+        Var("bit_velocity_invariant", "input", "N", "Axial invariant bit_velocity was solved for"),
+        Var("stator_speed_slope", "input", "1/(N.m.s)", "d ω_s / d(torsional invariant) of the motor"),
+        Var("stator_speed_invariant", "input", "N.m", "Torsional invariant stator_speed was solved for"),
         Var("top_axial_invariant", "output", "N", "Left-going axial invariant at the top T_e + Z u"),
         Var("top_axial_impedance", "output", "N.s/m", "Axial impedance at the top Z = m0 c_a", minimum=0.0),
         Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
@@ -303,10 +312,16 @@ class StringHydraulicsUnit(Unit):
             "rotary_speed": float(inp[L.IN_OMG]), "surface_velocity": p["rop_m_per_s"],
             "motor_mass_flow": p["mass_flow_kg_s"], "bit_velocity": p["rop_m_per_s"],
             "stator_speed": p["stator_speed_rad_s"],
+            "surface_velocity_slope": 0.0, "motor_mass_flow_slope": 0.0, "bit_velocity_slope": 0.0,
+            "stator_speed_slope": 0.0,
             "hook_load": p["hook_load_N"], "standpipe_pressure": p["standpipe_pressure_Pa"],
             "surface_torque": p["surface_torque_Nm"], "bottomhole_pressure": p["bottomhole_pressure_Pa"],
         })
         self._publish_contexts()
+        self.values["surface_velocity_invariant"] = self.values["top_axial_invariant"]
+        self.values["motor_mass_flow_invariant"] = self.values["pipe_invariant"] - self.values["annulus_invariant"]
+        self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
+        self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
 
     def _publish_contexts(self):
         s, m, ws = self.sim, self.sim.model, self.sim.ws
@@ -325,10 +340,12 @@ class StringHydraulicsUnit(Unit):
             s.ws.inputs[L.IN_QG] = self.values["pump_rate"]
             s.ws.inputs[L.IN_PG] = self.values["back_pressure"]
             s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
-        s.ws.bvel[L.BV_TOP_U] = self.values["surface_velocity"]
-        s.ws.bvel[L.BV_BOTTOM_W] = self.values["motor_mass_flow"]
-        s.ws.bvel[L.BV_BOTTOM_U] = self.values["bit_velocity"]
-        s.ws.bvel[L.BV_BOTTOM_OMEGA] = self.values["stator_speed"]
+        bv, v = s.ws.bvel, self.values
+        for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
+                           (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed")):
+            bv[slot] = v[name]
+            bv[slot + 1] = v[name + "_slope"]
+            bv[slot + 2] = v[name + "_invariant"]
         s.advance(n, out_every=1)
         d = s.ws.diag
         self.values["hook_load"] = float(d[L.D_HOOK])
@@ -365,6 +382,8 @@ class DrawworksUnit(Unit):
         Var("top_axial_impedance", "input", "N.s/m", "Axial impedance at the top Z", minimum=0.0),
         Var("control_torque_offset", "input", "N.m", "Control torque B_wg as a change from the steady brake torque"),
         Var("surface_velocity", "output", "m/s", "Drum-driven string top velocity u(0) (the SRP)"),
+        Var("surface_velocity_slope", "output", "m/(N.s)", "d u(0) / d(top axial invariant) of the implicit drum step"),
+        Var("surface_velocity_invariant", "output", "N", "Top axial invariant the velocity was solved for"),
         Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
         Var("brake_torque", "output", "N.m", "Brake torque B_w"),
         Var("block_position", "output", "m", "Travelling-block displacement since the start (down +)"),
@@ -379,6 +398,7 @@ class DrawworksUnit(Unit):
             "control_torque_offset": _schedule_at(self.steady.model, S_BWG, 0.0),
             "surface_velocity": p["rop_m_per_s"], "hook_load": p["hook_load_N"],
             "brake_torque": p["brake_torque_Nm"], "block_position": 0.0,
+            "surface_velocity_slope": 0.0, "surface_velocity_invariant": p["hook_load_N"] + z * p["rop_m_per_s"],
         })
 
     def step(self, t, h):
@@ -394,6 +414,10 @@ class DrawworksUnit(Unit):
         self.values["surface_velocity"] = float(u)
         self.values["brake_torque"] = float(brake)
         self.values["hook_load"] = float(ctx[L.K_CA] - ctx[L.K_ZA] * u)
+        params = self.steady.model.params
+        m_eq = params[L.P_JW] / params[L.P_RW] ** 2
+        self.values["surface_velocity_slope"] = 1.0 / (m_eq / h + ctx[L.K_ZA])
+        self.values["surface_velocity_invariant"] = float(ctx[L.K_CA])
 
 
 # ----------------------------------------------------------------------------- motor
@@ -430,6 +454,10 @@ class PdmUnit(Unit):
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
         Var("motor_density", "output", "kg/m3", "Mud density at the motor inlet ρ_i(L)", minimum=0.0),
         Var("stalled", "output", "1", "1 when the bit is stuck (Ω = 0 on bottom)", minimum=0.0, maximum=1.0),
+        Var("motor_mass_flow_slope", "output", "kg.s/m2", "dW / d(C_i − C_o) at the solution"),
+        Var("motor_mass_flow_invariant", "output", "m2/s2", "C_i − C_o the flux was solved for"),
+        Var("stator_speed_slope", "output", "1/(N.m.s)", "d ω_s / d(torsional invariant) at the solution"),
+        Var("stator_speed_invariant", "output", "N.m", "Torsional invariant the stator speed was solved for"),
     )
     _CTX = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
             ("annulus_impedance", L.K_ZO), ("torsional_invariant", L.K_CT),
@@ -455,6 +483,9 @@ class PdmUnit(Unit):
             "stator_speed": p["stator_speed_rad_s"], "motor_mass_flow": p["mass_flow_kg_s"],
             "motor_flow": p["motor_flow_rel"] * m.params[L.P_QNOM], "motor_flow_rel": p["motor_flow_rel"],
             "pdm_pressure_drop": p["motor_dp_Pa"], "stalled": 0.0,
+            "motor_mass_flow_slope": 0.0, "stator_speed_slope": 0.0,
+            "motor_mass_flow_invariant": float(ws.ctx_bottom[L.K_CI] - ws.ctx_bottom[L.K_CO]),
+            "stator_speed_invariant": float(ws.ctx_bottom[L.K_CT]),
             "motor_density": p["mass_flow_kg_s"] / (p["motor_flow_rel"] * m.params[L.P_QNOM]),
         })
 
@@ -485,6 +516,11 @@ class PdmUnit(Unit):
             "pdm_pressure_drop": float(dpi + params[L.P_KP] * bm), "motor_density": float(rho),
             "stalled": 1.0 if stuck else 0.0,
         })
+        dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
+        self.values.update({
+            "motor_mass_flow_slope": float(dw), "motor_mass_flow_invariant": float(ctx[L.K_CI] - ctx[L.K_CO]),
+            "stator_speed_slope": float(domega), "stator_speed_invariant": float(ctx[L.K_CT]),
+        })
 
 
 # ----------------------------------------------------------------------------- bit
@@ -509,6 +545,8 @@ class BitUnit(Unit):
         Var("bit_torque_speed", "output", "rad/s", "Bit speed of the linearisation point"),
         Var("bit_on_bottom", "output", "1", "1 when the bit is in contact", minimum=0.0, maximum=1.0),
         Var("bit_velocity", "output", "m/s", "Axial velocity of the bit u(L)"),
+        Var("bit_velocity_slope", "output", "m/(N.s)", "d u(L) / d(axial invariant) at fixed bit speed"),
+        Var("bit_velocity_invariant", "output", "N", "Axial invariant the bit velocity was solved for"),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
@@ -523,6 +561,15 @@ class BitUnit(Unit):
         """The bit's outputs for the motor: TOB and its slope at Ω against the axial wave, and
         the nozzle loss with its slope at Q."""
         h, u, wob, tob, dtob = bit_response(omega, stuck, on_bottom, ctx, e, params)
+        if not on_bottom:
+            du = -1.0 / ctx[L.K_ZA]
+        elif stuck:
+            du = 0.0
+        else:
+            a1, _a2, _b1, _b2 = cutting_coefficients(h, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA],
+                                                     params[L.P_WEAR], params[L.P_MUG])
+            w = max(omega, 0.0) / (2.0 * math.pi)
+            du = -w / (a1 + ctx[L.K_ZA] * w)
         if stuck:
             tob = motor_torque
         nz = np.zeros(L.N_NOZZLE)
@@ -531,6 +578,7 @@ class BitUnit(Unit):
                 "bit_on_bottom": 1.0 if on_bottom else 0.0, "nozzle_pressure_drop": float(dph),
                 "nozzle_slope": float(dph_dq), "nozzle_flow": float(q),
                 "wob": float(wob), "tob": float(tob), "bit_velocity": float(u),
+                "bit_velocity_slope": float(du), "bit_velocity_invariant": float(ctx[L.K_CA]),
                 "rop": float(u) if on_bottom else 0.0, "depth_of_cut": float(h)}
 
     def _start(self):

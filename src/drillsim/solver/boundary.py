@@ -379,6 +379,26 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
 
 
 @jit
+def motor_admittances(omega, bm, ctx, nozzle, params):
+    """How the motor's answers move with the string's waves, at fixed rotor speed:
+    dW/d(C_i − C_o) from the fluid jump, and dω_s/dC_t = −1/(Z_t − ∂B_m/∂Δω) from the stator
+    characteristic with the motor's droop."""
+    w, rho, q, dpi, dph = fluid_at_bit(bm, ctx, nozzle, params)
+    _d, dph_dq = nozzle_law(q, rho, nozzle, params)
+    dw = rho / ((ctx[K_ZI] + ctx[K_ZO]) * rho + params[P_XI] + dph_dq / rho)
+    qrel = q / params[P_QNOM]
+    droop = 0.0
+    if qrel > 0.0:
+        slope = pumping_slope(params[P_XI], rho, q, params[P_VDISP], params[P_OMI])
+        stator = (-bm - ctx[K_CT]) / ctx[K_ZT]
+        rel = omega - stator
+        eps = 1e-6 * max(abs(rel), 1.0)
+        droop = (motor_torque(rel + eps, qrel, params[P_OMI], params[P_BMAX], params[P_BETA], slope)
+                 - motor_torque(rel - eps, qrel, params[P_OMI], params[P_BMAX], params[P_BETA], slope)) / (2.0 * eps)
+    return dw, -1.0 / (ctx[K_ZT] - droop)
+
+
+@jit
 def bottom_faces(ctx, mass_flux, bit_velocity, stator_speed, face):
     """Faces at s = L for given flux through the motor W, bit velocity u and stator speed ω_s:
     R_i = C_i − z_i W, R_o = C_o + z_o W, T_e = C_a + Z u, B = C_t + Z_t ω_s."""

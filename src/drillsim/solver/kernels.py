@@ -32,8 +32,8 @@ from drillsim.solver.layout import (
 
 # auxiliary per-cell quantities produced by cell_quantities
 (A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
- A_ZI, A_ZO, A_TE) = range(15)
-N_AUX = 15
+ A_ZI, A_ZO, A_TE, A_PIL, A_PIR, A_POL, A_POR) = range(19)
+N_AUX = 19  # A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces
 
 
 @jit
@@ -245,10 +245,12 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     # string: pressure gradients from the fluid faces, then loads
     for j in range(n):
         ds = cells[C_DS, j]
-        ps_in = (face_pressure(q_right[Q_RI, j], q_right[Q_WI, j], U[M_I, j], faces[F_Y, j + 1], params)
-                 - face_pressure(q_left[Q_RI, j], q_left[Q_WI, j], U[M_I, j], faces[F_Y, j], params)) / ds
-        ps_out = (face_pressure(q_right[Q_RO, j], q_right[Q_WO, j], U[M_O, j], faces[F_Y, j + 1], params)
-                  - face_pressure(q_left[Q_RO, j], q_left[Q_WO, j], U[M_O, j], faces[F_Y, j], params)) / ds
+        aux[A_PIL, j] = face_pressure(q_left[Q_RI, j], q_left[Q_WI, j], U[M_I, j], faces[F_Y, j], params)
+        aux[A_PIR, j] = face_pressure(q_right[Q_RI, j], q_right[Q_WI, j], U[M_I, j], faces[F_Y, j + 1], params)
+        aux[A_POL, j] = face_pressure(q_left[Q_RO, j], q_left[Q_WO, j], U[M_O, j], faces[F_Y, j], params)
+        aux[A_POR, j] = face_pressure(q_right[Q_RO, j], q_right[Q_WO, j], U[M_O, j], faces[F_Y, j + 1], params)
+        ps_in = (aux[A_PIR, j] - aux[A_PIL, j]) / ds
+        ps_out = (aux[A_POR, j] - aux[A_POL, j]) / ds
         aux[A_PSI, j] = ps_in
         aux[A_PSO, j] = ps_out
         tension = effective_tension(j, U[EPS, j], aux[A_PI, j], aux[A_PO, j], cells, params)
@@ -288,9 +290,21 @@ def string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
 
 
 @jit
-def interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux):
+def pressure_part(j, p_in, p_out, cells, params):
+    """The pressure part of the effective tension, (1 − 2ν)(P_o A_po − P_i A_pi), in cell j."""
+    return (1.0 - 2.0 * params[P_NU]) * (p_out * cells[C_APO, j] - p_in * cells[C_API, j])
+
+
+@jit
+def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, face_bottom, flux):
     """Interface values flux (8, n + 1) in the Q_* layout: Riemann solutions inside, the
-    closures' values at the two ends."""
+    closures' values at the two ends.
+
+    The pressure part of T_e is not an axial wave: before the axial Riemann problem each side's
+    T_e face value trades its reconstructed pressures for the fluid's interface pressures, so
+    the axial solver upwinds only the elastic force and the pressure enters the string exactly as
+    the fluid's own interface solution has it (cell_rates takes ∂P/∂s from the same values).
+    """
     n = q_left.shape[1]
     for k in range(8):
         flux[k, 0] = face_top[k]
@@ -302,8 +316,16 @@ def interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux):
                                q_left[Q_RI, r], q_left[Q_WI, r], aux[A_ZI, r])
         ro, wo = fluid_riemann(q_right[Q_RO, l], q_right[Q_WO, l], aux[A_ZO, l],
                                q_left[Q_RO, r], q_left[Q_WO, r], aux[A_ZO, r])
-        t, u = string_riemann(q_right[Q_T, l], q_right[Q_U, l], cells[C_ZA, l],
-                              q_left[Q_T, r], q_left[Q_U, r], cells[C_ZA, r])
+        y = faces[F_Y, f]
+        pil = face_pressure(ri, wi, U[M_I, l], y, params)
+        pol = face_pressure(ro, wo, U[M_O, l], y, params)
+        pir = face_pressure(ri, wi, U[M_I, r], y, params)
+        por = face_pressure(ro, wo, U[M_O, r], y, params)
+        t_l = q_right[Q_T, l] + pressure_part(l, pil, pol, cells, params) - pressure_part(
+            l, aux[A_PIR, l], aux[A_POR, l], cells, params)
+        t_r = q_left[Q_T, r] + pressure_part(r, pir, por, cells, params) - pressure_part(
+            r, aux[A_PIL, r], aux[A_POL, r], cells, params)
+        t, u = string_riemann(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r], cells[C_ZA, r])
         b, w = string_riemann(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
                               q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r])
         flux[Q_RI, f] = ri
@@ -317,8 +339,11 @@ def interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux):
 
 
 @jit
-def cell_rates(flux, slope, aux, cells, dudt):
-    """dU/dt of every cell from the interface values and the cell loads."""
+def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
+    """dU/dt of every cell from the interface values and the cell loads. The string's pressure
+    gradient is taken from the fluid's interface solution (each side's velocity head with its
+    own cell's mass), replacing the reconstructed one inside the load; at a steady state the two
+    coincide."""
     n = dudt.shape[1]
     for j in range(n):
         ds = cells[C_DS, j]
@@ -326,8 +351,15 @@ def cell_rates(flux, slope, aux, cells, dudt):
         dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) / ds
         dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) / ds + aux[A_PHIO, j]
         dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) / ds
-        # slope[Q_T] = −m0 ψ and slope[Q_B] = b are the loads computed in reconstruct
-        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) / ds - slope[Q_T, j]) / cells[C_M0, j]
+        pil = face_pressure(flux[Q_RI, j], flux[Q_WI, j], U[M_I, j], faces[F_Y, j], params)
+        pir = face_pressure(flux[Q_RI, j + 1], flux[Q_WI, j + 1], U[M_I, j], faces[F_Y, j + 1], params)
+        pol = face_pressure(flux[Q_RO, j], flux[Q_WO, j], U[M_O, j], faces[F_Y, j], params)
+        por = face_pressure(flux[Q_RO, j + 1], flux[Q_WO, j + 1], U[M_O, j], faces[F_Y, j + 1], params)
+        dps_in = (pir - pil) - (aux[A_PIR, j] - aux[A_PIL, j])
+        dps_out = (por - pol) - (aux[A_POR, j] - aux[A_POL, j])
+        # slope[Q_T] = −m0 ψ (with the reconstructed ∂P/∂s) and slope[Q_B] = b are the loads
+        load = -slope[Q_T, j] + (cells[C_API, j] * dps_in - cells[C_APO, j] * dps_out) / ds
+        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) / ds + load) / cells[C_M0, j]
         dudt[EPS, j] = (flux[Q_U, j + 1] - flux[Q_U, j]) / ds
         dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) / ds - slope[Q_B, j]) / cells[C_RIP, j]
         dudt[THETA, j] = (flux[Q_W, j + 1] - flux[Q_W, j]) / ds

@@ -64,6 +64,11 @@ N_BITLAW = 6
 NZ_LINEAR, NZ_DP0, NZ_SLOPE, NZ_Q0 = range(4)
 N_NOZZLE = 4
 
-# --- boundary velocities prescribed to a string-only stepper (co-simulation)
-BV_TOP_U, BV_BOTTOM_W, BV_BOTTOM_U, BV_BOTTOM_OMEGA = range(4)
-N_BVEL = 4
+# --- boundary velocities prescribed to a string-only stepper (co-simulation): each a value at a
+# reference invariant and its slope against the invariant (the partner law's admittance), so the
+# string re-evaluates it against its current waves in every stage
+(BV_TOP_U, BV_TOP_U_SLOPE, BV_TOP_U_REF,
+ BV_BOTTOM_W, BV_BOTTOM_W_SLOPE, BV_BOTTOM_W_REF,
+ BV_BOTTOM_U, BV_BOTTOM_U_SLOPE, BV_BOTTOM_U_REF,
+ BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_OMEGA_REF) = range(12)
+N_BVEL = 12

@@ -17,8 +17,10 @@ from drillsim.solver.boundary import (
 )
 from drillsim.solver.kernels import N_AUX, cell_rates, interface_fluxes, reconstruct
 from drillsim.solver.layout import (
-    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W,
-    BV_TOP_U, D_BHP, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT,
+    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_REF,
+    BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_U, BV_BOTTOM_U_REF, BV_BOTTOM_U_SLOPE, BV_BOTTOM_W,
+    BV_BOTTOM_W_REF, BV_BOTTOM_W_SLOPE, BV_TOP_U, BV_TOP_U_REF, BV_TOP_U_SLOPE, D_BHP, K_CA,
+    K_CI, K_CO, K_CT, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT,
     N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO,
 )
 
@@ -84,11 +86,17 @@ def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params,
     else:
         top_fluid_and_rotation(ctx_top, inputs[IN_QG], inputs[IN_PG], inputs[IN_OMG], params,
                                face_top, diag)
-        top_axial_from_velocity(ctx_top, bvel[BV_TOP_U], face_top, diag)
-        bottom_faces(ctx_bottom, bvel[BV_BOTTOM_W], bvel[BV_BOTTOM_U], bvel[BV_BOTTOM_OMEGA], face_bottom)
+        u_top = bvel[BV_TOP_U] + bvel[BV_TOP_U_SLOPE] * (ctx_top[K_CA] - bvel[BV_TOP_U_REF])
+        top_axial_from_velocity(ctx_top, u_top, face_top, diag)
+        w = bvel[BV_BOTTOM_W] + bvel[BV_BOTTOM_W_SLOPE] * (
+            ctx_bottom[K_CI] - ctx_bottom[K_CO] - bvel[BV_BOTTOM_W_REF])
+        u_bit = bvel[BV_BOTTOM_U] + bvel[BV_BOTTOM_U_SLOPE] * (ctx_bottom[K_CA] - bvel[BV_BOTTOM_U_REF])
+        omega_s = bvel[BV_BOTTOM_OMEGA] + bvel[BV_BOTTOM_OMEGA_SLOPE] * (
+            ctx_bottom[K_CT] - bvel[BV_BOTTOM_OMEGA_REF])
+        bottom_faces(ctx_bottom, w, u_bit, omega_s, face_bottom)
         diag[D_BHP] = bottomhole_pressure(ctx_bottom, face_bottom, params)
-    interface_fluxes(q_left, q_right, aux, cells, face_top, face_bottom, flux)
-    cell_rates(flux, slope, aux, cells, dudt)
+    interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, face_bottom, flux)
+    cell_rates(U, flux, slope, aux, cells, faces, params, dudt)
     n = U.shape[1]
     return (flux[Q_WI, 0] + flux[Q_WO, 0]) - (flux[Q_WI, n] + flux[Q_WO, n])
 
