@@ -158,6 +158,19 @@ def variable_tables():
     return "\n".join(parts)
 
 
+def write_system(out_dir):
+    """models/DrillingSystem.ssd (FMUs beside it) and models/DrillingSystem.ssp (the SSD as
+    SystemStructure.ssd with the FMUs under resources/)."""
+    from drillsim.cosim.system import write_ssd, write_ssp
+
+    out_dir = Path(out_dir)
+    ssd = write_ssd(out_dir / "DrillingSystem.ssd", fmu_folder=".")
+    with tempfile.TemporaryDirectory() as tmp:
+        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", fmu_folder="resources")
+        write_ssp(out_dir / "DrillingSystem.ssp", out_dir, inner)
+    return ssd
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", choices=FMU_NAMES, help="build only these FMUs")
@@ -171,6 +184,9 @@ def main(argv=None):
     for name in args.only or FMU_NAMES:
         path = build(name, args.out)
         print(f"built {path}")
+    out = Path(args.out)
+    if all((out / f"{m}.fmu").exists() for m in ("StringHydraulics", "Pdm", "Bit", "Drawworks")):
+        print(f"wrote {write_system(out)}")
 
 
 if __name__ == "__main__":

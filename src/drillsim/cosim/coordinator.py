@@ -1,0 +1,273 @@
+"""The co-simulation master: instantiates the four subsystem FMUs of the SSP system through
+fmpy's FMU2Slave API, initialises them from the shared steady state, advances them with a fixed
+communication step and exchanges the boundary variables of the system's connections.
+
+Algorithms (docs/cosimulation.md):
+- "jacobi": every FMU steps with the outputs of the previous communication point;
+- "gauss-seidel": drawworks → pdm → bit → string, each with the freshest outputs;
+- "iterative": gauss-seidel with the stiff motor–bit loop iterated to a fixed point inside the
+  step, rolling motor and bit back through their FMU state between iterations.
+"""
+
+import math
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy import calloc, free
+
+from drillsim.cosim.system import read_ssd
+from drillsim.results import RESULT_COLUMNS, RPM
+
+ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
+ORDER = ("drawworks", "pdm", "bit", "string")
+
+# results column → (instance, variable, scale to drilling units)
+RESULT_SOURCES = {
+    "rop_m_per_h": ("bit", "rop", 3600.0),
+    "srp_m_per_h": ("drawworks", "surface_velocity", 3600.0),
+    "hook_load_kN": ("drawworks", "hook_load", 1e-3),
+    "wob_kN": ("bit", "wob", 1e-3),
+    "bit_rpm": ("pdm", "bit_speed", RPM),
+    "stator_rpm": ("pdm", "stator_speed", RPM),
+    "tob_kNm": ("bit", "tob", 1e-3),
+    "motor_flow_rel": ("pdm", "motor_flow_rel", 1.0),
+    "pdm_dp_MPa": ("pdm", "pdm_pressure_drop", 1e-6),
+    "standpipe_pressure_MPa": ("string", "standpipe_pressure", 1e-6),
+    "bottomhole_pressure_MPa": ("string", "bottomhole_pressure", 1e-6),
+    "surface_torque_kNm": ("string", "surface_torque", 1e-3),
+    "bit_depth_m": ("bit", "bit_depth", 1.0),
+}
+
+
+class CosimError(RuntimeError):
+    """A co-simulation failure, naming the instance, the FMI function and the time."""
+
+
+class Instance:
+    """One FMU instance: value references by name, typed get/set, and the messages it logged."""
+
+    def __init__(self, name, fmu_path, unzip_dir):
+        self.name = name
+        self.md = read_model_description(str(fmu_path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.messages = []
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip_dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.instantiated = False
+
+    def _log(self, env, instance, status, category, message):
+        self.messages.append((status, (category or b"").decode(errors="replace"),
+                              (message or b"").decode(errors="replace")))
+
+    def call(self, t, function, *args):
+        try:
+            return getattr(self.fmu, function)(*args)
+        except FMICallException as err:
+            said = "; ".join(m[2] for m in self.messages[-3:])
+            raise CosimError(f"{self.name}: {function} failed with status {err.status} at t = {t:.6g} s"
+                             + (f": {said}" if said else "")) from None
+
+    def instantiate(self):
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as err:
+            raise CosimError(f"{self.name}: fmi2Instantiate failed: {err}") from None
+        self.instantiated = True
+
+    def set_values(self, t, values):
+        reals = [(self.vr[k], float(v)) for k, v in values.items() if self.types[k] == "Real"]
+        for k, v in values.items():
+            if not math.isfinite(float(v)):
+                raise CosimError(f"{self.name}: input {k} = {v!r} is not finite at t = {t:.6g} s")
+        if reals:
+            self.call(t, "setReal", [r[0] for r in reals], [r[1] for r in reals])
+
+    def set_parameter(self, t, name, value):
+        if name not in self.vr:
+            raise CosimError(f"{self.name}: has no parameter {name!r}")
+        kind = self.types[name]
+        if kind == "String":
+            self.call(t, "setString", [self.vr[name]], [str(value)])
+        elif kind == "Boolean":
+            self.call(t, "setBoolean", [self.vr[name]], [bool(value)])
+        else:
+            self.call(t, "setReal", [self.vr[name]], [float(value)])
+
+    def get_values(self, t, names):
+        got = self.call(t, "getReal", [self.vr[n] for n in names])
+        for n, v in zip(names, got):
+            if not math.isfinite(v):
+                raise CosimError(f"{self.name}: output {n} = {v!r} is not finite at t = {t:.6g} s")
+        return dict(zip(names, got))
+
+    def refused(self):
+        """Messages the FMU logged with fmi2Error status or worse."""
+        return [m for m in self.messages if m[0] >= 3]
+
+    def free(self):
+        if self.instantiated:
+            try:
+                self.fmu.terminate()
+            except Exception:
+                pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+            self.instantiated = False
+
+
+class Coordinator:
+    """The four instances of an SSP system, their connections and one communication step."""
+
+    def __init__(self, ssd_path, *, scenario=None, parameters=None, algorithm="gauss-seidel",
+                 iterations=4, tolerance=1e-10):
+        if algorithm not in ALGORITHMS:
+            raise CosimError(f"unknown algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
+        self.algorithm = algorithm
+        self.iterations = iterations
+        self.tolerance = tolerance
+        ssd_path = Path(ssd_path)
+        components, self.connections, bound = read_ssd(ssd_path)
+        self.instances = {}
+        self._unzipped = []
+        try:
+            for name, source in components.items():
+                fmu = (ssd_path.parent / source) if not Path(source).is_absolute() else Path(source)
+                if not fmu.exists():
+                    fmu = ssd_path.parent / Path(source).name
+                unzip = extract(str(fmu))
+                self._unzipped.append(unzip)
+                self.instances[name] = Instance(name, fmu, unzip)
+            for inst in self.instances.values():
+                inst.instantiate()
+                inst.call(0.0, "setupExperiment", None, 0.0)
+                inst.call(0.0, "enterInitializationMode")
+                values = dict(bound.get(inst.name, {}))
+                if scenario is not None:
+                    values["scenario"] = scenario
+                values.update(parameters or {})
+                for k, v in values.items():
+                    inst.set_parameter(0.0, k, v)
+                inst.call(0.0, "exitInitializationMode")
+                if inst.refused():
+                    raise CosimError(f"{inst.name}: refused at initialisation: {inst.refused()[-1][2]}")
+            self.inputs = {name: [] for name in self.instances}
+            for a, av, b, bv in self.connections:
+                self.inputs[b].append((a, av, bv))
+            self.outputs = {name: sorted({av for a, av, b, bv in self.connections if a == name})
+                            for name in self.instances}
+            for name, (inst, var, _scale) in RESULT_SOURCES.items():
+                if var not in self.outputs[inst]:
+                    self.outputs[inst].append(var)
+            self.values = {name: inst.get_values(0.0, self.outputs[name]) for name, inst in self.instances.items()}
+            self.step_size = float(self.instances["string"].md.defaultExperiment.stepSize)
+        except BaseException:
+            self.free()
+            raise
+
+    def _feed(self, t, name):
+        vals = {bv: self.values[a][av] for a, av, bv in self.inputs[name]}
+        self.instances[name].set_values(t, vals)
+
+    def _step_one(self, t, h, name):
+        self.instances[name].call(t, "doStep", t, h)
+        self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
+
+    def step(self, t, h):
+        """One communication step from t to t + h."""
+        if self.algorithm == "jacobi":
+            for name in ORDER:
+                self._feed(t, name)
+            for name in ORDER:
+                self._step_one(t, h, name)
+            return
+        self._feed(t, "drawworks")
+        self._step_one(t, h, "drawworks")
+        if self.algorithm == "gauss-seidel":
+            for name in ("pdm", "bit"):
+                self._feed(t, name)
+                self._step_one(t, h, name)
+        else:
+            pdm, bit = self.instances["pdm"], self.instances["bit"]
+            saved = (pdm.call(t, "getFMUstate"), bit.call(t, "getFMUstate"))
+            try:
+                previous = None
+                for k in range(self.iterations):
+                    if k:
+                        pdm.call(t, "setFMUstate", saved[0])
+                        bit.call(t, "setFMUstate", saved[1])
+                    self._feed(t, "bit")
+                    self._step_one(t, h, "bit")
+                    self._feed(t, "pdm")
+                    self._step_one(t, h, "pdm")
+                    omega = self.values["pdm"]["bit_speed"]
+                    if previous is not None and abs(omega - previous) <= self.tolerance * (abs(omega) + 1.0):
+                        break
+                    previous = omega
+                    bit.call(t, "setFMUstate", saved[1])  # the bit's final step takes the new speed
+                    self._feed(t, "bit")
+                    self._step_one(t, h, "bit")
+            finally:
+                pdm.call(t, "freeFMUstate", saved[0])
+                bit.call(t, "freeFMUstate", saved[1])
+        self._feed(t, "string")
+        self._step_one(t, h, "string")
+
+    def row(self, t):
+        """A results row (RESULT_COLUMNS, drilling units) from the current outputs."""
+        return [t] + [self.values[inst][var] * scale for inst, var, scale in
+                      (RESULT_SOURCES[c] for c in RESULT_COLUMNS[1:])]
+
+    def free(self):
+        for inst in getattr(self, "instances", {}).values():
+            inst.free()
+        for d in getattr(self, "_unzipped", []):
+            shutil.rmtree(d, ignore_errors=True)
+        self._unzipped = []
+
+
+def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="gauss-seidel", parameters=None,
+               output_interval=0.01, on_rows=None, progress=None):
+    """Run the system of ssd_path on a scenario to t_end with communication step `step`
+    (default: the solver's step). Rows go to on_rows as they are made. Returns a summary."""
+    t0 = time.perf_counter()
+    coord = Coordinator(ssd_path, scenario=scenario, parameters=parameters, algorithm=algorithm)
+    try:
+        h = coord.step_size if step is None else float(step)
+        n = int(round(t_end / h))
+        every = max(1, int(round(output_interval / h)))
+        if on_rows is not None:
+            on_rows(np.array([coord.row(0.0)]))
+        chunk = []
+        t_start = time.perf_counter()
+        for k in range(n):
+            t = k * h
+            coord.step(t, h)
+            if (k + 1) % every == 0:
+                chunk.append(coord.row((k + 1) * h))
+                if len(chunk) >= 50 and on_rows is not None:
+                    on_rows(np.array(chunk))
+                    chunk = []
+                if progress is not None:
+                    progress((k + 1) * h)
+        if chunk and on_rows is not None:
+            on_rows(np.array(chunk))
+        wall = time.perf_counter() - t0
+        return {"scenario": scenario, "algorithm": algorithm, "step_s": h, "steps": n,
+                "wall_time_s": wall, "wall_time_stepping_s": time.perf_counter() - t_start,
+                "t_end_s": n * h}
+    finally:
+        coord.free()
+

@@ -1,0 +1,119 @@
+"""The co-simulated system: which FMU instances exist and which variables cross between them,
+written as an SSP 1.0 system structure (SystemStructure.ssd) — the one source of truth for the
+connections, read back by the coordinator and by other tools."""
+
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+
+# instance name → FMU model identifier
+COMPONENTS = {
+    "string": "StringHydraulics",
+    "drawworks": "Drawworks",
+    "pdm": "Pdm",
+    "bit": "Bit",
+}
+
+_STRING_TO_PDM = ("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
+                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
+                  "bit_tvd", "bit_pipe_density")
+_BIT_TO_PDM = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+_PDM_TO_BIT = ("bit_speed", "motor_torque", "stalled", "motor_flow", "motor_density")
+
+
+def _velocity(src, name):
+    return [(src, name, "string", name), (src, f"{name}_slope", "string", f"{name}_slope"),
+            (src, f"{name}_invariant", "string", f"{name}_invariant")]
+
+
+# (start instance, start variable, end instance, end variable)
+CONNECTIONS = (
+    [("string", v, "drawworks", v) for v in ("top_axial_invariant", "top_axial_impedance")]
+    + [("string", v, "pdm", v) for v in _STRING_TO_PDM]
+    + [("string", v, "bit", v) for v in ("axial_invariant", "axial_impedance")]
+    + [("bit", v, "pdm", v) for v in _BIT_TO_PDM]
+    + [("pdm", v, "bit", v) for v in _PDM_TO_BIT]
+    + _velocity("drawworks", "surface_velocity")
+    + _velocity("pdm", "motor_mass_flow")
+    + _velocity("bit", "bit_velocity")
+    + _velocity("pdm", "stator_speed")
+)
+
+
+def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None):
+    """Write SystemStructure.ssd: the four subsystem FMUs, their connections, and the scenario
+    parameters bound alike on every component."""
+    ET.register_namespace("ssd", SSD_NS)
+    ET.register_namespace("ssc", SSC_NS)
+    ET.register_namespace("ssv", SSV_NS)
+    root = ET.Element(f"{{{SSD_NS}}}SystemStructureDescription", {"version": "1.0", "name": "DrillingSystem"})
+    system = ET.SubElement(root, f"{{{SSD_NS}}}System", {"name": "DrillingSystem"})
+    elements = ET.SubElement(system, f"{{{SSD_NS}}}Elements")
+    values = {"scenario": scenario, **(parameters or {})}
+    for instance, model in COMPONENTS.items():
+        comp = ET.SubElement(elements, f"{{{SSD_NS}}}Component", {
+            "name": instance, "type": "application/x-fmu-sharedlibrary",
+            "source": f"{fmu_folder}/{model}.fmu"})
+        connectors = ET.SubElement(comp, f"{{{SSD_NS}}}Connectors")
+        names = {(c[1], "output") for c in CONNECTIONS if c[0] == instance}
+        names |= {(c[3], "input") for c in CONNECTIONS if c[2] == instance}
+        for name, kind in sorted(names):
+            con = ET.SubElement(connectors, f"{{{SSD_NS}}}Connector", {"name": name, "kind": kind})
+            ET.SubElement(con, f"{{{SSC_NS}}}Real")
+        bindings = ET.SubElement(comp, f"{{{SSD_NS}}}ParameterBindings")
+        binding = ET.SubElement(bindings, f"{{{SSD_NS}}}ParameterBinding")
+        pvalues = ET.SubElement(binding, f"{{{SSD_NS}}}ParameterValues")
+        pset = ET.SubElement(pvalues, f"{{{SSV_NS}}}ParameterSet", {"version": "1.0", "name": "scenario"})
+        params = ET.SubElement(pset, f"{{{SSV_NS}}}Parameters")
+        for name, value in values.items():
+            p = ET.SubElement(params, f"{{{SSV_NS}}}Parameter", {"name": name})
+            if isinstance(value, str):
+                ET.SubElement(p, f"{{{SSV_NS}}}String", {"value": value})
+            elif isinstance(value, bool):
+                ET.SubElement(p, f"{{{SSV_NS}}}Boolean", {"value": str(value).lower()})
+            else:
+                ET.SubElement(p, f"{{{SSV_NS}}}Real", {"value": repr(float(value))})
+    connections = ET.SubElement(system, f"{{{SSD_NS}}}Connections")
+    for a, av, b, bv in CONNECTIONS:
+        ET.SubElement(connections, f"{{{SSD_NS}}}Connection", {
+            "startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
+    ET.SubElement(root, f"{{{SSD_NS}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "60.0"})
+    ET.indent(root)
+    Path(path).write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+    return Path(path)
+
+
+def write_ssp(path, models_dir, ssd_path):
+    """An .ssp archive: SystemStructure.ssd with the four FMUs under resources/."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(ssd_path, "SystemStructure.ssd")
+        for model in COMPONENTS.values():
+            z.write(Path(models_dir) / f"{model}.fmu", f"resources/{model}.fmu")
+    return Path(path)
+
+
+def read_ssd(path):
+    """(components {instance: fmu source}, connections [(a, av, b, bv)], parameters {instance:
+    {name: value}}) from an SSD file."""
+    tree = ET.parse(path)
+    ns = {"ssd": SSD_NS, "ssv": SSV_NS}
+    system = tree.getroot().find("ssd:System", ns)
+    components, parameters = {}, {}
+    for comp in system.find("ssd:Elements", ns).findall("ssd:Component", ns):
+        name = comp.get("name")
+        components[name] = comp.get("source")
+        values = {}
+        for p in comp.iterfind(".//ssv:Parameter", ns):
+            child = list(p)[0]
+            tag = child.tag.split("}")[1]
+            raw = child.get("value")
+            values[p.get("name")] = {"String": raw, "Boolean": raw == "true"}.get(tag, raw) if tag != "Real" else float(raw)
+        parameters[name] = values
+    connections = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+                   for c in system.find("ssd:Connections", ns).findall("ssd:Connection", ns)]
+    return components, connections, parameters
