@@ -147,6 +147,141 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
                f"{summary['cells']} cells in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
 
+def _models_ssd(models):
+    ssd = os.path.join(models, "DrillingSystem.ssd")
+    if not os.path.exists(ssd):
+        _fail(f"{ssd} not found: build the FMUs first with `python build_fmu.py --out {models}`")
+    return ssd
+
+
+def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, writer, bar):
+    from drillsim.compare import fmu_parameters
+    from drillsim.cosim.coordinator import CosimError, cosimulate
+
+    def progress(t):
+        bar.n = round(min(t, t_end), 6)
+        bar.refresh()
+    try:
+        return cosimulate(ssd, scenario=scenario, t_end=t_end, step=step, algorithm=algorithm,
+                          parameters=fmu_parameters(overrides),
+                          output_interval=sc["numerics"]["output_interval"], on_rows=writer.write,
+                          progress=progress)
+    except CosimError as err:
+        bar.close()
+        raise click.ClickException(str(err))
+
+
+_algorithm_option = click.option("--algorithm", type=click.Choice(["jacobi", "gauss-seidel", "iterative"]),
+                                 default="gauss-seidel", show_default=True, help="Master algorithm.")
+_models_option = click.option("--models", default="models", show_default=True,
+                              type=click.Path(file_okay=False), help="Folder with the FMUs and DrillingSystem.ssd.")
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
+@click.option("--t-end", type=float, default=None, help="Simulated time (s); default numerics.t_end.")
+@click.option("--step", type=float, default=None, help="Communication step (s); default the solver's step.")
+@_algorithm_option
+@_models_option
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@click.option("--no-plot", is_flag=True, help="Skip transients.png.")
+def cosim(scenario, overrides, t_end, step, algorithm, models, out_dir, no_plot):
+    """Co-simulate SCENARIO with the four subsystem FMUs through fmpy."""
+    from tqdm import tqdm
+
+    from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
+
+    sc = _load(scenario, overrides)
+    ssd = _models_ssd(models)
+    total = sc["numerics"]["t_end"] if t_end is None else t_end
+    if not (total > 0 and math.isfinite(total)):
+        _fail(f"--t-end = {total}: must be a finite number > 0")
+    if step is not None and not (step > 0 and math.isfinite(step)):
+        _fail(f"--step = {step}: must be a finite number > 0")
+    os.makedirs(out_dir, exist_ok=True)
+    csv_path = os.path.join(out_dir, "results.csv")
+    bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
+               bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+    try:
+        with ResultsWriter(csv_path) as writer:
+            summary = _run_cosim(ssd, scenario, sc, overrides, total, step, algorithm, writer, bar)
+    except KeyboardInterrupt:
+        bar.close()
+        click.echo(f"interrupted: the rows computed so far are in {csv_path}", err=True)
+        sys.exit(130)
+    bar.close()
+    summary["scenario_as_run"] = sc
+    write_summary(os.path.join(out_dir, "summary.json"), summary)
+    if not no_plot:
+        plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
+                        title=f"{sc['meta']['name']} co-simulated ({algorithm})")
+    click.echo(f"{sc['meta']['name']}: {summary['steps']} communication steps of {summary['step_s']:.4g} s "
+               f"({algorithm}) in {summary['wall_time_s']:.2f} s wall → {out_dir}")
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
+@click.option("--t-end", type=float, default=None, help="Simulated time (s); default numerics.t_end.")
+@click.option("--step", type=float, default=None, help="Communication step (s); default the solver's step.")
+@click.option("--steps", default=None, help="Comma-separated communication steps for a convergence study.")
+@_algorithm_option
+@_models_option
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
+def compare(scenario, overrides, t_end, step, steps, algorithm, models, out_dir, as_json):
+    """Run SCENARIO monolithic and co-simulated and compare every output."""
+    from drillsim import compare as cmp
+    from drillsim.cosim.coordinator import CosimError
+    from drillsim.results import RESULT_COLUMNS, plot_transients
+
+    sc = _load(scenario, overrides)
+    ssd = _models_ssd(models)
+    total = sc["numerics"]["t_end"] if t_end is None else t_end
+    if step is not None and steps is not None:
+        _fail("give --step or --steps, not both")
+    try:
+        hs = [float(x) for x in steps.split(",")] if steps else [step]
+    except ValueError:
+        _fail(f"--steps = {steps!r}: a comma-separated list of numbers")
+    for h in hs:
+        if h is not None and not (h > 0 and math.isfinite(h)):
+            _fail(f"communication step {h}: must be a finite number > 0")
+    os.makedirs(out_dir, exist_ok=True)
+    try:
+        mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,
+                                          algorithm=algorithm, overrides=overrides)
+    except CosimError as err:
+        raise click.ClickException(str(err))
+    series = lambda rows: {c: rows[:, i] for i, c in enumerate(RESULT_COLUMNS)}  # noqa: E731
+    for h, rows, res in zip(hs, runs, results):
+        tag = f"{res['step_s']:.6g}"
+        plot_transients(os.path.join(out_dir, f"transients_step_{tag}.png"), series(mono),
+                        others=series(rows), title=f"{sc['meta']['name']}: monolithic vs co-simulated, step {tag} s")
+        cmp.plot_differences(os.path.join(out_dir, f"differences_step_{tag}.png"), mono, rows)
+    if len(results) > 1:
+        errors = [cmp.summary_error(r) for r in results]
+        doc = {"steps": results,
+               "observed_order": cmp.observed_order([r["step_s"] for r in results], errors),
+               "order_error_measure": "median nRMS of " + ", ".join(cmp.KEY_OUTPUTS)}
+    else:
+        doc = results[0]
+    with open(os.path.join(out_dir, "comparison.json"), "w") as f:
+        json.dump(doc, f, indent=2)
+    if as_json:
+        click.echo(json.dumps(doc, indent=2))
+        return
+    for res in results:
+        click.echo(f"step {res['step_s']:.6g} s ({algorithm}): monolithic {res['wall_monolithic_s']:.2f} s, "
+                   f"co-simulated {res['wall_cosim_s']:.2f} s wall")
+        for name, d in res["outputs"].items():
+            nrms = "—" if d["nrms"] is None else f"{d['nrms']:.4f}"
+            click.echo(f"  {name:<26} nRMS {nrms:>8}   max |Δ| {d['max_abs']:.4g}")
+    if len(results) > 1:
+        click.echo(f"observed order {doc['observed_order']:.3f} ({doc['order_error_measure']})")
+
+
 @main.command("fmu-env")
 def fmu_env():
     """Print the shell exports a non-Python FMI host needs to run drillsim FMUs."""

@@ -1,0 +1,108 @@
+"""Monolithic against co-simulated: the same scenario through the one-loop solver and through
+the four FMUs, with per-output differences.
+
+nRMS of an output = RMS(co-simulated − monolithic) / RMS(monolithic − its initial value), over
+the output rows of the run (every 0.01 s); max_abs = the largest |co-simulated − monolithic|, in
+the column's drilling unit. A column whose monolithic signal never leaves its initial value has
+nRMS null.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from drillsim.cosim.coordinator import cosimulate
+from drillsim.monolithic import Simulation
+from drillsim.results import RESULT_COLUMNS, row_from_output
+
+KEY_OUTPUTS = ("rop_m_per_h", "wob_kN", "tob_kNm", "bit_rpm", "stator_rpm", "pdm_dp_MPa",
+               "hook_load_kN", "standpipe_pressure_MPa")
+
+
+def monolithic_rows(sc, t_end):
+    t0 = time.perf_counter()
+    sim = Simulation(sc)
+    first = row_from_output(sim.last_row)
+    out = sim.advance(int(round(t_end / sim.dt)))
+    rows = np.array([first] + [row_from_output(r) for r in out])
+    return rows, time.perf_counter() - t0, sim.dt
+
+
+def differences(mono, cosim):
+    """{column: {"nrms", "max_abs"}} with the co-simulated rows interpolated onto the monolithic
+    times (they coincide when the communication step divides the output interval)."""
+    result = {}
+    for j, name in enumerate(RESULT_COLUMNS[1:], start=1):
+        got = np.interp(mono[:, 0], cosim[:, 0], cosim[:, j])
+        diff = got - mono[:, j]
+        dev = np.sqrt(np.mean((mono[:, j] - mono[0, j]) ** 2))
+        rms = float(np.sqrt(np.mean(diff ** 2)))
+        result[name] = {"nrms": rms / dev if dev > 0 else None, "max_abs": float(np.max(np.abs(diff)))}
+    return result
+
+
+def observed_order(steps, errors):
+    """Least-squares slope of log(error) against log(step)."""
+    h = np.log(np.asarray(steps, dtype=float))
+    e = np.log(np.asarray(errors, dtype=float))
+    return float(np.polyfit(h, e, 1)[0])
+
+
+def fmu_parameters(overrides):
+    """`--set` overrides as FMU parameter values (list indices in FMI's structured form)."""
+    import re
+    import tomllib
+
+    params = {}
+    for text in overrides:
+        key, _, value = text.partition("=")
+        name = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", key.strip())
+        try:
+            params[name] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            params[name] = value
+    return params
+
+
+def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", overrides=()):
+    """Run scenario sc (loaded from `scenario` with `overrides`) monolithic once and co-simulated
+    once per communication step. Returns (mono rows, [cosim rows per step], [result per step])."""
+    mono, wall_mono, _dt = monolithic_rows(sc, t_end)
+    runs, results = [], []
+    for h in steps:
+        rows = []
+        summary = cosimulate(ssd_path, scenario=scenario, t_end=t_end, step=h, algorithm=algorithm,
+                             parameters=fmu_parameters(overrides),
+                             output_interval=sc["numerics"]["output_interval"], on_rows=rows.extend)
+        rows = np.array(rows)
+        runs.append(rows)
+        results.append({"step_s": summary["step_s"], "wall_monolithic_s": wall_mono,
+                        "wall_cosim_s": summary["wall_time_s"], "algorithm": algorithm,
+                        "outputs": differences(mono, rows)})
+    return mono, runs, results
+
+
+def summary_error(result):
+    """One number per run for the convergence study: the median nRMS of the key outputs."""
+    values = [result["outputs"][k]["nrms"] for k in KEY_OUTPUTS if result["outputs"][k]["nrms"] is not None]
+    return float(np.median(values)) if values else math.nan
+
+
+def plot_differences(path, mono, cosim, title=""):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
+    for ax, name in zip(axes.ravel(), KEY_OUTPUTS):
+        j = RESULT_COLUMNS.index(name)
+        ax.plot(mono[:, 0], np.interp(mono[:, 0], cosim[:, 0], cosim[:, j]) - mono[:, j], lw=0.8)
+        ax.set_ylabel(f"Δ {name}")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(title or "co-simulated − monolithic")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,121 @@
+"""The co-simulation of the four subsystem FMUs: SSP system, coordinator algorithms, convergence
+in the communication step, failure handling."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+
+from fmpy.ssp.ssd import read_ssd as fmpy_read_ssd  # noqa: E402
+
+from drillsim import compare as cmp  # noqa: E402
+from drillsim.cosim import coordinator as co  # noqa: E402
+from drillsim.cosim.system import CONNECTIONS, COMPONENTS, read_ssd  # noqa: E402
+from drillsim.scenario import load_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import build_fmu  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory):
+    out = tmp_path_factory.mktemp("system")
+    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks"):
+        build_fmu.build(name, out)
+    return build_fmu.write_system(out)
+
+
+def test_ssp_is_read_by_fmpy_and_names_existing_variables(system):
+    ssp = fmpy_read_ssd(str(system.parent / "DrillingSystem.ssp"))
+    assert {e.name for e in ssp.system.elements} == set(COMPONENTS)
+    assert len(ssp.system.connections) == len(CONNECTIONS)
+    components, connections, params = read_ssd(system)
+    from fmpy import read_model_description
+    variables = {name: {v.name: v.causality for v in read_model_description(str(system.parent / src)).modelVariables}
+                 for name, src in components.items()}
+    for a, av, b, bv in connections:
+        assert variables[a][av] == "output", (a, av)
+        assert variables[b][bv] == "input", (b, bv)
+    assert all(p["scenario"] == "paper" for p in params.values())
+
+
+def test_steady_state_holds_without_start_up_transient(system):
+    rows = []
+    co.cosimulate(system, scenario="paper", t_end=0.5, on_rows=rows.extend)
+    rows = np.array(rows)
+    assert np.max(np.abs(rows[:, 4] - 37.0)) < 1e-6 * 37.0  # WOB, kN
+    assert np.max(np.abs(rows[:, 5] - rows[0, 5])) < 1e-6 * rows[0, 5]  # bit rpm
+
+
+@pytest.fixture(scope="module")
+def fig9_study(system):
+    sc = load_scenario("fig9")
+    dt = 1.0 / 600.0
+    return cmp.compare("fig9", sc, ssd_path=system, t_end=2.0, steps=[dt, 2 * dt, 3 * dt])
+
+
+def test_cosimulation_converges_with_the_communication_step(fig9_study):
+    """The coupling exchanges boundary velocities once per communication step (first order in
+    the step): the error against the monolithic run falls with the step at an order ≥ 0.8
+    (claimed 1, minus 0.2), measured on the median nRMS of the key outputs."""
+    _mono, _runs, results = fig9_study
+    errors = [cmp.summary_error(r) for r in results]
+    order = cmp.observed_order([r["step_s"] for r in results], errors)
+    print(f"median nRMS per step: {errors}, observed order {order:.3f}")
+    assert errors[0] < errors[1] < errors[2]
+    assert order >= 0.8
+
+
+def test_cosimulation_stays_bounded_and_close(fig9_study):
+    mono, runs, results = fig9_study
+    best = results[0]["outputs"]
+    print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
+    assert np.all(np.isfinite(runs[0]))
+    assert best["rop_m_per_h"]["nrms"] < 0.02
+    for key in cmp.KEY_OUTPUTS:
+        assert best[key]["nrms"] < 0.5, key
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "iterative"])
+def test_other_algorithms_run(system, algorithm):
+    rows = []
+    summary = co.cosimulate(system, scenario="fig9", t_end=1.2, algorithm=algorithm, on_rows=rows.extend)
+    rows = np.array(rows)
+    assert summary["algorithm"] == algorithm
+    assert np.all(np.isfinite(rows)) and abs(rows[-1, 0] - 1.2) < 1e-9
+
+
+def test_unknown_algorithm_is_refused(system):
+    with pytest.raises(co.CosimError, match="unknown algorithm"):
+        co.Coordinator(system, algorithm="newton-raphson")
+
+
+def test_a_failing_fmu_stops_the_run_naming_it_and_frees_every_instance(system, monkeypatch):
+    created = []
+    original_init = co.Coordinator.__init__
+
+    def spy(self, *args, **kwargs):
+        original_init(self, *args, **kwargs)
+        created.append(self)
+    monkeypatch.setattr(co.Coordinator, "__init__", spy)
+    original_call = co.Instance.call
+    calls = {"n": 0}
+
+    def poisoned(self, t, function, *args):
+        result = original_call(self, t, function, *args)
+        if self.name == "bit" and function == "getReal":
+            calls["n"] += 1
+            if calls["n"] > 20:  # the bit FMU starts answering NaN for its WOB
+                wob = self.vr["wob"]
+                result = [math.nan if vr == wob else x for vr, x in zip(args[0], result)]
+        return result
+    monkeypatch.setattr(co.Instance, "call", poisoned)
+    with pytest.raises(co.CosimError, match=r"bit: output wob = nan"):
+        co.cosimulate(system, scenario="paper", t_end=0.2)
+    assert created and all(not inst.instantiated for inst in created[0].instances.values())
