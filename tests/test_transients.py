@@ -55,3 +55,29 @@ def test_fig13_mean_wob_follows_the_drawworks_balance():
           f"mean ROP {r['rop_m_per_h'][window].mean():.2f} m/h, ROP peak-to-peak "
           f"{np.ptp(r['rop_m_per_h'][window]):.1f} m/h, bit rpm peak-to-peak {np.ptp(r['bit_rpm'][window]):.1f}")
     assert abs(mean / target - 1.0) < 0.03
+
+
+def _log_decrement(t, x):
+    """Mean logarithmic decrement per cycle of the hook load's axial line (band 0.4–1.2 Hz)
+    over 1–8 s; negative when the oscillation grows."""
+    from scipy.signal import butter, filtfilt, find_peaks
+
+    sel = (t > 1.0) & (t < 8.0)
+    y = x[sel] - x[sel].mean()
+    b, a = butter(2, [0.4, 1.2], btype="band", fs=1.0 / (t[1] - t[0]))
+    yf = filtfilt(b, a, y)
+    peaks, _ = find_peaks(yf, distance=int(0.8 / (t[1] - t[0])))
+    amps = yf[peaks]
+    assert len(amps) >= 3
+    return float(np.mean(np.log(amps[:-1] / amps[1:])))
+
+
+def test_j_well_damps_the_axial_oscillation_more_than_the_vertical_well():
+    """Coulomb friction along the J-well's build and tangent removes axial energy: its
+    logarithmic decrement exceeds the vertical well's by at least 0.1 per cycle."""
+    _s, vertical = _rows("fig9", 8.0)
+    _s, j_well = _rows("fig12", 8.0)
+    dv = _log_decrement(vertical["time_s"], vertical["hook_load_kN"])
+    dj = _log_decrement(j_well["time_s"], j_well["hook_load_kN"])
+    print(f"log decrement per cycle: vertical {dv:.3f}, J-well {dj:.3f}")
+    assert dj > dv + 0.1
