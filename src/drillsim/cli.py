@@ -282,6 +282,22 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, models, out_dir,
         click.echo(f"observed order {doc['observed_order']:.3f} ({doc['order_error_measure']})")
 
 
+@main.command()
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_models_option
+@click.option("--quick", is_flag=True, help="Short spans (a smoke test of the benchmark itself).")
+def bench(as_json, models, quick):
+    """Measure throughput, start-up, scaling and co-simulation cost on this machine."""
+    from drillsim.bench import dumps, format_table, run_benchmark
+
+    res = run_benchmark(models=models, quick=quick)
+    if as_json:
+        click.echo(dumps(res))
+    else:
+        click.echo(f"drillsim bench (Python {res['machine']['python']}, {res['machine']['cpu_count']} cores; one used)")
+        click.echo(format_table(res))
+
+
 @main.command("fmu-env")
 def fmu_env():
     """Print the shell exports a non-Python FMI host needs to run drillsim FMUs."""

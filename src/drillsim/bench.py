@@ -1,0 +1,150 @@
+"""`drillsim bench`: what the solver costs on this machine, one core.
+
+Every timing is a wall-clock measurement of a real run; start-up costs are measured in fresh
+subprocesses (a cold numba cache is an empty temporary cache folder). Machines are noisy:
+compare ratios, not absolute numbers, between runs.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drillsim.monolithic import Simulation
+from drillsim.scenario import load_scenario
+
+_STARTUP = """
+import time, sys
+t0 = time.perf_counter()
+from drillsim.monolithic import Simulation
+from drillsim.scenario import load_scenario
+sim = Simulation(load_scenario("fig9"))
+sim.advance(6)
+print(time.perf_counter() - t0)
+"""
+
+_FMU_STARTUP = """
+import time, sys, shutil
+import fmpy
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+unzip = fmpy.extract(path)
+t0 = time.perf_counter()
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+fmu.instantiate()
+fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode()
+fmu.exitInitializationMode()
+print(time.perf_counter() - t0)
+fmu.terminate()
+fmu.freeInstance()
+shutil.rmtree(unzip, ignore_errors=True)
+"""
+
+
+def _subprocess_seconds(code, env, *args):
+    out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
+                         text=True, timeout=900)
+    if out.returncode != 0 and not out.stdout.strip():
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "subprocess failed")
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def monolithic_run(sc, t_end):
+    """(wall s, cells, steps) of a run after the kernels are loaded."""
+    sim = Simulation(sc)
+    sim.advance(6)
+    n = int(round(t_end / sim.dt))
+    t0 = time.perf_counter()
+    sim.advance(n)
+    return time.perf_counter() - t0, sim.model.n_cells, n
+
+
+def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False):
+    """All measurements, as a dict with the keys of `drillsim bench --json`."""
+    res = {"machine": {"python": sys.version.split()[0], "cpu_count": os.cpu_count()}}
+    sc = load_scenario("fig9")
+    wall, cells, steps = monolithic_run(sc, 5.0 if quick else t_end)
+    simulated = (5.0 if quick else t_end)
+    res["cell_steps_per_s"] = cells * steps / wall
+    res["realtime_factor"] = simulated / wall
+    res["monolithic_wall_s"] = wall
+    res["monolithic_simulated_s"] = simulated
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        res["jit_cold_s"] = _subprocess_seconds(_STARTUP, env)
+        res["jit_warm_s"] = _subprocess_seconds(_STARTUP, env)
+
+    # scaling in the cell length: wall per simulated second, fitted against 1/Δs
+    lengths = (10.0, 5.0) if quick else (10.0, 5.0, 2.5, 1.0)
+    per_second = []
+    for ds in lengths:
+        span = 0.2 if ds >= 5.0 else 0.05
+        w, _c, _s = monolithic_run(load_scenario("fig9", overrides=[f"numerics.cell_length={ds}"]), span)
+        per_second.append(w / span)
+    res["scaling"] = {"cell_length_m": list(lengths), "wall_per_simulated_s": per_second}
+    res["scaling_exponent"] = float(np.polyfit(np.log(1.0 / np.array(lengths)), np.log(per_second), 1)[0])
+
+    # the same kernels interpreted by Python (numba disabled) over a short span
+    span_py = 0.01
+    code = _STARTUP.replace('sim.advance(6)\nprint(time.perf_counter() - t0)',
+                            'n = 6\nt0 = time.perf_counter()\nsim.advance(n)\nprint(time.perf_counter() - t0)')
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    interpreted = _subprocess_seconds(code, env) / span_py
+    res["numpy_speedup"] = interpreted / (wall / simulated)
+    res["numpy_speedup_reference"] = "the same kernels run by the Python interpreter (NUMBA_DISABLE_JIT=1)"
+
+    ssd = Path(models) / "DrillingSystem.ssd"
+    if ssd.exists():
+        from drillsim.cosim.coordinator import cosimulate
+        span = 2.0 if quick else cosim_t_end
+        summary = cosimulate(str(ssd), scenario="fig9", t_end=span)
+        mono, _c, _s = monolithic_run(sc, span)
+        # stepping only: instantiation is measured on its own below
+        res["cosim_wall_s"] = summary["wall_time_stepping_s"]
+        res["cosim_startup_s"] = summary["wall_time_s"] - summary["wall_time_stepping_s"]
+        res["cosim_realtime_factor"] = span / summary["wall_time_stepping_s"]
+        res["cosim_wall_ratio"] = summary["wall_time_stepping_s"] / mono
+        fmu = str(Path(models) / "StringHydraulics.fmu")
+        with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as home:
+            # a cold start: empty numba cache and no stable copy of the FMU's solver yet
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache, HOME=home)
+            res["fmu_instantiate_cold_s"] = _subprocess_seconds(_FMU_STARTUP, env, fmu)
+            res["fmu_instantiate_warm_s"] = _subprocess_seconds(_FMU_STARTUP, env, fmu)
+    else:
+        for key in ("cosim_wall_s", "cosim_realtime_factor", "cosim_wall_ratio",
+                    "fmu_instantiate_cold_s", "fmu_instantiate_warm_s"):
+            res[key] = None
+        res["note"] = f"{ssd} not found: build the FMUs (python build_fmu.py) to measure co-simulation"
+    return res
+
+
+def format_table(res):
+    def f(x, spec):
+        return "—" if x is None else format(x, spec)
+    rows = [
+        ("monolithic throughput", f(res["cell_steps_per_s"] / 1e6, ".3f"), "M cell-steps/s"),
+        ("real-time factor (fig9)", f(res["realtime_factor"], ".2f"), "simulated s / wall s"),
+        ("JIT start-up, cold cache", f(res["jit_cold_s"], ".2f"), "s"),
+        ("JIT start-up, warm cache", f(res["jit_warm_s"], ".2f"), "s"),
+        ("co-simulation real-time factor", f(res["cosim_realtime_factor"], ".2f"), ""),
+        ("co-simulated / monolithic wall", f(res["cosim_wall_ratio"], ".2f"), ""),
+        ("FMU instantiate + initialise, cold", f(res["fmu_instantiate_cold_s"], ".2f"), "s"),
+        ("FMU instantiate + initialise, warm", f(res["fmu_instantiate_warm_s"], ".2f"), "s"),
+        ("scaling exponent against 1/Δs", f(res["scaling_exponent"], ".2f"), "(cells × steps: 2)"),
+        ("speed-up over interpreted kernels", f(res["numpy_speedup"], ".0f"), "×"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    return "\n".join(f"  {name:<{width}}  {value:>10} {unit}" for name, value, unit in rows)
+
+
+def dumps(res):
+    return json.dumps(res, indent=2)
