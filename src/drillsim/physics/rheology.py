@@ -37,8 +37,8 @@ from drillsim.jit import jit
 
 
 @jit
-def _pnorm(a, b, p):
-    """(a^p + b^p)^(1/p) for a, b >= 0, p > 0; the larger term is factored out."""
+def _pnorm12(a, b):
+    """(a^12 + b^12)^(1/12) for a, b >= 0; the larger term is factored out."""
     hi = max(a, b)
     lo = min(a, b)
     if hi <= 0.0:
@@ -46,12 +46,14 @@ def _pnorm(a, b, p):
     if math.isinf(hi):
         return hi
     r = lo / hi
-    return hi * (1.0 + r**p) ** (1.0 / p)
+    r4 = r * r
+    r4 *= r4
+    return hi * (1.0 + r4 * r4 * r4) ** (1.0 / 12.0)
 
 
 @jit
-def _inv_pnorm(a, b, p):
-    """(a^-p + b^-p)^(-1/p) for a, b >= 0, p > 0; the smaller term is factored out."""
+def _inv_pnorm8(a, b):
+    """(a^-8 + b^-8)^(-1/8) for a, b >= 0; the smaller term is factored out."""
     lo = min(a, b)
     hi = max(a, b)
     if lo <= 0.0:
@@ -59,7 +61,11 @@ def _inv_pnorm(a, b, p):
     if math.isinf(hi):
         return lo
     r = lo / hi
-    return lo * (1.0 + r**p) ** (-1.0 / p)
+    r8 = r * r
+    r8 *= r8
+    r8 *= r8
+    # (1 + r^8)^(-1/8) by three square roots: no pow in the innermost loop of the solver
+    return lo / math.sqrt(math.sqrt(math.sqrt(1.0 + r8)))
 
 
 @jit
@@ -80,7 +86,7 @@ def _laminar_ratio(reynolds, flow_index):
     b = (1.75 - lg) / 7.0
     x = (reynolds / re_c) ** 2  # f_tr Re/16
     y = a * reynolds ** (1.0 - b) / 16.0  # f_tu Re/16
-    return _pnorm(_inv_pnorm(x, y, 8.0), 1.0, 12.0)
+    return _pnorm12(_inv_pnorm8(x, y), 1.0)
 
 
 @jit
@@ -100,7 +106,7 @@ def fanning_friction_factor(reynolds, flow_index):
     f_lam = 16.0 / re
     f_tr = 16.0 * re / (re_c * re_c)
     f_tu = a / re**b
-    return _pnorm(_inv_pnorm(f_tr, f_tu, 8.0), f_lam, 12.0)
+    return _pnorm12(_inv_pnorm8(f_tr, f_tu), f_lam)
 
 
 @jit

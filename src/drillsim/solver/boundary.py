@@ -330,11 +330,14 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
     On bottom, a bit the motor cannot turn at Ω → 0⁺ sticks (Ω = 0).
     Returns (Ω, B_m, stuck)."""
     on_bottom = bitlaw[BL_ON_BOTTOM] != 0.0
-    if on_bottom and _rotor_residual(0.0, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params) >= 0.0:
-        return 0.0, motor_torque_at_rotor_speed(0.0, b_guess, ctx, nozzle, params), True
     g0 = _rotor_residual(omega_old, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
     if g0 == 0.0:
         return omega_old, motor_torque_at_rotor_speed(omega_old, b_guess, ctx, nozzle, params), False
+    # the residual rises with Ω: a root below Ω = 0 (a bit the motor cannot turn) is possible
+    # only when the residual is positive at the current speed
+    if on_bottom and (g0 > 0.0 or omega_old <= 0.0) and _rotor_residual(
+            0.0, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params) >= 0.0:
+        return 0.0, motor_torque_at_rotor_speed(0.0, b_guess, ctx, nozzle, params), True
     step = max(abs(omega_old) * 1e-3, 1e-3)
     lo = omega_old
     f_lo = g0
