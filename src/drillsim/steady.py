@@ -63,10 +63,9 @@ def _fluid_cell(j, R_target_face, sign, W, rho_j, inner, p_in, p_out, strain, mo
             area = K.annulus_area(j, p_in, K.pressure_from_density(rho, params), strain, cells)
         v = W / (rho * area)
         if inner:
-            loss = K.pipe_pressure_gradient(v, rho, params[L.P_TAUY], params[L.P_K], params[L.P_N], cells[L.C_ID, j])
+            loss = K.pipe_loss(j, v, rho, cells, params)
         else:
-            loss = K.annulus_pressure_gradient(v, rho, params[L.P_TAUY], params[L.P_K], params[L.P_N],
-                                               cells[L.C_HOLE, j], cells[L.C_OD, j])
+            loss = K.annulus_loss(j, v, rho, cells, params)
         phi = -loss / rho
         R_new = R_target_face + sign * 0.5 * ds * phi
         rho_new = K.density_from_momentum_flux(R_new, v, y, params)

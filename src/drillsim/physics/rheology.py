@@ -143,6 +143,43 @@ def generalized_reynolds(velocity, density, yield_stress, consistency, flow_inde
 
 
 @jit
+def hb_constants(yield_stress, flow_index, hydraulic_diameter, geometry_alpha):
+    """The parts of the loss that depend only on the mud and the conduit:
+    (((4 − α)/(3 − α))^n τ_y, 8G/D_hyd, a, b, Re_c)."""
+    n = flow_index
+    al = geometry_alpha
+    lg = math.log10(n)
+    return (((4.0 - al) / (3.0 - al)) ** n * yield_stress,
+            8.0 * geometry_factor(n, al) / hydraulic_diameter,
+            (lg + 3.93) / 50.0, (1.75 - lg) / 7.0, _critical_reynolds(n))
+
+
+@jit
+def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index,
+            hydraulic_diameter, a, b, re_c):
+    """hb_pressure_gradient with the constants of hb_constants given (the solver's inner loop).
+
+    tau_w = yield_term + K (shear_factor V)^n, Re_G = 8 rho V^2 / tau_w, f blended as in
+    fanning_friction_factor; p = 2 f rho V^2 / D_hyd with the sign of v, 0 at v = 0."""
+    v = abs(velocity)
+    if v == 0.0:
+        return 0.0
+    tau_w = yield_term + consistency * (shear_factor * v) ** flow_index
+    re = 8.0 * density * v * v / tau_w
+    if re < 1.0:
+        # same quantity as 2 f rho V^2/D, but no 16/Re -> inf times V^2 -> 0
+        x = (re / re_c) ** 2  # f_tr Re/16
+        y = a * re ** (1.0 - b) / 16.0  # f_tu Re/16
+        mag = 4.0 * tau_w / hydraulic_diameter * _pnorm12(_inv_pnorm8(x, y), 1.0)
+    else:
+        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a / re ** b), 16.0 / re)
+        mag = 2.0 * f * density * v * v / hydraulic_diameter
+    if velocity < 0.0:
+        return -mag
+    return mag
+
+
+@jit
 def hb_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
                          hydraulic_diameter, geometry_alpha):
     """p = 2 f rho V^2 / D_hyd * sign(v): frictional loss dP/ds (Pa/m), API RP 13D.
@@ -151,20 +188,8 @@ def hb_pressure_gradient(velocity, density, yield_stress, consistency, flow_inde
     it), exactly 0.0 at v = 0. For tau_y > 0 it tends to 4 ((4-a)/(3-a))^n tau_y / D_hyd as
     v -> 0+, i.e. it jumps at v = 0 like a Coulomb friction.
     """
-    v = abs(velocity)
-    if v == 0.0:
-        return 0.0
-    tau_w = wall_shear_stress(v, yield_stress, consistency, flow_index, hydraulic_diameter,
-                              geometry_alpha)
-    re = 8.0 * density * v * v / tau_w
-    if re < 1.0:
-        # same quantity as 2 f rho V^2/D, but no 16/Re -> inf times V^2 -> 0
-        mag = 4.0 * tau_w / hydraulic_diameter * _laminar_ratio(re, flow_index)
-    else:
-        mag = 2.0 * fanning_friction_factor(re, flow_index) * density * v * v / hydraulic_diameter
-    if velocity < 0.0:
-        return -mag
-    return mag
+    yt, sf, a, b, re_c = hb_constants(yield_stress, flow_index, hydraulic_diameter, geometry_alpha)
+    return hb_loss(velocity, density, yt, sf, consistency, flow_index, hydraulic_diameter, a, b, re_c)
 
 
 @jit

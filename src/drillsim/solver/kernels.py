@@ -21,12 +21,13 @@ import math
 
 from drillsim.jit import jit
 from drillsim.physics.friction import axial_friction, contact_force, friction_torque
-from drillsim.physics.rheology import annulus_pressure_gradient, pipe_pressure_gradient
+from drillsim.physics.rheology import hb_loss
 from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
-    C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HOLE, C_ID, C_INC, C_KFR, C_M0,
+    C_CI, C_CO, C_COSA, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR,
+    C_HBO_YIELD, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HOLE, C_ID, C_INC, C_KFR, C_M0,
     C_OD, C_RIP, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_Y, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I,
-    M_O, OMEGA, P_C, P_G, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TAUY, P_VREG,
+    M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TAUY, P_VREG,
     Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
 
@@ -97,12 +98,23 @@ def densities_from_masses(j, m_in, m_out, strain, rho_in, rho_out, cells, params
 
 
 @jit
+def pipe_loss(j, velocity, density, cells, params):
+    """Frictional loss per length in the pipe of cell j (Pa/m, signed with the flow)."""
+    return hb_loss(velocity, density, cells[C_HBI_YIELD, j], cells[C_HBI_SHEAR, j], params[P_K],
+                   params[P_N], cells[C_HBI_DHYD, j], params[P_HB_A], params[P_HB_B], params[P_HB_REC])
+
+
+@jit
+def annulus_loss(j, velocity, density, cells, params):
+    """Frictional loss per length in the annulus of cell j (Pa/m, signed with the flow)."""
+    return hb_loss(velocity, density, cells[C_HBO_YIELD, j], cells[C_HBO_SHEAR, j], params[P_K],
+                   params[P_N], cells[C_HBO_DHYD, j], params[P_HB_A], params[P_HB_B], params[P_HB_REC])
+
+
+@jit
 def fluid_losses(j, v_in, v_out, rho_in, rho_out, cells, params):
     """Frictional losses per length p_i, p_o (Pa/m, signed with the flow) in the cell."""
-    p_in = pipe_pressure_gradient(v_in, rho_in, params[P_TAUY], params[P_K], params[P_N], cells[C_ID, j])
-    p_out = annulus_pressure_gradient(v_out, rho_out, params[P_TAUY], params[P_K], params[P_N],
-                                      cells[C_HOLE, j], cells[C_OD, j])
-    return p_in, p_out
+    return pipe_loss(j, v_in, rho_in, cells, params), annulus_loss(j, v_out, rho_out, cells, params)
 
 
 @jit

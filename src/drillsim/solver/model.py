@@ -8,6 +8,7 @@ import numpy as np
 
 from drillsim.physics.conduit import area_coefficients, effective_wave_speed
 from drillsim.physics.pdm import displacement, ideal_pressure_slope
+from drillsim.physics.rheology import hb_constants
 from drillsim.scenario import schedule_arrays
 from drillsim.solver import layout as L
 from drillsim.solver.stepper import KIND_DEPTH, KIND_TIME, N_SCHED, S_BWG, S_E, S_OMG, S_PG, S_QG
@@ -146,6 +147,16 @@ def build_model(sc, dt=None):
         sched_values[r, :len(keys)] = values
         sched_len[r] = len(keys)
         sched_kind[r] = KIND_DEPTH if kind == "depth" else KIND_TIME
+
+    # friction constants by the rheology's own kernel, so the solver's losses equal the law's
+    for j in range(n):
+        d_in = well.pipe_id[j]
+        d_out = well.hole_diameter[j] - well.pipe_od[j]
+        yt, sf, a, b, re_c = hb_constants(mud["yield_stress"], mud["flow_index"], d_in, 0.0)
+        cells[L.C_HBI_YIELD, j], cells[L.C_HBI_SHEAR, j], cells[L.C_HBI_DHYD, j] = yt, sf, d_in
+        yt, sf, a, b, re_c = hb_constants(mud["yield_stress"], mud["flow_index"], d_out, 1.0)
+        cells[L.C_HBO_YIELD, j], cells[L.C_HBO_SHEAR, j], cells[L.C_HBO_DHYD, j] = yt, sf, d_out
+    params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC] = a, b, re_c
 
     fluid_speed = float(max(cells[L.C_CI].max(), cells[L.C_CO].max()))
     lam = max(c_a, c_t, fluid_speed + 10.0)  # +10 m/s: a generous bound on the mud velocity
