@@ -81,3 +81,41 @@ def test_j_well_damps_the_axial_oscillation_more_than_the_vertical_well():
     dj = _log_decrement(j_well["time_s"], j_well["hook_load_kN"])
     print(f"log decrement per cycle: vertical {dv:.3f}, J-well {dj:.3f}")
     assert dj > dv + 0.1
+
+
+def test_lift_off_and_contact_again():
+    """The driller raises the brake torque by 30 kN·m for 2 s (the brake follows with its 2 s
+    time constant): the hook takes more than the WOB, the bit lifts off (WOB = TOB = ROP = 0, the
+    hole depth stays), rises more than a metre, falls back and strikes the bottom again (the
+    hole deepens anew). Everything stays finite."""
+    from drillsim.solver import layout as L
+
+    sim, r = _rows("paper", 15.0, overrides=[
+        "surface.control_torque_offset={time=[0, 1, 1, 3, 3], value=[0, 0, 30e3, 30e3, 0]}"])
+    off = r["wob_kN"] == 0.0
+    assert off.any(), "the bit never left the bottom"
+    assert np.all(r["tob_kNm"][off] == 0.0) and np.all(r["rop_m_per_h"][off] == 0.0)
+    first_off = int(np.argmax(off))
+    hole_at_lift_off = r["bit_depth_m"][:first_off].max()
+    assert hole_at_lift_off - r["bit_depth_m"][first_off:].min() > 1.0
+    assert sim.bstate[L.B_HOLE_DEPTH] > hole_at_lift_off + 1e-5, "the bit never came back to bottom"
+
+
+def test_motor_stalls_under_a_heavy_weight():
+    """The brake is released by 60 kN·m: the WOB rises far past the motor's stall torque; the
+    bit stops (stall) or is carried by the string, and nothing becomes non-finite."""
+    sim, r = _rows("paper", 6.0, overrides=[
+        "surface.control_torque_offset={time=[0, 1, 1], value=[0, 0, -60e3]}"])
+    assert r["wob_kN"].max() > 100.0
+    assert r["bit_rpm"].min() <= r["stator_rpm"].min() + 1e-9 or r["bit_rpm"].min() == 0.0
+
+
+def test_pump_stop_keeps_the_state_finite():
+    """The pump stops between 1 and 1.2 s: the standpipe pressure falls at once by the friction
+    it no longer drives, while the compressed mud in the pipe keeps flowing through the motor
+    for seconds (the mud's period is ≈ 6 s) and the system swings hard (stall, lift-off). The
+    state stays finite through it."""
+    sim, r = _rows("paper", 6.0, overrides=["surface.pump_rate={time=[0, 1, 1.2], value=[0.025, 0.025, 0.0]}"])
+    t = r["time_s"]
+    assert r["standpipe_pressure_MPa"][np.searchsorted(t, 1.5)] < 0.6 * r["standpipe_pressure_MPa"][0]
+    assert r["motor_flow_rel"].min() < 0.5
