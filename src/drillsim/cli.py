@@ -323,5 +323,10 @@ def fmu_env():
     click.echo(f'export NUMBA_CACHE_DIR="{os.environ["NUMBA_CACHE_DIR"]}"')
 
 
+from drillsim.sweep import sweep_command  # noqa: E402  (sweep.py never imports this module)
+
+main.add_command(sweep_command)
+
+
 if __name__ == "__main__":
     main()
