@@ -58,3 +58,10 @@ def test_bad_input_is_one_line_with_exit_code_2(tmp_path):
         proc = subprocess.run([DRILLSIM, *args], capture_output=True, text=True, timeout=300)
         assert proc.returncode == 2, (args, proc.stderr)
         assert needle in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_no_steady_state_is_a_one_line_error():
+    proc = subprocess.run([DRILLSIM, "steady", "paper", "--set", "mud.yield_stress=1e6"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2
+    assert "no steady circulation" in proc.stderr and "Traceback" not in proc.stderr

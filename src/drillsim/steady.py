@@ -57,6 +57,11 @@ def _fluid_cell(j, R_target_face, sign, W, rho_j, inner, p_in, p_out, strain, mo
     rho = rho_j
     R = R_target_face
     for _ in range(200):
+        if not (rho > 0.0 and math.isfinite(rho)):
+            conduit = "pipe" if inner else "annulus"
+            raise SteadyStateError(
+                f"no steady circulation: in the {conduit} at {model.well.md[j]:.1f} m the mud density "
+                f"falls to {rho:.4g} kg/m³ under the friction of this flow: the pump cannot drive it")
         if inner:
             area = K.bore_area(j, K.pressure_from_density(rho, params), p_out, strain, cells)
         else:
