@@ -8,29 +8,18 @@ import sys
 
 import click
 
+from drillsim.cli_errors import fail
+
 from drillsim.scenario import ScenarioError, load_scenario
 
 RPM = 30.0 / math.pi
-
-
-class _Exit(click.ClickException):
-    exit_code = 2
-
-    def show(self, file=None):
-        click.echo(f"drillsim: error: {self.message}", err=True)
-
-
-def _fail(lines):
-    """Report problems one line each and exit 2 (no traceback)."""
-    text = "\n".join(lines) if isinstance(lines, (list, tuple)) else str(lines)
-    raise _Exit(text.replace("\n", "\ndrillsim: error: "))
 
 
 def _load(scenario, overrides):
     try:
         return load_scenario(scenario, overrides=tuple(overrides))
     except ScenarioError as err:
-        _fail(err.problems or [str(err)])
+        fail(err.problems or [str(err)])
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -75,7 +64,7 @@ def steady(scenario, overrides, as_json, profiles):
     try:
         st = steady_state(sc)
     except SteadyStateError as err:
-        _fail(str(err))
+        fail(str(err))
     if profiles:
         names = list(st.profiles)
         with open(profiles, "w", newline="") as f:
@@ -112,7 +101,7 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
 
     sc = _load(scenario, overrides)
     if t_end is not None and not (t_end > 0 and math.isfinite(t_end)):
-        _fail(f"--t-end = {t_end}: must be a finite number > 0")
+        fail(f"--t-end = {t_end}: must be a finite number > 0")
     os.makedirs(out_dir, exist_ok=True)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
     csv_path = os.path.join(out_dir, "results.csv")
@@ -130,7 +119,7 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
             interrupted = True
         except (CourantError, SteadyStateError) as err:
             bar.close()
-            _fail(str(err))
+            fail(str(err))
         except SolverDiverged as err:
             bar.close()
             raise click.ClickException(f"{err}; rows up to then are in {csv_path}")
@@ -150,7 +139,7 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
 def _models_ssd(models):
     ssd = os.path.join(models, "DrillingSystem.ssd")
     if not os.path.exists(ssd):
-        _fail(f"{ssd} not found: build the FMUs first with `python build_fmu.py --out {models}`")
+        fail(f"{ssd} not found: build the FMUs first with `python build_fmu.py --out {models}`")
     return ssd
 
 
@@ -196,9 +185,9 @@ def cosim(scenario, overrides, t_end, step, algorithm, models, out_dir, no_plot)
     ssd = _models_ssd(models)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
     if not (total > 0 and math.isfinite(total)):
-        _fail(f"--t-end = {total}: must be a finite number > 0")
+        fail(f"--t-end = {total}: must be a finite number > 0")
     if step is not None and not (step > 0 and math.isfinite(step)):
-        _fail(f"--step = {step}: must be a finite number > 0")
+        fail(f"--step = {step}: must be a finite number > 0")
     os.makedirs(out_dir, exist_ok=True)
     csv_path = os.path.join(out_dir, "results.csv")
     bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
@@ -240,14 +229,14 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, models, out_dir,
     ssd = _models_ssd(models)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
     if step is not None and steps is not None:
-        _fail("give --step or --steps, not both")
+        fail("give --step or --steps, not both")
     try:
         hs = [float(x) for x in steps.split(",")] if steps else [step]
     except ValueError:
-        _fail(f"--steps = {steps!r}: a comma-separated list of numbers")
+        fail(f"--steps = {steps!r}: a comma-separated list of numbers")
     for h in hs:
         if h is not None and not (h > 0 and math.isfinite(h)):
-            _fail(f"communication step {h}: must be a finite number > 0")
+            fail(f"communication step {h}: must be a finite number > 0")
     os.makedirs(out_dir, exist_ok=True)
     try:
         mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,
@@ -310,7 +299,7 @@ def fmu_env():
     lib = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     libpython = os.path.join(libdir, lib)
     if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not os.path.exists(libpython):
-        _fail(f"this Python ({sys.executable}) has no shared libpython ({libpython or 'none'}): "
+        fail(f"this Python ({sys.executable}) has no shared libpython ({libpython or 'none'}): "
               "pythonfmu FMUs need one in a non-Python host; use a Python built with --enable-shared")
     paths = [p for p in site.getsitepackages() + [site.getusersitepackages()] if os.path.isdir(p)]
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(drillsim.__file__)))

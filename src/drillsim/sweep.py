@@ -45,6 +45,8 @@ from typing import Any, Callable
 
 import click
 
+from drillsim.cli_errors import fail
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
@@ -940,18 +942,6 @@ def plot_sweep(sweep: Sweep, rows: list[dict], out_dir) -> list[str]:
 # The command
 
 
-class _Exit(click.ClickException):
-    exit_code = 2
-
-    def show(self, file=None):
-        click.echo(f"drillsim: error: {self.message}", err=True)
-
-
-def _fail(lines):
-    text = "\n".join(lines) if isinstance(lines, (list, tuple)) else str(lines)
-    raise _Exit(text.replace("\n", "\ndrillsim: error: "))
-
-
 @click.command("sweep", context_settings={"help_option_names": ["-h", "--help"]})
 @click.argument("sweep")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
@@ -969,11 +959,11 @@ def sweep_command(sweep, out_dir, scheduler, workers, no_plot):
     from tqdm import tqdm
 
     if scheduler and workers:
-        _fail("--workers is for the LocalCluster; with --scheduler the cluster has its own workers")
+        fail("--workers is for the LocalCluster; with --scheduler the cluster has its own workers")
     try:
         sw = load_sweep(sweep)
     except SweepError as err:
-        _fail(err.problems)
+        fail(err.problems)
     bar = None
 
     def on_start(planned, done):
@@ -993,7 +983,7 @@ def sweep_command(sweep, out_dir, scheduler, workers, no_plot):
     except SweepError as err:
         if bar is not None:
             bar.close()
-        _fail(err.problems)
+        fail(err.problems)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()

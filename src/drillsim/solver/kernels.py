@@ -25,9 +25,9 @@ from drillsim.physics.rheology import hb_loss
 from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
     C_CI, C_CO, C_COSA, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR,
-    C_HBO_YIELD, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HOLE, C_ID, C_INC, C_KFR, C_M0,
+    C_HBO_YIELD, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_INC, C_KFR, C_M0,
     C_OD, C_RIP, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_Y, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I,
-    M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TAUY, P_VREG,
+    M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG,
     Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
 
