@@ -15,8 +15,9 @@ from drillsim.scenario import load_scenario
 from drillsim.solver import layout as L
 from drillsim.steady import steady_state
 
-# the solver's measured growth of the first torsional mode (docs/validation.md, Fig. 9, MUSCL)
-SOLVER_SIGMA = 0.17
+# the solver's measured growth of the first torsional mode at the paper's point (MUSCL, Δs 10 and
+# 5 m; matrix pencil, see SOLVER_PENCIL below; docs/validation.md's 0.1–0.2 came from envelopes)
+SOLVER_SIGMA = 0.099
 
 
 @pytest.fixture(scope="module")
@@ -325,7 +326,8 @@ def test_first_torsional_mode_stability(points, stability):
         period = r.period if abs(r.eigenvalue.imag) > 1e-6 else float("inf")
         print(f"{name:18s} {ax:10s} {fl:6s} {period:9.4f} {r.growth_rate:+12.5f} "
               f"{r.sigma_estimate:+9.5f} {r.admittance_at_free.real:+10.2f}")
-    print(f"solver's measured growth (docs/validation.md): sigma ≈ {SOLVER_SIGMA} 1/s, T ≈ 3.33 s")
+    print(f"solver's measured growth: sigma ≈ {SOLVER_SIGMA} 1/s, T ≈ 3.04 s (the coupled lines: "
+          f"+0.0997 1/s, 3.043 s — test_paper_case_first_torsional_mode_grows_with_the_mud_forces)")
     for name in points:
         full = stability[(name, "string", "lines")]
         inv = stability[(name, "invariant", "none")]
@@ -335,7 +337,8 @@ def test_first_torsional_mode_stability(points, stability):
         # frequency: the mode is nearly neutral, slightly unstable
         assert 0.0 < full.growth_rate < 0.005
         assert full.period == pytest.approx(3.17, abs=0.03)
-        # the solver's σ ≈ 0.17 1/s is not what the linear analysis gives: more than 30× larger
+        # without the mud's force on the string the analysis misses the solver's σ ≈ 0.1 1/s by
+        # more than 30×; the coupled lines below recover it
         assert full.growth_rate < SOLVER_SIGMA / 30.0
 
 
@@ -371,3 +374,256 @@ def test_coupled_roots_in_the_torsional_band(paper, stability):
         print(f"  T = {2 * math.pi / z.imag:.4f} s, sigma = {z.real:+.5f} 1/s")
     first = stability[("37 kN, e 120 MPa", "string", "lines")].eigenvalue
     assert np.min(np.abs(roots - first)) < 1e-6
+
+
+# ----------------------------------------------------------------------------- the coupled lines
+#
+# modal.coupled_line_system: mud (pipe, annulus), axial string with the mud's pressure forces
+# (Poisson force 2ν(A_pi ∂p_i/∂s − A_po ∂p_o/∂s), shoulder and end forces from the pressure part
+# of T_e, fluid wall shear) and the strain in the conduit areas, torsion, bit/PDM/drum, on a
+# staggered energy-conserving grid.
+
+# The solver's spectrum at the paper's point, measured (matrix pencil of the stator speed, WOB and
+# PDM pressure drop over 2–35 s after a kick δω = 1e-4 rad/s of the whole string; period s, σ 1/s)
+SOLVER_PENCIL = {
+    ("muscl", 10.0): [(3.044, +0.0990), (3.270, -0.1033), (1.505, +0.2003), (0.569, +0.2471)],
+    ("muscl", 5.0): [(3.044, +0.0990), (3.270, -0.1036), (1.505, +0.2010), (0.569, +0.2544)],
+    ("first_order", 10.0): [(3.041, +0.0884), (3.270, -0.1119), (1.504, +0.1510)],
+    ("first_order", 5.0): [(3.042, +0.0937), (3.269, -0.1083), (1.505, +0.1762)],
+}
+DECOUPLED = dict(poisson=False, shoulders=False, wall_shear=False, cross_compliance=False)
+LOSSLESS = dict(friction=False, top_axial="fixed", bottom="passive")
+FIRST_TORSION_BAND = (1.5, 2.5)   # rad/s: periods 2.5–4.2 s
+TWO_PI = 2.0 * math.pi
+
+
+def _band(st, h, omega_range=FIRST_TORSION_BAND, **options):
+    return modal.line_modes_in_band(modal.coupled_line_system(st, h, **options), omega_range,
+                                    sigma_min=-0.6)
+
+
+def _first_pair(st, h=10.0, **options):
+    """The first torsional mode(s) of the coupled lines: the torsion-dominated roots in the band,
+    sorted by growth rate (largest first)."""
+    md = _band(st, h, **options)
+    idx = [i for i in range(len(md.eigenvalues)) if md.kind(i) == "torsion"]
+    return sorted(md.eigenvalues[idx], key=lambda z: -z.real)
+
+
+@pytest.fixture(scope="module")
+def nu_zero():
+    return steady_state(load_scenario("paper", overrides=("steel.poisson_ratio=0.0",)))
+
+
+@pytest.fixture(scope="module")
+def uniform():
+    """The paper's well with the BHA given the drill pipe's section: no shoulder on the string."""
+    return steady_state(load_scenario("paper", overrides=("string.sections.1.outer_diameter=0.127",
+                                                          "string.sections.1.inner_diameter=0.107")))
+
+
+@pytest.mark.parametrize("name", ["37 kN, e 120 MPa", "52 kN, e 120 MPa"])
+def test_coupled_lines_without_couplings_reproduce_the_transfer_matrices(points, stability, name):
+    """With the mud's forces on the string, the strain in the areas and the wall's pipe–annulus
+    compliance all off, the discretised lines are the transfer-matrix model: the first torsional
+    root agrees with torsional_stability. Tolerance 2e-5 1/s on λ: the scheme's error is
+    ω(ωh/c)²/24 ≈ 1e-6 at h = 10 m, and the friction slope is per cell here, averaged per section
+    in the transfer matrices (measured difference 4e-6)."""
+    st = points[name]
+    ref = stability[(name, "string", "lines")].eigenvalue
+    for h in (10.0, 5.0):
+        lam, frac = modal.line_torsional_mode(modal.coupled_line_system(st, h, **DECOUPLED), ref)
+        print(f"{name}, h = {h}: {lam:.6f} (transfer matrices {ref:.6f}), torsion share {frac[2]:.3f}")
+        assert abs(lam - ref) < 2e-5
+        assert frac[2] > 0.99
+
+
+def test_poisson_ratio_zero_removes_the_poisson_coupling(paper, nu_zero):
+    """ν = 0: (a) the Poisson terms vanish identically (poisson on/off give the same matrices);
+    (b) without the shoulder and end forces the coupled model is the existing decoupled one
+    (same tolerance as above, its own G = E/2 and Lamé compliances); (c) MODEL.md's pressure part
+    of T_e, (1 − 2ν)(A_po p_o − A_pi p_i) → A_po p_o − A_pi p_i, still loads the BHA shoulder, the
+    bit and the top at ν = 0: the first torsional mode still grows (2.76 s, σ ≈ +0.077 1/s; the
+    solver, measured: 2.764 s, +0.076 MUSCL; 2.759 s, +0.068 first order). ν = 0 does NOT reduce
+    the model to the decoupled result unless those forces are dropped too."""
+    on = modal.coupled_line_system(nu_zero, 10.0, poisson=True)
+    off = modal.coupled_line_system(nu_zero, 10.0, poisson=False)
+    assert abs(on.A - off.A).max() == 0.0 and abs(on.E - off.E).max() == 0.0
+    ref = modal.torsional_stability(nu_zero).eigenvalue
+    lam, _f = modal.line_torsional_mode(modal.coupled_line_system(nu_zero, 10.0, **DECOUPLED), ref)
+    print(f"nu = 0, decoupled: {lam:.6f} (torsional_stability {ref:.6f})")
+    assert abs(lam - ref) < 2e-5
+    # wall shear and wall compliance kept, no pressure force on the string: still nearly neutral
+    lam_ns = _first_pair(nu_zero, shoulders=False)[0]
+    print(f"nu = 0, no shoulder/end forces: T = {TWO_PI / lam_ns.imag:.4f} s, sigma = {lam_ns.real:+.5f}")
+    assert abs(lam_ns.real) < 0.01
+    full = _first_pair(nu_zero)
+    for z in full:
+        print(f"nu = 0, MODEL.md (shoulder + end forces): T = {TWO_PI / z.imag:.4f} s, sigma = {z.real:+.5f}")
+    assert full[0].real == pytest.approx(0.0766, abs=0.003)
+    assert TWO_PI / full[0].imag == pytest.approx(2.763, abs=0.005)
+
+
+@pytest.mark.parametrize("h", [10.0, 5.0])
+def test_lossless_coupled_lines_conserve_energy(paper, uniform, h):
+    """No friction, no bit, motor or nozzle: ends that do no work (top δu = 0 or the drum, pump
+    δQ_i = 0, wellhead δp_o = 0, table δω = 0; bottom clamped, open δp_i = δp_o, free in
+    torsion). The energy ½xᵀEx must then be constant: with S = E^(−1/2) A E^(−1/2), every
+    eigenvalue has |Re λ| ≤ ‖(S + Sᵀ)/2‖ (energy_bounds), and that is round-off on every grid
+    when the couplings are reciprocal — the Poisson force against ∂A/∂ε on a string without
+    shoulders (MODEL.md's terms), and every pressure force against its displaced volume
+    (displacement=True) on the paper's string. A 1 % mismatch of ∂A/∂ε, or MODEL.md's one-way
+    shoulder force at the BHA joint, breaks it (the bound is then O(1) to O(10³) 1/s; dense
+    eigenvalues at h = 10 m: ∂A/∂ε with the wrong sign grows at +0.089 1/s, the one-way shoulder
+    at +0.020 1/s near an axial–mud crossing, T = 0.156 s)."""
+    cases = [("uniform string, MODEL.md terms", uniform, dict()),
+             ("uniform string, MODEL.md terms, drum on top", uniform, dict(top_axial="drum")),
+             ("paper's string, reciprocal (displacement)", paper, dict(displacement=True)),
+             ("paper's string, reciprocal, drum on top", paper, dict(displacement=True, top_axial="drum"))]
+    for what, st, opts in cases:
+        o = dict(LOSSLESS)
+        o.update(opts)
+        sy = modal.coupled_line_system(st, h, **o)
+        bound, rel = modal.energy_bounds(sy)
+        md = modal.line_modes(sy, sigma=2.0j, k=12)
+        print(f"h = {h}: {what}: |Re λ| ≤ {bound:.2e} 1/s (‖H‖/‖S‖ = {rel:.1e}); "
+              f"max |Re λ| of 12 near 2i: {np.abs(md.growth_rates).max():.1e}")
+        if what.endswith("drum on top") and what.startswith("uniform"):
+            # the drum moves the top: MODEL.md's pump fixes the absolute flow while the bore
+            # pressure loads the string's top (T_e(0) carries it): one-way there
+            assert rel > 1e-5
+            continue
+        assert rel < 1e-14
+        assert bound < 1e-9
+        assert np.all(np.abs(md.growth_rates) <= bound + 1e-12)
+    # not reciprocal: the test must see it
+    for what, st, opts in [("∂A/∂ε × 1.01", uniform, dict(strain_area_scale=1.01)),
+                           ("∂A/∂ε × (−1)", uniform, dict(strain_area_scale=-1.0)),
+                           ("MODEL.md terms with the BHA shoulder", paper, dict())]:
+        o = dict(LOSSLESS)
+        o.update(opts)
+        bound, rel = modal.energy_bounds(modal.coupled_line_system(st, h, **o))
+        print(f"h = {h}: {what}: bound {bound:.2e} 1/s, ‖H‖/‖S‖ = {rel:.1e}")
+        assert bound > 1.0 and rel > 1e-4
+
+
+def test_paper_case_first_torsional_mode_grows_with_the_mud_forces(paper, stability):
+    """MODEL.md with every coupling, at the paper's point (37 kN, e 120 MPa): the nearly neutral
+    first torsional root of the transfer matrices (σ = +0.002) and the damped mud mode of the pipe
+    (2.7 s, σ ≈ −0.7) coalesce through the mud's force on the string into a growing and a decaying
+    branch. The continuous model is unstable; the solver's growth is its physics: MUSCL agrees
+    to 1e-3 1/s on both grids, first order converges to it at first order."""
+    res = modal.coupled_line_stability(paper, FIRST_TORSION_BAND, hs=(10.0, 5.0))
+    print(res)
+    tors = [res.modes.eigenvalues[i] for i in res.torsional]
+    grow = max(tors, key=lambda z: z.real)
+    decay = min(tors, key=lambda z: z.real)
+    for name, z in (("growing", grow), ("decaying", decay)):
+        print(f"first torsional pair, {name}: T = {TWO_PI / z.imag:.4f} s, sigma = {z.real:+.5f} 1/s")
+    print(f"transfer matrices without the mud's force: {stability[('37 kN, e 120 MPa', 'string', 'lines')]}")
+    assert grow.real > 0.05                      # the sign: unstable
+    assert grow.real == pytest.approx(0.0996, abs=0.002)
+    assert TWO_PI / grow.imag == pytest.approx(3.043, abs=0.005)
+    assert decay.real == pytest.approx(-0.102, abs=0.003)
+    assert TWO_PI / decay.imag == pytest.approx(3.270, abs=0.005)
+    for (scheme, ds), meas in SOLVER_PENCIL.items():
+        t_s, s_s = meas[0]
+        print(f"solver {scheme:11s} Δs = {ds:4.1f} m: T = {t_s:.3f} s, sigma = {s_s:+.4f} "
+              f"(coupled lines {grow.real:+.4f}, difference {s_s - grow.real:+.4f})")
+        assert t_s == pytest.approx(TWO_PI / grow.imag, abs=0.005)
+    for ds in (10.0, 5.0):
+        assert SOLVER_PENCIL[("muscl", ds)][0][1] == pytest.approx(grow.real, abs=0.002)
+        assert SOLVER_PENCIL[("muscl", ds)][1][1] == pytest.approx(decay.real, abs=0.003)
+    # first order: the error halves with Δs
+    e10 = grow.real - SOLVER_PENCIL[("first_order", 10.0)][0][1]
+    e5 = grow.real - SOLVER_PENCIL[("first_order", 5.0)][0][1]
+    assert 0.0 < e5 < 0.65 * e10
+
+
+def test_growth_with_and_without_the_poisson_coupling(points):
+    """The first torsional pair (growing branch first) for the variants asked about, at the three
+    operating points, h = 10 m (the Richardson correction is below 1e-4 1/s). What drives the
+    growth is the mud's pressure on the string's shoulder, bit and top (present for any ν); the
+    Poisson force alone leaves the mode stable; rigid walls (the Poisson coupling one way, the
+    mud at c instead of the Korteweg speed) grow faster."""
+    variants = {
+        "decoupled (transfer-matrix model)": DECOUPLED,
+        "MODEL.md, elastic walls": dict(),
+        "MODEL.md, rigid walls": dict(elastic_walls=False),
+        "no Poisson coupling, elastic": dict(poisson=False),
+        "no Poisson coupling, rigid": dict(poisson=False, elastic_walls=False),
+        "Poisson only (no shoulder/end forces), elastic": dict(shoulders=False),
+    }
+    table = {}
+    print()
+    for name, st in points.items():
+        for vname, opts in variants.items():
+            pair = _first_pair(st, **opts)
+            table[(name, vname)] = pair
+            txt = "   ".join(f"T = {TWO_PI / z.imag:.3f} s, sigma = {z.real:+.4f}" for z in pair)
+            print(f"{name:17s} {vname:47s} {txt}")
+    for name in points:
+        assert abs(table[(name, "decoupled (transfer-matrix model)")][0].real) < 0.005
+        full = table[(name, "MODEL.md, elastic walls")][0].real
+        assert full > 0.05
+        assert table[(name, "MODEL.md, rigid walls")][0].real > full
+        assert table[(name, "no Poisson coupling, elastic")][0].real > 0.04
+        assert table[(name, "Poisson only (no shoulder/end forces), elastic")][0].real < 0.0
+    assert table[("52 kN, e 120 MPa", "MODEL.md, elastic walls")][0].real == pytest.approx(0.1267, abs=0.002)
+    assert table[("37 kN, e 180 MPa", "MODEL.md, elastic walls")][0].real == pytest.approx(0.0732, abs=0.002)
+
+
+def test_other_growing_modes_at_the_paper_point(paper):
+    """Besides the first torsional pair the coupled lines have two more growing modes with
+    periods above 0.5 s: a mud–torsion mode at 1.504 s (σ ≈ +0.20; decoupled it is the 1.74 s
+    mode, σ = −0.09) and the third torsional mode with the second axial one at 0.569 s
+    (σ ≈ +0.26, grid-sensitive: +0.265 extrapolated; the solver, measured: 1.505 s, +0.200 and
+    0.569 s, +0.247 at Δs = 10 m, +0.254 at 5 m)."""
+    md = _band(paper, 5.0, (1.0, 12.0))
+    grow = [(TWO_PI / z.imag, z.real) for z in md.eigenvalues if z.real > 0.001]
+    for t, s in grow:
+        print(f"growing: T = {t:.4f} s, sigma = {s:+.4f} 1/s")
+    periods = [t for t, _s in grow]
+    for t_exp, s_exp, tol in ((3.043, 0.0997, 0.002), (1.504, 0.200, 0.004), (0.569, 0.262, 0.01)):
+        i = int(np.argmin(np.abs(np.array(periods) - t_exp)))
+        assert periods[i] == pytest.approx(t_exp, abs=0.005)
+        assert grow[i][1] == pytest.approx(s_exp, abs=tol)
+
+
+def _pencil(t, x, t0=2.0, t1=None, dt=0.05, order=40):
+    """Matrix pencil (Hua–Sarkar): poles λ and amplitudes of a sum of damped exponentials."""
+    t1 = t[-1] if t1 is None else t1
+    tt = np.arange(t0, t1, dt)
+    y = np.interp(tt, t, x)
+    y = y - y.mean()
+    n = len(y)
+    lp = n // 2
+    hank = np.array([y[i:i + lp + 1] for i in range(n - lp)])
+    _u, _s, vh = np.linalg.svd(hank, full_matrices=False)
+    v = vh[:order].conj().T
+    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
+    lam = np.log(z.astype(complex)) / dt
+    amp = np.linalg.lstsq(np.vander(z, n, increasing=True).T, y.astype(complex), rcond=None)[0]
+    return [(l_, abs(a)) for l_, a in zip(lam, amp) if l_.imag > 0.3]
+
+
+@pytest.mark.slow
+def test_solver_growth_matches_the_coupled_lines(paper):
+    """Run the finite-volume solver (MUSCL, Δs = 10 m) 20 s from the steady state with the
+    string's ω kicked by 1e-4 rad/s, fit the stator speed by a matrix pencil, and find the coupled
+    lines' first torsional pair in it (σ within 3e-3 1/s, periods within 0.03 s)."""
+    from drillsim.monolithic import Simulation
+    sim = Simulation(load_scenario("paper"), steady=paper)
+    sim.U[L.OMEGA] += 1e-4
+    out = sim.advance(int(round(20.0 / sim.dt)))
+    t, ws = out[:, 0], out[:, 1 + L.D_STATOR]
+    poles = [(lam, a) for lam, a in _pencil(t, ws) if 2.5 < TWO_PI / lam.imag < 4.0]
+    poles = sorted(poles, key=lambda p: -p[1])[:2]
+    for lam, a in poles:
+        print(f"solver: T = {TWO_PI / lam.imag:.4f} s, sigma = {lam.real:+.4f} 1/s, amplitude {a:.2e}")
+    pair = _first_pair(paper)
+    for z in pair:
+        near = min(poles, key=lambda p: abs(p[0] - z))[0]
+        print(f"coupled lines: T = {TWO_PI / z.imag:.4f} s, sigma = {z.real:+.4f}; solver {near:.4f}")
+        assert near.real == pytest.approx(z.real, abs=3e-3 if z.real > 0 else 6e-3)
+        assert TWO_PI / near.imag == pytest.approx(TWO_PI / z.imag, abs=0.03)

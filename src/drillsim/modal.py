@@ -43,12 +43,24 @@ Sections are joined by continuity of (v, F) or (p, Q) (eq. 29): the matrices mul
 The entries are entire functions of λ (cosh and sinh/Z_c, Z_c sinh are even in the root), so the
 determinants below have no branch cuts.
 
-Left out (the solver has them): the mud's forces on the string (pressure-gradient terms of the
-axial equation, the wall shear τ_pipe, the Poisson terms of the strain law and the strain
-dependence of the conduit areas) and Coulomb friction (zero in a vertical well). The mud enters
-only through the motor (δQ̄ against Z_f). These couplings leave the torsional modes unchanged to
-the digits compared (first-order solver runs converge on the torsional roots below) but change
-the axial modes' damping by a few hundredths of 1/s and their periods by ~2 %.
+Left out of the transfer matrices (the solver has them): the mud's forces on the string
+(pressure-gradient terms of the axial equation and the pressure part of T_e, i.e. the Poisson
+force and the shoulder and end forces, the wall shear τ_pipe), the strain dependence of the
+conduit areas, the wall's pipe–annulus compliance and Coulomb friction (zero in a vertical
+well). The mud enters only through the motor (δQ̄ against Z_f). These couplings are NOT small
+for the first torsional mode: the coupled lines below (coupled_line_system) include them all
+and find the nearly neutral root of torsional_stability (σ = +0.002 1/s at 37 kN) replaced by a
+growing/decaying pair (3.04 s, σ = +0.100; 3.27 s, σ = −0.102), which the solver reproduces.
+
+The coupled lines (coupled_line_system, line_modes, coupled_line_stability, energy_bounds)
+-----------------------------------------------------------------------------------------
+The whole linear system along the string — mud in pipe and annulus (acoustic, friction
+linearised about the steady flow, wall compliance), the axial string with the mud's pressure
+forces (Poisson force and shoulder/end forces, fluid wall shear) and the strain in the conduit
+areas, the torsional string, and the bit/PDM/nozzle/drum boundaries above — on a staggered,
+energy-conserving finite-difference grid (h = 10 … 2.5 m; second order, eigenvalues by sparse
+shift-invert Arnoldi, extrapolated to h → 0). It is independent of the finite-volume scheme. With
+all couplings off it reproduces torsional_stability to 4e-6 1/s.
 
 Boundary conditions as impedances
 ---------------------------------
@@ -67,7 +79,6 @@ bottom torsion: δB(L) = −Y(λ) δω(L) (Y = 0 free, Y = ∞ fixed, Y from bit
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass, field
 
@@ -85,6 +96,9 @@ __all__ = [
     "torsional_modes", "axial_modes", "fluid_modes",
     "bottom_coefficients", "bit_boundary_impedance", "bottom_linear_system",
     "coupled_determinant", "coupled_roots", "torsional_stability",
+    "LineSystem", "LineModes", "LineStability", "coupled_line_system", "line_modes",
+    "line_modes_in_band", "line_torsional_mode", "coupled_line_stability", "energy_bounds",
+    "richardson",
 ]
 
 
@@ -983,7 +997,8 @@ def _line_properties(steady, h, elastic):
         k = f / h
         if abs(k - round(k)) > 1e-6:
             pj = np.searchsorted(well.face_md, f)
-            if 0 < pj < model.n_cells and (np.any(cells[[L.C_OD, L.C_ID, L.C_HOLE], pj - 1] != cells[[L.C_OD, L.C_ID, L.C_HOLE], pj])):
+            geo = cells[[L.C_OD, L.C_ID, L.C_HOLE]]
+            if 0 < pj < model.n_cells and np.any(geo[:, pj - 1] != geo[:, pj]):
                 raise ValueError(f"h = {h} m puts no node on the section break at {f} m")
     steel = model.scenario["steel"]
     coef = area_coefficients(cells[L.C_ID], cells[L.C_OD], cells[L.C_HOLE], well.wall_shear_modulus,
@@ -1049,8 +1064,9 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
 
     Options (defaults: MODEL.md as the solver implements it):
       poisson          the 2ν terms both ways (force on the string, strain in the conduit areas)
-      shoulders        the pressure part of T_e at joints and ends (off with poisson off: the
-                       existing decoupled model, no mud force on the string at all)
+      shoulders        the pressure part of T_e at joints and ends: True, False or a subset of
+                       {"top", "joints", "bit"} (the shoulder and end forces there; off with
+                       poisson off: the existing decoupled model, no mud force on the string)
       elastic_walls    conduit areas vary with pressure and strain (None: the scenario's
                        numerics.elastic_areas). False: the mud does not feel the strain, the
                        Poisson coupling is one way (string ← mud), as in the solver's rigid runs
@@ -1080,9 +1096,22 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     n = pr["n"]
     nu = pr["poisson_ratio"]
     P = 1.0 if poisson else 0.0
-    S = 1.0 if shoulders else 0.0
-    te_p = S * (1.0 - 2.0 * nu * P)          # pressure part of T_e in the centres
-    f_p = S + (1.0 - S) * 2.0 * nu * P       # factor of A ∂p/∂s at the nodes
+    if shoulders is True or shoulders is False:
+        where = {"top", "joints", "bit"} if shoulders else set()
+    else:
+        where = set(shoulders)
+        if not where <= {"top", "joints", "bit"}:
+            raise ValueError(f"shoulders {shoulders!r}: a bool or a subset of top, joints, bit")
+    # a node carries the pressure part of T_e (and so the shoulder force) if its place is
+    # selected; inside a uniform section both readings give the same Poisson force
+    joint = np.zeros(n + 1, dtype=bool)
+    joint[1:n] = (pr["api"][1:] != pr["api"][:-1]) | (pr["apo"][1:] != pr["apo"][:-1])
+    S_node = np.ones(n + 1)
+    S_node[joint] = 1.0 if "joints" in where else 0.0
+    S_node[0] = 1.0 if "top" in where else 0.0
+    S_node[n] = 1.0 if "bit" in where else 0.0
+    if not where:
+        S_node[:] = 0.0
     fr = 1.0 if friction else 0.0
     sh = 1.0 if (wall_shear and friction) else 0.0
     nn = n + 1
@@ -1153,6 +1182,8 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
         elif nd == 0 and top_axial != "free":
             raise ValueError(f"top_axial {top_axial!r}: 'drum', 'fixed' or 'free'")
         e_(row, U + nd, mass)
+        te_p = S_node[nd] * (1.0 - 2.0 * nu * P)      # pressure part of T_e
+        f_p = S_node[nd] + (1.0 - S_node[nd]) * 2.0 * nu * P   # factor of A ∂p/∂s
         if nd < n:          # + T_e of the centre below
             a_(row, EPS + nd, ea[nd])
             fp_(nd, PO + nd, te_p * apo[nd])
@@ -1201,7 +1232,8 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
                 a_(row, Pk + nd - 1, 1.0)
     # bottom of the lines
     fb = bot["fluid"]
-    rq, rowq, rowo = QI + n, QI + n, QO + n
+    rq = rowq = QI + n          # δQ through motor and nozzles: the pipe's last node
+    rowo = QO + n
     if fb == "closed":
         a_(rowq, QI + n, 1.0)
         a_(rowo, QO + n, 1.0)
@@ -1362,17 +1394,14 @@ class LineModes:
 
 
 def _energy_fractions(sys_, vecs):
-    E = sys_.E
+    """Share of each field group in Re vᴴEv (E has no entries between the groups)."""
+    ev = sys_.E @ vecs
+    dens = np.real(np.conj(vecs) * ev)
     out = np.zeros((vecs.shape[1], 3))
-    for i in range(vecs.shape[1]):
-        v = vecs[:, i]
-        for g, name in enumerate(LineModes.GROUPS):
-            idx = sys_.energy_blocks[name]
-            sub = E[idx][:, idx]
-            out[i, g] = abs(np.real(np.vdot(v[idx], sub @ v[idx])))
-        tot = out[i].sum()
-        out[i] /= tot if tot > 0 else 1.0
-    return out
+    for g, name in enumerate(LineModes.GROUPS):
+        out[:, g] = np.abs(dens[sys_.energy_blocks[name]].sum(axis=0))
+    tot = out.sum(axis=1, keepdims=True)
+    return out / np.where(tot > 0, tot, 1.0)
 
 
 def line_modes(sys_, sigma=None, k=8, omega_max=None, vectors=True) -> LineModes:
@@ -1386,11 +1415,22 @@ def line_modes(sys_, sigma=None, k=8, omega_max=None, vectors=True) -> LineModes
     from scipy import linalg as sla
     from scipy.sparse import linalg as spla
     if sigma is None:
+        # eliminate the algebraic unknowns (zero rows of E), then a standard eigenproblem
+        # of E_dd⁻¹ (A_dd − A_da A_aa⁻¹ A_ad): its eigenvalues are the finite ones of the pencil
         Ad, Ed = sys_.A.toarray(), sys_.E.toarray()
+        dyn = np.abs(Ed).sum(axis=1) > 0
+        alg = ~dyn
+        a_dd, a_da = Ad[np.ix_(dyn, dyn)], Ad[np.ix_(dyn, alg)]
+        a_ad, a_aa = Ad[np.ix_(alg, dyn)], Ad[np.ix_(alg, alg)]
+        red = a_dd - a_da @ np.linalg.solve(a_aa, a_ad)
+        red = np.linalg.solve(Ed[np.ix_(dyn, dyn)], red)
         if vectors:
-            w, v = sla.eig(Ad, Ed)
+            w, vd = sla.eig(red)
+            v = np.zeros((Ad.shape[0], vd.shape[1]), dtype=complex)
+            v[dyn] = vd
+            v[alg] = -np.linalg.solve(a_aa, a_ad @ vd)
         else:
-            w, v = sla.eig(Ad, Ed, right=False), None
+            w, v = sla.eigvals(red), None
         keep = np.isfinite(w) & (np.abs(w) < 1e12)
         keep &= np.imag(w) >= -1e-9
         if omega_max is not None:
@@ -1430,3 +1470,123 @@ def richardson(values, hs, order=2):
     j = int(np.argsort(hs)[1])
     r = (hs[j] / hs[i]) ** order
     return (r * values[i] - values[j]) / (r - 1.0)
+
+
+def line_modes_in_band(sys_, omega_range=(1.0, 6.0), sigma_min=-1.0, k=16) -> LineModes:
+    """Every eigenvalue with ω_min ≤ Im λ ≤ ω_max and Re λ ≥ sigma_min, by shift-invert sweeps
+    along the band (shifts spaced so that the k nearest of each overlap the next)."""
+    lo, hi = omega_range
+    found, fracs = [], []
+    w = lo
+    while True:
+        md = line_modes(sys_, sigma=0.0 + 1j * w, k=k)
+        for lam, f in zip(md.eigenvalues, md.fractions):
+            if lo <= lam.imag <= hi and lam.real >= sigma_min and \
+                    all(abs(lam - q) > 1e-7 * max(1.0, abs(lam)) for q in found):
+                found.append(lam)
+                fracs.append(f)
+        reach = np.max(np.abs(md.eigenvalues - 1j * w))
+        if w >= hi:
+            break
+        w = min(hi, w + max(0.6 * reach, 0.05))
+    order = np.argsort(np.imag(found))
+    return LineModes(np.array(found)[order], np.array(fracs).reshape(-1, 3)[order], sys_.h,
+                     "coupled lines, band")
+
+
+@dataclass
+class LineStability:
+    """Modes of the coupled lines in a band, on several grids and extrapolated to h → 0."""
+    modes: LineModes                 # extrapolated eigenvalues, energy shares of the finest grid
+    by_grid: dict                    # h → eigenvalues matched to modes.eigenvalues
+    options: dict
+
+    @property
+    def torsional(self):
+        """Indices of the modes with most of their energy in torsion, by period (longest first)."""
+        idx = [i for i in range(len(self.modes.eigenvalues)) if self.modes.kind(i) == "torsion"]
+        return sorted(idx, key=lambda i: self.modes.eigenvalues[i].imag)
+
+    def growing(self):
+        return [i for i in range(len(self.modes.eigenvalues)) if self.modes.eigenvalues[i].real > 0]
+
+    def refinement_error(self, i):
+        """|λ(finest) − λ(extrapolated)|: the size of the discretisation error left."""
+        hs = sorted(self.by_grid)
+        return abs(self.by_grid[hs[0]][i] - self.modes.eigenvalues[i])
+
+    def __str__(self):
+        hs = sorted(self.by_grid)
+        rows = [f"coupled lines, h = {hs} m → 0 ({self.options}):"]
+        for i, lam in enumerate(self.modes.eigenvalues):
+            f = self.modes.fractions[i]
+            rows.append(f"  T = {TWO_PI / lam.imag:8.4f} s   sigma = {lam.real:+.5f} 1/s   "
+                        f"(h = {hs[0]}: {self.by_grid[hs[0]][i].real:+.5f})   "
+                        f"axial {f[0]:.2f} fluid {f[1]:.2f} torsion {f[2]:.2f}")
+        return "\n".join(rows)
+
+
+def coupled_line_stability(steady, omega_range=(1.0, 6.0), hs=(10.0, 5.0), sigma_min=-1.0,
+                           **options) -> LineStability:
+    """The modes of coupled_line_system in a band of the complex plane on the grids hs,
+    matched across grids by nearness and extrapolated (second order) to h → 0."""
+    steady = _steady(steady)
+    hs = sorted(hs)
+    grids = {h: line_modes_in_band(coupled_line_system(steady, h, **options), omega_range,
+                                   sigma_min) for h in hs}
+    fine = grids[hs[0]]
+    by_grid = {hs[0]: fine.eigenvalues.copy()}
+    for h in hs[1:]:
+        # the coarse grids searched a little wider, so that a mode near the box edge still matches
+        wide = line_modes_in_band(coupled_line_system(steady, h, **options),
+                                  (omega_range[0] * 0.9, omega_range[1] * 1.1), sigma_min - 0.2)
+        ev = wide.eigenvalues
+        by_grid[h] = np.array([ev[np.argmin(np.abs(ev - lam))] for lam in fine.eigenvalues])
+    if len(hs) >= 2:
+        ext = np.array([richardson([by_grid[h][i] for h in hs[:2]], hs[:2])
+                        for i in range(len(fine.eigenvalues))])
+    else:
+        ext = fine.eigenvalues.copy()
+    return LineStability(LineModes(ext, fine.fractions, 0.0, "coupled lines, extrapolated"),
+                         by_grid, dict(options))
+
+
+def energy_bounds(sys_):
+    """A bound on |Re λ| of every finite eigenvalue from the energy inner product.
+
+    With the algebraic unknowns eliminated, E_dd ẋ = A_red x. E_dd is block diagonal (1×1, and
+    2×2 for the wall-coupled pair p_i, p_o of a centre), so W = E_dd^(−1/2) is cheap and
+    S = W A_red W is similar to E_dd⁻¹A_red. Its field of values contains every eigenvalue:
+    |Re λ| ≤ ‖H‖₂ ≤ ‖H‖_F with H = (S + Sᵀ)/2, the rate of change of the energy ½xᵀEx.
+    A conservative system (every coupling reciprocal, lossless ends) has S skew, H = 0 to
+    round-off on every grid. Returns (‖H‖_F, ‖H‖_F/‖S‖_F).
+    """
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+    E, A = sys_.E.tocsr(), sys_.A.tocsr()
+    diag_abs = np.asarray(abs(E).sum(axis=1)).ravel()
+    dyn = np.nonzero(diag_abs > 0)[0]
+    alg = np.nonzero(diag_abs == 0)[0]
+    a_dd = A[dyn][:, dyn]
+    a_da = A[dyn][:, alg].toarray()
+    a_ad = A[alg][:, dyn].toarray()
+    a_aa = A[alg][:, alg].toarray()
+    red = a_dd - sparse.csr_matrix(a_da @ np.linalg.solve(a_aa, a_ad))
+    e_dd = E[dyn][:, dyn]
+    ncomp, lab = connected_components(e_dd, directed=False)
+    rows, cols, vals = [], [], []
+    order = np.argsort(lab, kind="stable")
+    bounds = np.r_[0, np.cumsum(np.bincount(lab, minlength=ncomp))]
+    for c in range(ncomp):
+        idx = order[bounds[c]:bounds[c + 1]]
+        blk = e_dd[idx][:, idx].toarray()
+        w, v = np.linalg.eigh(0.5 * (blk + blk.T))
+        inv_sqrt = (v / np.sqrt(w)) @ v.T
+        for a, ia in enumerate(idx):
+            for b, ib in enumerate(idx):
+                rows.append(ia), cols.append(ib), vals.append(inv_sqrt[a, b])
+    W = sparse.csr_matrix((vals, (rows, cols)), shape=e_dd.shape)
+    S = W @ red @ W
+    H = 0.5 * (S + S.T)
+    hn = float(sparse.linalg.norm(H))
+    return hn, hn / float(sparse.linalg.norm(S))
