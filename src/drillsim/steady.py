@@ -82,7 +82,22 @@ def _fluid_cell(j, R_target_face, sign, W, rho_j, inner, p_in, p_out, strain, mo
 
 
 def steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
-    """The steady state of scenario sc (a validated scenario dict)."""
+    """The steady state of scenario sc (a validated scenario dict). Values for which no finite
+    operating point exists raise SteadyStateError naming the failure."""
+    try:
+        st = _steady_state(sc, dt=dt, max_iterations=max_iterations)
+    except (ArithmeticError, ValueError) as err:
+        if isinstance(err, SteadyStateError):
+            raise
+        raise SteadyStateError(f"no steady state for these values: {type(err).__name__}: {err}") from None
+    bad = [k for k, v in st.point.items() if isinstance(v, float) and not math.isfinite(v)]
+    bad += [k for k, v in st.profiles.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise SteadyStateError(f"no finite steady state for these values: {', '.join(bad)} not finite")
+    return st
+
+
+def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     model = build_model(sc, dt=dt)
     cells, faces, params = model.cells, model.faces, model.params
     n = model.n_cells

@@ -37,7 +37,7 @@ class _SlaveMethods:
 
     def _fmi_variable(self, v):
         kind = _KINDS[v.kind]
-        getter = (lambda name=v.name: self.unit.get(name))
+        getter = (lambda name=v.name, kind=v.kind: self._get(name, kind))
         setter = (lambda value, name=v.name: self._set(name, value))
         if v.causality == "parameter":
             return kind(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
@@ -47,27 +47,41 @@ class _SlaveMethods:
             return kind(v.name, causality=Fmi2Causality.input, variability=variability,
                         description=v.description, getter=getter, setter=setter)
         return kind(v.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                    initial=Fmi2Initial.calculated, description=v.description, getter=getter)
+                    initial=Fmi2Initial.calculated, description=v.description, getter=getter,
+                    setter=setter)
 
     def _refuse(self, err):
         self.log(f"{self.instance_name}: {err}", Fmi2Status.error, "logStatusError")
 
+    def _get(self, name, kind):
+        # a getter must not raise either: with no steady state for the parameters the outputs
+        # read NaN and the reason is logged (and every doStep is discarded)
+        try:
+            return self.unit.get(name)
+        except UnitError as err:
+            self._refused["initialisation"] = str(err)
+            self._refuse(err)
+            return float("nan") if kind == "real" else ("" if kind == "string" else False)
+
     def _set(self, name, value):
         # pythonfmu reports any Python exception as fmi2Fatal and tears the instance down, so a
-        # refused value is logged with fmi2Error status, the old value kept, and every doStep
-        # is discarded until the variable gets a valid value.
+        # refused value is logged with fmi2Error status and the old value kept. A refused input
+        # or (before initialisation) parameter discards every doStep until it gets a valid
+        # value; an output, or a parameter after initialisation, is refused and changes nothing.
         try:
             self.unit.set(name, value)
         except UnitError as err:
-            self._refused[name] = str(err)
             self._refuse(err)
+            causality = self.unit.variable(name).causality
+            if causality == "input" or (causality == "parameter" and not self.unit.initialised):
+                self._refused[name] = str(err)
         else:
             self._refused.pop(name, None)
 
     def exit_initialization_mode(self):
         try:
             self.unit.initialise()
-        except UnitError as err:
+        except Exception as err:  # UnitError, or a solver failure: never raise into pythonfmu
             self._refused["initialisation"] = str(err)
             self._refuse(err)
 

@@ -30,7 +30,8 @@ from drillsim.solver.boundary import (
 from drillsim.solver.stepper import (
     MODE_STRING, boundary_contexts, schedule_value, S_BWG, S_E,
 )
-from drillsim.steady import steady_state
+from drillsim.solver.model import CourantError
+from drillsim.steady import SteadyStateError, steady_state
 
 
 class UnitError(ValueError):
@@ -235,14 +236,17 @@ class Unit:
         try:
             self.scenario = load_scenario(self.parameters["scenario"], overrides=overrides)
         except ScenarioError as err:
-            raise UnitError("; ".join(err.problems or [str(err)])) from None
+            raise UnitError("scenario: " + "; ".join(err.problems or [str(err)])) from None
         except (KeyError, IndexError) as err:
             raise UnitError(f"parameter refers to a missing scenario entry: {err}") from None
         self._started = False
 
     def _ensure_started(self):
         if not self._started:
-            self.steady = _steady_cached(self.scenario)
+            try:
+                self.steady = _steady_cached(self.scenario)
+            except (SteadyStateError, CourantError) as err:
+                raise UnitError(f"scenario {self.parameters['scenario']!r} with these parameters: {err}") from None
             self.dt = self.steady.model.dt
             self.values = {}
             self._start()

@@ -148,7 +148,7 @@ def _read_toml(path: Path) -> dict:
         return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # TOMLDecodeError, >4300-digit ints, deep nesting
         raise ScenarioError(f"{path}: malformed TOML: {str(exc).splitlines()[0]}") from None
 
 
@@ -186,7 +186,7 @@ def _with_bases(data: dict, where: Path | None, origin: str, chain: tuple[str, .
 
 
 def _load_file(path: Path, chain: tuple[str, ...] = ()) -> dict:
-    ident = str(path.resolve())
+    ident = os.path.realpath(path)  # not Path.resolve(): a symlink loop raises RuntimeError there
     if ident in chain:
         loop = " -> ".join(Path(c).name for c in chain + (ident,))
         raise ScenarioError(f"meta.base: cycle of bases: {loop}")
@@ -215,7 +215,7 @@ def _parse_value(text: str) -> Any:
     text = text.strip()
     try:
         doc = tomllib.loads(f"v = {text}")
-    except tomllib.TOMLDecodeError:
+    except (ValueError, RecursionError):  # TOMLDecodeError, >4300-digit ints, deep nesting
         return text
     return doc["v"] if list(doc) == ["v"] else text
 
