@@ -4,7 +4,7 @@
 DrillingSystem FMU and the StringHydraulics FMU all drive it.
 """
 
-import copy
+import base64
 import time
 
 import numpy as np
@@ -98,22 +98,23 @@ class Simulation:
         """Net mass that crossed the surface into the well since the start (kg)."""
         return float(self.ws.totals[0])
 
+    def _evolving(self):
+        ws = self.ws
+        return {"U": self.U, "rho": self.rho, "bstate": self.bstate, "inputs": ws.inputs,
+                "totals": ws.totals, "bvel": ws.bvel, "diag": ws.diag, "last_row": self.last_row}
+
     def get_state(self):
-        """A deep copy of everything that evolves (for FMU get/set state)."""
-        return copy.deepcopy((self.U, self.rho, self.bstate, self.ws.inputs, self.ws.totals,
-                              self.ws.bvel, self.step_index, self.last_row))
+        """Everything that evolves, as JSON-able data (float64 buffers in base64): what an FMU
+        saves for get/set/serialize state."""
+        state = {k: base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")
+                 for k, a in self._evolving().items()}
+        state["step_index"] = self.step_index
+        return state
 
     def set_state(self, state):
-        U, rho, bstate, inputs, totals, bvel, step_index, last_row = copy.deepcopy(state)
-        self.U[:] = U
-        self.rho[:] = rho
-        self.bstate[:] = bstate
-        self.ws.inputs[:] = inputs
-        self.ws.totals[:] = totals
-        self.ws.bvel[:] = bvel
-        self.step_index = step_index
-        self.last_row = last_row
-
+        for k, a in self._evolving().items():
+            a[...] = np.frombuffer(base64.b64decode(state[k]), dtype=np.float64).reshape(a.shape)
+        self.step_index = int(state["step_index"])
 
 def run(sc, *, t_end=None, dt=None, on_rows=None, progress=None):
     """Run scenario sc from its steady state to t_end (default numerics.t_end).

@@ -14,7 +14,6 @@ bit's torque and the nozzle's loss through linearisations (value and slope) the 
 supplies, so the stiff rotor–bit loop is solved implicitly inside the motor unit.
 """
 
-import base64
 import math
 from dataclasses import dataclass
 
@@ -145,14 +144,6 @@ SCENARIO_PARAMETERS = (
 )
 
 _SCENARIO_DEFAULT = "paper"
-
-
-def _b64(a):
-    return base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")
-
-
-def _unb64(s, shape):
-    return np.frombuffer(base64.b64decode(s), dtype=np.float64).reshape(shape).copy()
 
 
 class Unit:
@@ -408,21 +399,11 @@ class StringHydraulicsUnit(Unit):
         self._publish_contexts()
 
     def get_state(self):
-        s = self.sim
-        return {"values": dict(self.values), "U": _b64(s.U), "rho": _b64(s.rho),
-                "bstate": _b64(s.bstate), "inputs": _b64(s.ws.inputs), "totals": _b64(s.ws.totals),
-                "diag": _b64(s.ws.diag), "step_index": s.step_index}
+        return {"values": dict(self.values), "solver": self.sim.get_state()}
 
     def set_state(self, state):
-        s = self.sim
         self.values = dict(state["values"])
-        s.U[:] = _unb64(state["U"], s.U.shape)
-        s.rho[:] = _unb64(state["rho"], s.rho.shape)
-        s.bstate[:] = _unb64(state["bstate"], s.bstate.shape)
-        s.ws.inputs[:] = _unb64(state["inputs"], s.ws.inputs.shape)
-        s.ws.totals[:] = _unb64(state["totals"], s.ws.totals.shape)
-        s.ws.diag[:] = _unb64(state["diag"], s.ws.diag.shape)
-        s.step_index = int(state["step_index"])
+        self.sim.set_state(state["solver"])
 
 
 # ----------------------------------------------------------------------------- drawworks
@@ -744,21 +725,11 @@ class DrillingSystemUnit(Unit):
         self._publish(s.last_row)
 
     def get_state(self):
-        s = self.sim
-        return {"values": dict(self.values), "U": _b64(s.U), "rho": _b64(s.rho),
-                "bstate": _b64(s.bstate), "inputs": _b64(s.ws.inputs), "totals": _b64(s.ws.totals),
-                "last_row": _b64(s.last_row), "step_index": s.step_index}
+        return {"values": dict(self.values), "solver": self.sim.get_state()}
 
     def set_state(self, state):
-        s = self.sim
         self.values = dict(state["values"])
-        s.U[:] = _unb64(state["U"], s.U.shape)
-        s.rho[:] = _unb64(state["rho"], s.rho.shape)
-        s.bstate[:] = _unb64(state["bstate"], s.bstate.shape)
-        s.ws.inputs[:] = _unb64(state["inputs"], s.ws.inputs.shape)
-        s.ws.totals[:] = _unb64(state["totals"], s.ws.totals.shape)
-        s.last_row = _unb64(state["last_row"], s.last_row.shape)
-        s.step_index = int(state["step_index"])
+        self.sim.set_state(state["solver"])
 
 
 UNITS = {
