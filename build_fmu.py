@@ -8,12 +8,19 @@ Each FMU packs the shared solver (src/drillsim) with its thin slave from fmu_src
 modelDescription.xml is completed: UnitDefinitions (SI base-unit exponents, display units rpm,
 m/h, kN, kN·m, bar, L/s), unit / displayUnit / min / max on every Real, InitialUnknowns, and the
 DefaultExperiment (0 … 60 s at the solver's natural step). `fmpy validate` is clean on each.
+
+On Linux the binary a host loads is the project's FMI front (fmu_src/fmi2_front.c, compiled here
+with the system's C compiler): it forwards every call to pythonfmu's binary, packed beside it as
+<modelIdentifier>_pythonfmu.so, returns fmi2Error for a call the slave refused (pythonfmu itself
+can only report fmi2Fatal), and keeps pythonfmu's exit from corrupting the host's heap.
+`--no-front` packs pythonfmu's binary alone.
 """
 
 import argparse
 import math
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -108,10 +115,40 @@ def complete_model_description(xml_bytes, unit_class):
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
 
-def _rewrite_model_description(fmu_path, unit_class):
+class BuildError(RuntimeError):
+    """An FMU cannot be built; the message says why."""
+
+
+def compile_front(out_path):
+    """Compile fmu_src/fmi2_front.c into the shared library `out_path` (Linux)."""
+    import fmpy
+
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise BuildError("no C compiler (cc or gcc, or $CC) to build the FMI front: install one, "
+                         "or pass --no-front to pack pythonfmu's binary alone")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f"-I{headers}",
+           str(HERE / "fmu_src" / "fmi2_front.c"), "-o", str(out_path), "-ldl", "-lpthread"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling the FMI front failed ({' '.join(cmd)}):\n{proc.stderr}")
+    return Path(out_path)
+
+
+def _rewrite_fmu(fmu_path, unit_class, front=None):
+    """Complete the modelDescription; with `front` (a compiled fmi2_front), make it the linux64
+    binary and keep pythonfmu's beside it as <modelIdentifier>_pythonfmu.so."""
     with zipfile.ZipFile(fmu_path) as z:
         entries = {n: z.read(n) for n in z.namelist()}
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], unit_class)
+    if front is not None:
+        identifier = fmu_path.stem
+        binary = f"binaries/linux64/{identifier}.so"
+        if binary not in entries:
+            raise BuildError(f"{fmu_path.name} has no {binary} to put the FMI front before")
+        entries[f"binaries/linux64/{identifier}_pythonfmu.so"] = entries[binary]
+        entries[binary] = Path(front).read_bytes()
     tmp = fmu_path.with_suffix(".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         for name, data in entries.items():
@@ -119,8 +156,9 @@ def _rewrite_model_description(fmu_path, unit_class):
     os.replace(tmp, fmu_path)
 
 
-def build(name, out_dir):
-    """Build one FMU; returns its path."""
+def build(name, out_dir, front=True):
+    """Build one FMU; returns its path. `front`: put the FMI front before pythonfmu's binary on
+    Linux (True), or pack pythonfmu's binary alone (False)."""
     from pythonfmu import FmuBuilder
 
     from drillsim.cosim.units import UNITS as UNIT_CLASSES
@@ -136,7 +174,8 @@ def build(name, out_dir):
                                     project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py", pkg],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                                     canHandleVariableCommunicationStepSize=True)
-    _rewrite_model_description(Path(path), UNIT_CLASSES[name])
+        front_so = compile_front(Path(tmp) / "front.so") if front and sys.platform.startswith("linux") else None
+        _rewrite_fmu(Path(path), UNIT_CLASSES[name], front_so)
     return Path(path)
 
 
@@ -175,6 +214,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", choices=FMU_NAMES, help="build only these FMUs")
     parser.add_argument("--out", default=str(HERE / "models"), help="output folder (default models/)")
+    parser.add_argument("--no-front", action="store_true",
+                        help="pack pythonfmu's binary alone, without the FMI front (refused calls are "
+                             "then logged but return fmi2OK, and a C host may abort at exit)")
     parser.add_argument("--print-variables", action="store_true",
                         help="print the variable tables (Markdown) for docs/fmus.md and exit")
     args = parser.parse_args(argv)
@@ -182,7 +224,10 @@ def main(argv=None):
         print(variable_tables())
         return
     for name in args.only or FMU_NAMES:
-        path = build(name, args.out)
+        try:
+            path = build(name, args.out, front=not args.no_front)
+        except BuildError as err:
+            sys.exit(f"build_fmu.py: {name}: {err}")
         print(f"built {path}")
     out = Path(args.out)
     if all((out / f"{m}.fmu").exists() for m in ("StringHydraulics", "Pdm", "Bit", "Drawworks")):

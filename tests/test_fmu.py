@@ -256,29 +256,51 @@ def test_state_roll_back_and_serialise(models, name):
         shutil.rmtree(unzip, ignore_errors=True)
 
 
-def test_nan_input_is_refused_and_the_process_survives(models, capfd):
-    fmu, vr, unzip, md = _instance(models["Bit"], name="bit_nan")
+@pytest.mark.parametrize("name", ["Bit", "StringHydraulics"])
+def test_nan_input_is_refused_and_the_process_survives(models, capfd, name):
+    fmu, vr, unzip, md = _instance(models[name], name=f"{name}_nan")
     dt = float(md.defaultExperiment.stepSize)
+    variable = {"Bit": "bit_speed", "StringHydraulics": "pump_rate"}[name]
     try:
-        fmu.setReal([vr["bit_speed"]], [math.nan])
+        good = fmu.getReal([vr[variable]])[0]
+        with pytest.raises(FMICallException) as err:
+            fmu.setReal([vr[variable]], [math.nan])
+        assert err.value.status == 3  # fmi2Error, from the FMI front
+        assert f"{variable} = nan" in capfd.readouterr().out
         with pytest.raises(FMICallException) as err:
             fmu.doStep(0.0, dt)
-        assert err.value.status in (2, 3)  # fmi2Discard / fmi2Error
-        logged = capfd.readouterr().out
-        assert "bit_speed = nan" in logged
-        fmu.setReal([vr["bit_speed"]], [27.0])
+        assert err.value.status == 2  # fmi2Discard while the value stands refused
+        assert "step refused" in capfd.readouterr().out
+        fmu.setReal([vr[variable]], [good])
         fmu.doStep(0.0, dt)  # a valid value clears the refusal
-        with pytest.raises(FMICallException):
+        with pytest.raises(FMICallException) as err:
             fmu.doStep(dt, 0.5 * dt)  # not a whole multiple of the solver step
+        assert err.value.status == 2
+        fmu.doStep(dt, dt)  # a refused step leaves the instance usable
         fmu.terminate()
     finally:
         fmu.freeInstance()
         shutil.rmtree(unzip, ignore_errors=True)
 
 
+def test_percent_in_a_refused_value_reaches_the_log_verbatim(models, capfd):
+    """The front hands pythonfmu's text to the host as a format string with '%' escaped: a value
+    like '%s%n' must be logged as it is, not read as a format by the host's logger."""
+    fmu, vr, unzip, md = _instance(models["Bit"], name="bit_percent")
+    try:
+        with pytest.raises(FMICallException) as err:
+            fmu.setString([vr["scenario"]], ["100%s%n%d"])
+        assert err.value.status == 3
+        assert "100%s%n%d" in capfd.readouterr().out
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
 def test_fmu_runs_in_a_non_python_host(models, tmp_path):
-    """A 40-line C host (tests/c_host/host.c) with the exports `drillsim fmu-env` prints loads
-    Bit.fmu's binary, runs 10 steps and reads the WOB back."""
+    """A 50-line C host (tests/c_host/host.c) with the exports `drillsim fmu-env` prints loads
+    Bit.fmu's binary, sets an input to NaN (fmi2Error, then a discarded step), restores it, runs
+    10 steps, reads the WOB back, frees and unloads the FMU and exits cleanly."""
     import os
     import zipfile
 
@@ -293,18 +315,21 @@ def test_fmu_runs_in_a_non_python_host(models, tmp_path):
     with zipfile.ZipFile(models["Bit"]) as z:
         z.extractall(unzip)
     md = read_model_description(str(models["Bit"]))
-    vr = next(v.valueReference for v in md.modelVariables if v.name == "wob")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
     exports = subprocess.run([str(Path(sys.executable).parent / "drillsim"), "fmu-env"],
                              capture_output=True, text=True, check=True).stdout
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "LD_PRELOAD")}
     script = f'{exports}\nexec "{host}" "{unzip}/binaries/linux64/Bit.so" "{md.guid}" "file://{unzip}/resources" ' \
-             f'{md.defaultExperiment.stepSize} 10 {vr}\n'
+             f'{md.defaultExperiment.stepSize} 10 {vr["wob"]} {vr["bit_speed"]}\n'
     proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, env=env, timeout=300)
     print(proc.stdout, proc.stderr, f"exit status {proc.returncode}")
     lines = proc.stdout.splitlines()
     value = float(next(line for line in lines if line.startswith("value ")).split()[1])
     assert abs(value - 37000.0) < 1e-6 * 37000.0
+    assert "setReal NaN status 3" in lines and "doStep status 2" in lines
+    assert any("bit_speed = nan" in line for line in lines)
     assert "freed" in lines and "unloaded" in lines
+    assert proc.returncode == 0  # pythonfmu's double release at exit no longer aborts the host
 
 
 def test_docs_list_every_variable():

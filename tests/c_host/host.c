@@ -1,6 +1,9 @@
 /* A minimal non-Python FMI 2.0 co-simulation host: load an extracted FMU's binary, run it for
-   n steps and print one output. Used by tests/test_fmu.py to check `drillsim fmu-env`. */
+   n steps and print one output; with a seventh argument, first set that input to NaN and print
+   the statuses of the set and of the refused step. Used by tests/test_fmu.py to check
+   `drillsim fmu-env` and the FMI front's statuses and clean exit. */
 #include <dlfcn.h>
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -19,12 +22,12 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 #define LOAD(f) f##TYPE *f = (f##TYPE *)dlsym(lib, #f); if (!f) { printf("missing %s\n", #f); return 2; }
 
 int main(int argc, char **argv) {
-    /* argv: library, guid, resource URI, step size, steps, value reference */
-    if (argc != 7) { printf("usage: host LIB GUID RESOURCES STEP N VR\n"); return 2; }
+    /* argv: library, guid, resource URI, step size, steps, value reference [, input to set NaN] */
+    if (argc != 7 && argc != 8) { printf("usage: host LIB GUID RESOURCES STEP N VR [NAN_VR]\n"); return 2; }
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_GLOBAL);
     if (!lib) { printf("dlopen failed: %s\n", dlerror()); return 2; }
     LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
-    LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2Terminate)
+    LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2SetReal) LOAD(fmi2Terminate)
     LOAD(fmi2FreeInstance)
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], argv[3], &cb, fmi2False, fmi2True);
@@ -34,6 +37,14 @@ int main(int argc, char **argv) {
     fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[6]);
     if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning) return 1;
     if (fmi2EnterInitializationMode(c) > fmi2Warning || fmi2ExitInitializationMode(c) > fmi2Warning) return 1;
+    if (argc == 8) {
+        fmi2ValueReference bad = (fmi2ValueReference)atoi(argv[7]);
+        fmi2Real old, nan_value = NAN;
+        if (fmi2GetReal(c, &bad, 1, &old) > fmi2Warning) return 1;
+        printf("setReal NaN status %d\n", (int)fmi2SetReal(c, &bad, 1, &nan_value));
+        printf("doStep status %d\n", (int)fmi2DoStep(c, 0.0, atof(argv[4]), fmi2True));
+        if (fmi2SetReal(c, &bad, 1, &old) > fmi2Warning) return 1;
+    }
     for (int k = 0; k < n; k++)
         if (fmi2DoStep(c, k * h, h, fmi2True) > fmi2Warning) { printf("step %d failed\n", k); return 1; }
     fmi2Real value;
