@@ -1,0 +1,423 @@
+"""The coupled lines: the whole linear system along the string (mud, axial and torsional
+string, bottom) discretised on a staggered energy-conserving grid as a descriptor system
+E dx/dt = A x (LineSystem, coupled_line_system)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillsim.modal.bottom_laws import bottom_coefficients
+from drillsim.modal.common import TWO_PI, _steady
+from drillsim.physics.rheology import hb_pressure_gradient_dv
+from drillsim.solver import layout as L
+
+
+LINE_FIELDS = ("u", "q_i", "q_o", "omega", "eps", "p_i", "p_o", "torque")
+BOTTOM_PRESETS = {
+    "motor": {"axial": "bit", "fluid": "motor", "torsion": "motor"},
+    "passive": {"axial": "clamped", "fluid": "open", "torsion": "free"},
+}
+
+
+@dataclass
+class LineSystem:
+    """The linearised system along the string as a descriptor system E dx/dt = A x.
+
+    x holds, on a uniform staggered grid of step h (nodes s_n = n h, n = 0..N; centres
+    s_c = (c + ½) h, c = 0..N−1): u, Q_i, Q_o, ω at the nodes, ε, p_i, p_o, B at the centres,
+    then the bottom unknowns (Ω, B_m, B_c, h, G_b). Algebraic rows (constraints, the bit and the
+    motor) have zero rows in E: their eigenvalues are infinite and are discarded.
+    """
+    E: object                  # scipy.sparse csc (n_x, n_x), scaled
+    A: object
+    h: float
+    n_cells: int
+    offsets: dict              # field name → first index (nodes: N + 1 entries, centres: N)
+    extra: dict                # bottom unknown name → index
+    scale: np.ndarray          # x_physical = scale * x
+    energy_blocks: dict        # field group → (E sub-matrix indices) for the energy partition
+    options: dict
+
+
+def _line_properties(steady, h, elastic):
+    """Per-centre properties of the uniform grid (sampled from the model's cells) and the
+    conduit-area coefficients for the requested wall (elastic or rigid)."""
+    from drillsim.physics.conduit import area_coefficients
+    model = steady.model
+    well, cells, par = model.well, model.cells, model.params
+    total = float(well.face_md[-1])
+    n = int(round(total / h))
+    if abs(n * h - total) > 1e-6 * total:
+        raise ValueError(f"h = {h} m does not divide the string length {total} m")
+    sc = np.arange(n) * h + 0.5 * h
+    j = np.clip(np.searchsorted(well.face_md, sc, side="right") - 1, 0, model.n_cells - 1)
+    # every section break must fall on a node of the grid
+    for f in well.face_md:
+        k = f / h
+        if abs(k - round(k)) > 1e-6:
+            pj = np.searchsorted(well.face_md, f)
+            geo = cells[[L.C_OD, L.C_ID, L.C_HOLE]]
+            if 0 < pj < model.n_cells and np.any(geo[:, pj - 1] != geo[:, pj]):
+                raise ValueError(f"h = {h} m puts no node on the section break at {f} m")
+    steel = model.scenario["steel"]
+    coef = area_coefficients(cells[L.C_ID], cells[L.C_OD], cells[L.C_HOLE], well.wall_shear_modulus,
+                             steel["youngs_modulus"], steel["poisson_ratio"], elastic=elastic)
+    prof = steady.profiles
+    tau, kk, nn = par[L.P_TAUY], par[L.P_K], par[L.P_N]
+    r_i = np.zeros(model.n_cells)
+    r_o = np.zeros(model.n_cells)
+    for m in range(model.n_cells):
+        r_i[m] = hb_pressure_gradient_dv(float(prof["pipe_velocity_m_s"][m]), float(prof["pipe_density_kg_m3"][m]),
+                                         tau, kk, nn, float(cells[L.C_ID, m]), 0.0) / coef[0, m]
+        r_o[m] = hb_pressure_gradient_dv(float(prof["annulus_velocity_m_s"][m]), float(prof["annulus_density_kg_m3"][m]),
+                                         tau, kk, nn, float(cells[L.C_HOLE, m] - cells[L.C_OD, m]), 1.0) / coef[4, m]
+    c = par[L.P_C]
+    rho_i = prof["pipe_density_kg_m3"][j]
+    rho_o = prof["annulus_density_kg_m3"][j]
+    a_i, a_o = coef[0, j], coef[4, j]
+    return {
+        "n": n, "h": h, "poisson_ratio": par[L.P_NU],
+        "m0": cells[L.C_M0, j], "ea": cells[L.C_EA, j], "rip": cells[L.C_RIP, j], "gip": cells[L.C_GIP, j],
+        "api": cells[L.C_API, j], "apo": cells[L.C_APO, j],
+        "ann_shear_area": (cells[L.C_AHOLE, j] - cells[L.C_APO, j]) * cells[L.C_SPLIT, j],
+        "rho_i": rho_i, "rho_o": rho_o, "area_i": a_i, "area_o": a_o,
+        # compliance per length (m²/Pa): mud compressibility + wall
+        "c_ii": a_i / (rho_i * c * c) + coef[1, j], "c_io": coef[2, j],
+        "c_oi": coef[5, j], "c_oo": a_o / (rho_o * c * c) + coef[6, j],
+        "a_ieps": coef[3, j], "a_oeps": coef[7, j],
+        "r_i": r_i[j], "r_o": r_o[j],
+    }
+
+
+def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_walls=None,
+                        cross_compliance=True, displacement=False, friction=True, wall_shear=True,
+                        rotor=True, top_axial="drum", top_pipe="pump", top_torsion="fixed",
+                        bottom="motor", strain_area_scale=1.0) -> LineSystem:
+    """Assemble the linear model of the whole system along the string (MODEL.md §2–§8,
+    vertical well, perturbations about the steady state).
+
+    Continuum equations, per unit length (s down, Q volume flow positive down):
+
+        m0 ∂u/∂t   = ∂T_e/∂s + A_pi ∂p_i/∂s − A_po ∂p_o/∂s + τ′
+        ∂ε/∂t      = ∂u/∂s,         T_e = EA* ε + (1 − 2ν)(A_po p_o − A_pi p_i)
+        ρI_p ∂ω/∂t = ∂B/∂s,         ∂B/∂t = GI_p ∂ω/∂s
+        (ρ_k/A_k) ∂Q_k/∂t = −∂p_k/∂s − r_k Q_k                                k = i, o
+        Σ_j C_kj ∂p_j/∂t + (∂A_k/∂ε) ∂ε/∂t = −∂Q_k/∂s
+
+    with C_kk = A_k/(ρ_k c²) + ∂A_k/∂P_k, C_io = ∂A_i/∂P_o = C_oi = ∂A_o/∂P_i (the wall couples
+    pipe and annulus), ∂A_i/∂ε = −2ν A_pi, ∂A_o/∂ε = +2ν A_po (physics.conduit), r_k the
+    friction slope about the steady flow and τ′ = A_pi r_i Q_i + split·A_ann r_o Q_o the
+    perturbation of the fluid's wall shear on the pipe (the solver's τ_pipe; its reciprocal —
+    friction depending on the pipe's velocity — is absent from the model). Inside a uniform
+    section the pressure terms of the axial equation minus the pressure part of T_e leave
+    m0 ∂u/∂t = EA* ∂ε/∂s + 2ν (A_pi ∂p_i/∂s − A_po ∂p_o/∂s): the Poisson force, reciprocal to the
+    strain term of the mass balance (their product of couplings conserves the energy
+    ½m0u² + ½EA*ε² + ½Σ(ρ/A)Q² + ½pᵀCp). Across a change of section and at the ends the pressure
+    part of T_e stays: the shoulder and end forces (the true force T = T_e − (A_po p_o − A_pi p_i)
+    jumps by the pressure on the shoulder).
+
+    Discretisation: staggered, energy-conserving (flow-like u, Q, ω at nodes, force-like
+    ε, p, B at centres, lumped node masses, half cells at the ends). In the lossless limit A is
+    skew in the energy inner product defined by E, so the eigenvalues are exactly imaginary
+    when every coupling has its reciprocal; the scheme is second order in h.
+
+    Options (defaults: MODEL.md as the solver implements it):
+      poisson          the 2ν terms both ways (force on the string, strain in the conduit areas)
+      shoulders        the pressure part of T_e at joints and ends: True, False or a subset of
+                       {"top", "joints", "bit"} (the shoulder and end forces there; off with
+                       poisson off: the existing decoupled model, no mud force on the string)
+      elastic_walls    conduit areas vary with pressure and strain (None: the scenario's
+                       numerics.elastic_areas). False: the mud does not feel the strain, the
+                       Poisson coupling is one way (string ← mud), as in the solver's rigid runs
+      cross_compliance the wall's pipe–annulus coupling C_io (the existing analysis omits it)
+      displacement     add to the mass balance the exact reciprocal of every pressure force on
+                       the string (the volume the moving shoulders and ends displace): absent from
+                       MODEL.md and the solver (W is continuous at joints, the pump fixes the
+                       absolute flow); used to show what the joint's one-way force does
+      friction         wall friction of the mud (r_k); wall_shear its force on the pipe
+      rotor            J_r of the PDM rotor (False: algebraic rotor)
+      top_axial        "drum" δT_e(0) = M_w du(0)/dt, "fixed", "free"
+      top_pipe         "pump" δQ_i(0) = 0, "open" δp_i(0) = 0 (the annulus: δp_o(0) = 0)
+      top_torsion      "fixed" δω(0) = 0, "free"
+      bottom           "motor" (bit + PDM + nozzles, bottom_linear_system's laws), "passive"
+                       (axial clamped, fluid open δp_i = δp_o, torsion free), or a dict
+                       {"axial": bit|clamped|free, "fluid": motor|nozzle|open|closed,
+                        "torsion": motor|free|fixed}
+      strain_area_scale  scales ∂A/∂ε (1: the conduit law). A test hook: ≠ 1 breaks reciprocity.
+    """
+    from scipy import sparse
+    steady = _steady(steady)
+    model = steady.model
+    if elastic_walls is None:
+        elastic_walls = bool(model.scenario["numerics"]["elastic_areas"])
+    bot = dict(BOTTOM_PRESETS[bottom]) if isinstance(bottom, str) else dict(bottom)
+    pr = _line_properties(steady, h, elastic_walls)
+    n = pr["n"]
+    nu = pr["poisson_ratio"]
+    P = 1.0 if poisson else 0.0
+    if shoulders is True or shoulders is False:
+        where = {"top", "joints", "bit"} if shoulders else set()
+    else:
+        where = set(shoulders)
+        if not where <= {"top", "joints", "bit"}:
+            raise ValueError(f"shoulders {shoulders!r}: a bool or a subset of top, joints, bit")
+    # a node carries the pressure part of T_e (and so the shoulder force) if its place is
+    # selected; inside a uniform section both readings give the same Poisson force
+    joint = np.zeros(n + 1, dtype=bool)
+    joint[1:n] = (pr["api"][1:] != pr["api"][:-1]) | (pr["apo"][1:] != pr["apo"][:-1])
+    S_node = np.ones(n + 1)
+    S_node[joint] = 1.0 if "joints" in where else 0.0
+    S_node[0] = 1.0 if "top" in where else 0.0
+    S_node[n] = 1.0 if "bit" in where else 0.0
+    if not where:
+        S_node[:] = 0.0
+    fr = 1.0 if friction else 0.0
+    sh = 1.0 if (wall_shear and friction) else 0.0
+    nn = n + 1
+    off = {}
+    k = 0
+    for name in ("u", "q_i", "q_o", "omega"):
+        off[name] = k
+        k += nn
+    for name in ("eps", "p_i", "p_o", "torque"):
+        off[name] = k
+        k += n
+    extra = {}
+    for name in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"):
+        extra[name] = k
+        k += 1
+    nx = k
+    Erow, Ecol, Eval = [], [], []
+    Arow, Acol, Aval = [], [], []
+
+    def e_(r, c, v):
+        Erow.append(r), Ecol.append(c), Eval.append(v)
+
+    def a_(r, c, v):
+        Arow.append(r), Acol.append(c), Aval.append(v)
+
+    U, QI, QO, W = off["u"], off["q_i"], off["q_o"], off["omega"]
+    EPS, PI, PO, B = off["eps"], off["p_i"], off["p_o"], off["torque"]
+    m0, ea, rip, gip = pr["m0"], pr["ea"], pr["rip"], pr["gip"]
+    api, apo = pr["api"], pr["apo"]
+    li, lo = pr["rho_i"] / pr["area_i"], pr["rho_o"] / pr["area_o"]
+    ri, ro = fr * pr["r_i"], fr * pr["r_o"]
+
+    def half_sum(x, nd):
+        """Node value ∫ x over the node's control length (h/2 on each side)."""
+        left = x[nd - 1] if nd > 0 else 0.0
+        right = x[nd] if nd < n else 0.0
+        return 0.5 * h * (left + right)
+
+    def node_avg(x, nd):
+        if nd == 0:
+            return x[0]
+        if nd == n:
+            return x[n - 1]
+        return 0.5 * (x[nd - 1] + x[nd])
+
+    # pressure force on the string, node rows (U) × centre pressures: kept apart for the
+    # displacement option (its transpose is the reciprocal volume source)
+    Fp = {}
+
+    def fp_(nd, col, v):
+        Fp[(nd, col)] = Fp.get((nd, col), 0.0) + v
+
+    # ---------------------------------------------------------------- axial, nodes
+    co = bottom_coefficients(steady)
+    dw = model.scenario["drawworks"]
+    m_w = dw["drum_inertia"] / dw["drum_radius"] ** 2
+    for nd in range(nn):
+        row = U + nd
+        mass = half_sum(m0, nd)
+        if nd == 0 and top_axial == "fixed":
+            a_(row, U, 1.0)
+            continue
+        if nd == n and bot["axial"] == "clamped":
+            a_(row, U + n, 1.0)
+            continue
+        if nd == 0 and top_axial == "drum":
+            mass += m_w
+        elif nd == 0 and top_axial != "free":
+            raise ValueError(f"top_axial {top_axial!r}: 'drum', 'fixed' or 'free'")
+        e_(row, U + nd, mass)
+        te_p = S_node[nd] * (1.0 - 2.0 * nu * P)      # pressure part of T_e
+        f_p = S_node[nd] + (1.0 - S_node[nd]) * 2.0 * nu * P   # factor of A ∂p/∂s
+        if nd < n:          # + T_e of the centre below
+            a_(row, EPS + nd, ea[nd])
+            fp_(nd, PO + nd, te_p * apo[nd])
+            fp_(nd, PI + nd, -te_p * api[nd])
+        if nd > 0:          # − T_e of the centre above
+            a_(row, EPS + nd - 1, -ea[nd - 1])
+            fp_(nd, PO + nd - 1, -te_p * apo[nd - 1])
+            fp_(nd, PI + nd - 1, te_p * api[nd - 1])
+        if 0 < nd < n:      # A_pi ∂p_i/∂s − A_po ∂p_o/∂s over the node's control length
+            ai_n, ao_n = node_avg(api, nd), node_avg(apo, nd)
+            fp_(nd, PI + nd, f_p * ai_n)
+            fp_(nd, PI + nd - 1, -f_p * ai_n)
+            fp_(nd, PO + nd, -f_p * ao_n)
+            fp_(nd, PO + nd - 1, f_p * ao_n)
+        if sh:
+            a_(row, QI + nd, half_sum(api * ri, nd))
+            a_(row, QO + nd, half_sum(pr["ann_shear_area"] * ro, nd))
+        if nd == n:
+            if bot["axial"] == "bit":
+                a_(row, extra["wob"], -1.0)
+            elif bot["axial"] != "free":
+                raise ValueError(f"bottom axial {bot['axial']!r}: 'bit', 'clamped' or 'free'")
+    for (nd, col), v in Fp.items():
+        a_(U + nd, col, v)
+    # ---------------------------------------------------------------- axial, centres
+    for c in range(n):
+        row = EPS + c
+        e_(row, EPS + c, ea[c] * h)
+        a_(row, U + c + 1, ea[c])
+        a_(row, U + c, -ea[c])
+    # ---------------------------------------------------------------- fluid, nodes
+    for nd in range(nn):
+        for kind, Q, Pk, ll, rr in (("i", QI, PI, li, ri), ("o", QO, PO, lo, ro)):
+            row = Q + nd
+            if nd == 0 and kind == "i" and top_pipe == "pump":
+                a_(row, Q, 1.0)
+                continue
+            if nd == 0 and kind == "i" and top_pipe != "open":
+                raise ValueError(f"top_pipe {top_pipe!r}: 'pump' or 'open'")
+            if nd == n:
+                continue    # the bottom below
+            e_(row, Q + nd, half_sum(ll, nd))
+            a_(row, Q + nd, -half_sum(rr, nd))
+            a_(row, Pk + nd, -1.0)                 # −(p_c+ − p_c−); p(0) = 0 at an open top
+            if nd > 0:
+                a_(row, Pk + nd - 1, 1.0)
+    # bottom of the lines
+    fb = bot["fluid"]
+    rq = rowq = QI + n          # δQ through motor and nozzles: the pipe's last node
+    rowo = QO + n
+    if fb == "closed":
+        a_(rowq, QI + n, 1.0)
+        a_(rowo, QO + n, 1.0)
+    elif fb in ("motor", "nozzle", "open"):
+        # pipe and annulus half cells: (h/2)(L_i + L_o) dQ/dt = (p_i − p_o)_last − Δp_bottom − …
+        a_(rowo, QO + n, 1.0)
+        a_(rowo, QI + n, 1.0)
+        e_(rowq, rq, 0.5 * h * (li[-1] + lo[-1]))
+        a_(rowq, rq, -0.5 * h * (ri[-1] + ro[-1]))
+        a_(rowq, PI + n - 1, 1.0)
+        a_(rowq, PO + n - 1, -1.0)
+        if fb in ("motor", "nozzle"):
+            a_(rowq, rq, -co.nozzle_motor_resistance)
+        if fb == "motor":
+            a_(rowq, extra["motor_torque"], -co.pressure_slope)
+    else:
+        raise ValueError(f"bottom fluid {fb!r}: 'motor', 'nozzle', 'open' or 'closed'")
+    # ---------------------------------------------------------------- fluid, centres
+    scale_eps = (1.0 if elastic_walls else 0.0) * P * strain_area_scale
+    for c in range(n):
+        ri_, ro_ = PI + c, PO + c
+        cross = pr["c_io"][c] if cross_compliance else 0.0
+        e_(ri_, PI + c, h * pr["c_ii"][c])
+        e_(ri_, PO + c, h * cross)
+        e_(ro_, PI + c, h * (pr["c_oi"][c] if cross_compliance else 0.0))
+        e_(ro_, PO + c, h * pr["c_oo"][c])
+        a_(ri_, QI + c + 1, -1.0)
+        a_(ri_, QI + c, 1.0)
+        a_(ro_, QO + c + 1, -1.0)
+        a_(ro_, QO + c, 1.0)
+        if not displacement:
+            for rw, coefv in ((ri_, pr["a_ieps"][c]), (ro_, pr["a_oeps"][c])):
+                a_(rw, U + c + 1, -scale_eps * coefv)
+                a_(rw, U + c, scale_eps * coefv)
+    if displacement:
+        for (nd, col), v in Fp.items():
+            a_(col, U + nd, -strain_area_scale * v)
+    # ---------------------------------------------------------------- torsion
+    for nd in range(nn):
+        row = W + nd
+        if nd == 0 and top_torsion == "fixed":
+            a_(row, W, 1.0)
+            continue
+        if nd == 0 and top_torsion != "free":
+            raise ValueError(f"top_torsion {top_torsion!r}: 'fixed' or 'free'")
+        if nd == n and bot["torsion"] == "fixed":
+            a_(row, W + n, 1.0)
+            continue
+        e_(row, W + nd, half_sum(rip, nd))
+        if nd < n:
+            a_(row, B + nd, 1.0)
+        if nd > 0:
+            a_(row, B + nd - 1, -1.0)
+        if nd == n:
+            if bot["torsion"] == "motor":
+                a_(row, extra["motor_torque"], -1.0)        # B(L) = −B_m
+            elif bot["torsion"] != "free":
+                raise ValueError(f"bottom torsion {bot['torsion']!r}: 'motor', 'free' or 'fixed'")
+    for c in range(n):
+        row = B + c
+        e_(row, B + c, h / gip[c])
+        a_(row, W + c + 1, 1.0)
+        a_(row, W + c, -1.0)
+    # ---------------------------------------------------------------- bit, motor, rotor
+    coupled = bot["torsion"] == "motor" or bot["axial"] == "bit" or fb == "motor"
+    xr, xm, xc, xh, xg = (extra[k_] for k_ in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"))
+    if coupled:
+        if not (bot["torsion"] == "motor" and bot["axial"] == "bit" and fb == "motor"):
+            raise ValueError("the bit/motor bottom needs axial 'bit', fluid 'motor' and torsion 'motor'")
+        mm, qq = co.motor_speed_slope, co.motor_flow_slope / co.rated_flow
+        # motor: δB_m = m (δΩ − δω_s) + (q/Q_nom) δQ
+        a_(xm, xm, 1.0)
+        a_(xm, xr, -mm)
+        a_(xm, W + n, mm)
+        a_(xm, QI + n, -qq)
+        # rotor: J_r dΩ/dt = δB_m − δB_c
+        if rotor and co.rotor_inertia > 0.0:
+            e_(xr, xr, co.rotor_inertia)
+        a_(xr, xm, 1.0)
+        a_(xr, xc, -1.0)
+        # bit: δB_c = b1 δh, δG_b = a1 δh, δh = (2π/Ω) δu − (h/Ω) δΩ
+        a_(xc, xc, 1.0)
+        a_(xc, xh, -co.bit_b1)
+        a_(xh, xh, 1.0)
+        a_(xh, U + n, -TWO_PI / co.bit_speed)
+        a_(xh, xr, co.depth_of_cut / co.bit_speed)
+        a_(xg, xg, 1.0)
+        a_(xg, xh, -co.bit_a1)
+    else:
+        for x_ in (xr, xm, xc, xh, xg):
+            a_(x_, x_, 1.0)
+    E = sparse.csc_matrix((Eval, (Erow, Ecol)), shape=(nx, nx))
+    A = sparse.csc_matrix((Aval, (Arow, Acol)), shape=(nx, nx))
+    # symmetric diagonal scaling: x = d y with d = 1/sqrt(E_ii) (unit energy per variable) for the
+    # dynamic unknowns, typical magnitudes for the algebraic ones
+    diag = np.asarray(E.diagonal()).copy()
+    d = np.ones(nx)
+    dyn = diag > 0
+    d[dyn] = 1.0 / np.sqrt(diag[dyn])
+    typical = {xr: 1.0, xm: co.motor_torque, xc: co.motor_torque, xh: co.depth_of_cut, xg: co.wob}
+    for x_, v in typical.items():
+        if not dyn[x_]:
+            d[x_] = v
+    Dm = sparse.diags(d)
+    E = (E @ Dm).tocsc()
+    A = (A @ Dm).tocsc()
+    # rows: dynamic rows scaled like their variable (keeps E symmetric), algebraic rows by their size
+    rs = np.ones(nx)
+    rs[dyn] = d[dyn]
+    absA = abs(A).max(axis=1).toarray().ravel()
+    alg = ~dyn
+    rs[alg] = 1.0 / np.where(absA[alg] > 0, absA[alg], 1.0)
+    Rm = sparse.diags(rs)
+    E = (Rm @ E).tocsc()
+    A = (Rm @ A).tocsc()
+    groups = {
+        "axial": np.r_[U:U + nn, EPS:EPS + n],
+        "fluid": np.r_[QI:QI + nn, QO:QO + nn, PI:PI + n, PO:PO + n],
+        "torsion": np.r_[W:W + nn, B:B + n],
+    }
+    opts = dict(h=h, poisson=poisson, shoulders=shoulders, elastic_walls=elastic_walls,
+                cross_compliance=cross_compliance, displacement=displacement, friction=friction,
+                wall_shear=wall_shear, rotor=rotor, top_axial=top_axial, top_pipe=top_pipe,
+                top_torsion=top_torsion, bottom=bot, strain_area_scale=strain_area_scale)
+    return LineSystem(E=E, A=A, h=h, n_cells=n, offsets=off, extra=extra, scale=d,
+                      energy_blocks=groups, options=opts)
