@@ -95,8 +95,8 @@ line_eigen       line_modes, line_modes_in_band, line_torsional_mode, richardson
 
 from __future__ import annotations
 
-# Re-exported: every public name the former single module drillsim/modal.py defined (the
-# names of __all__ and the helpers used as modal.X, e.g. Section, natural_modes, fluid_sections).
+# The package's public names (those of __all__ and the helpers used as modal.X, e.g. Section,
+# natural_modes, fluid_sections), whichever submodule defines them.
 from drillsim.modal.axial import axial_input_impedance, axial_modes
 from drillsim.modal.bit_boundary import (
     bit_boundary_impedance, bottom_linear_system, coupled_determinant, coupled_roots,
