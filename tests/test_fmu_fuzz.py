@@ -9,7 +9,9 @@ The driver is this file run as a script:
 Expected behaviour (docs/fmus.md): a refused value is logged with fmi2Error status naming the
 variable and the call returns fmi2OK (pythonfmu turns a Python exception into fmi2Fatal, so the
 slaves never raise) or fmi2Error / fmi2Discard; every doStep then returns fmi2Discard until the
-variable gets a valid value; a bad step size is discarded the same way. Never fmi2Fatal (4).
+variable gets a valid value; a bad step size is discarded the same way, and so is a step whose
+outputs would not be finite (the state stays that before the step): every value read is finite.
+An unknown or wrong-type value reference is logged naming it. Never fmi2Fatal (4).
 Counts and findings: docs/robustness.md.
 """
 
@@ -27,8 +29,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 FMU_NAMES = ("StringHydraulics", "Pdm", "Bit", "Drawworks", "DrillingSystem")
-# sequences of 10 calls per FMU; Pdm is fewer because a step on absurd inputs costs ~1 s (P1)
-SEQUENCES = {"StringHydraulics": 200, "Pdm": 60, "Bit": 300, "Drawworks": 300, "DrillingSystem": 200}
+# sequences of 10 calls per FMU: the two with the string's PDE solver are fewer (a step costs ~10²
+# times the others'); Pdm was 60 while a step on absurd inputs cost ~1 s (P1, fixed)
+SEQUENCES = {"StringHydraulics": 200, "Pdm": 300, "Bit": 300, "Drawworks": 300, "DrillingSystem": 200}
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 REFUSED = (DISCARD, ERROR)
 
@@ -213,10 +216,7 @@ class Fuzzer:
                     elif status == OK:
                         self.counts[key + "_ok"] += 1
                         t += k * self.dt
-                        if dirty:  # accepted: are its outputs finite? (docs/robustness.md F5)
-                            _, vals, _ = self.call(fmu.getReal, refs_out)
-                            if vals is not None and not all(math.isfinite(x) for x in vals):
-                                self.counts["step_ok_with_nonfinite_outputs"] += 1
+                        self.check_outputs_finite(fmu, refs_out, f"doStep(t={t_call}, {k}*dt)")
                     elif status in REFUSED and (dirty or op == "step_time"):
                         self.counts[key + "_discarded_solver"] += 1   # e.g. a diverged solver on 1e300 inputs
                         dirty = True
@@ -228,6 +228,7 @@ class Fuzzer:
                     self.counts["step_huge"] += 1
                     if status == OK:
                         self.counts["step_huge_ok"] += 1
+                        self.check_outputs_finite(fmu, refs_out, f"doStep(h={h!r})")
                     elif status in REFUSED:
                         self.counts["step_huge_refused"] += 1
                     else:
@@ -250,8 +251,8 @@ class Fuzzer:
                     self.counts["get"] += 1
                     if status != OK:
                         self.violate(f"getReal gave {status}: {logs}")
-                    elif not dirty and not all(math.isfinite(x) for x in vals):
-                        self.violate(f"non-finite values from a clean instance: {vals}")
+                    elif not all(math.isfinite(x) for x in vals):   # a step never leaves NaN (F5)
+                        self.violate(f"non-finite values {vals} ({'dirty' if dirty else 'clean'} instance)")
             # recovery: the start state and valid inputs give a normal step again
             self.must_ok(fmu.setFMUstate, state0)
             if refs_in:
@@ -264,6 +265,14 @@ class Fuzzer:
                 self.violate(f"no recovery after restoring state and inputs: {status} {logs}")
         self.must_ok(fmu.freeFMUstate, state0)
         self.after_terminate(fmu)
+
+    def check_outputs_finite(self, fmu, refs_out, what):
+        """An accepted step leaves finite outputs; one that cannot is discarded (F5)."""
+        _, vals, _ = self.call(fmu.getReal, refs_out)
+        if vals is not None and not all(math.isfinite(x) for x in vals):
+            self.counts["step_ok_with_nonfinite_outputs"] += 1
+            bad = [v.name for v, x in zip(self.outputs, vals) if not math.isfinite(x)]
+            self.violate(f"{what} accepted with non-finite outputs {bad}")
 
     def after_terminate(self, fmu):
         """getReal / setReal / doStep / terminate after terminate: refused or harmless, never fatal."""
@@ -389,15 +398,70 @@ class Fuzzer:
             self.counts["reset_then_step_ok"] += 1
         self.after_terminate(fmu)
 
-    # -- known bugs (docs/robustness.md F1, F3): each on its own instance
+    # -- bad references: refused with a log naming the reference, never fmi2Fatal (F6)
+    def refused_get(self, fn, vrs, missing, vr_bad):
+        """A get with one unknown or wrong-type reference: fmi2OK, the placeholder for it, the
+        real values for the others and an fmi2Error log naming it — or fmi2Error / fmi2Discard."""
+        status, vals, logs = self.call(fn, vrs)
+        self.counts["bad_reference_get"] += 1
+        named = any(s == ERROR and str(vr_bad) in m for s, m in logs)
+        if status in REFUSED and named:
+            pass
+        elif status != OK or not named:
+            self.violate(f"{fn.__name__}({vrs}) gave {status}, logs {logs}: not refused naming {vr_bad}")
+            return
+        else:
+            got = vals[vrs.index(vr_bad)]
+            if not (got == missing or (isinstance(missing, float) and math.isnan(missing) and math.isnan(got))):
+                self.violate(f"{fn.__name__}({vrs}) gave {got!r} for {vr_bad}, expected {missing!r}")
+                return
+        self.counts["bad_reference_get_refused"] += 1
+
+    def refused_set(self, fn, vrs, values, vr_bad):
+        status, _, logs = self.call(fn, vrs, values)
+        self.counts["bad_reference_set"] += 1
+        if self.refused_with_log(status, logs, str(vr_bad)):
+            self.counts["bad_reference_set_refused"] += 1
+        else:
+            self.violate(f"{fn.__name__}({vrs}, {values}) gave {status}, logs {logs}: not refused naming {vr_bad}")
+
+    def bad_references(self, fmu):
+        bad = 99999
+        real = self.outputs[0].valueReference
+        flag = self.by_name["follow_scenario_schedules"].valueReference   # a Boolean
+        name = self.by_name["scenario"].valueReference                    # a String
+        self.refused_get(fmu.getReal, [bad], math.nan, bad)
+        self.refused_get(fmu.getReal, [real, bad, real], math.nan, bad)
+        self.refused_get(fmu.getReal, [flag], math.nan, flag)              # wrong type
+        self.refused_get(fmu.getInteger, [bad], 0, bad)
+        self.refused_get(fmu.getInteger, [real], 0, real)                  # no Integer variables
+        self.refused_get(fmu.getBoolean, [bad], False, bad)
+        self.refused_get(fmu.getBoolean, [real], False, real)
+        self.refused_get(fmu.getString, [bad], b"", bad)
+        self.refused_get(fmu.getString, [flag], b"", flag)
+        self.refused_set(fmu.setReal, [bad], [1.0], bad)
+        self.refused_set(fmu.setReal, [flag], [1.0], flag)
+        self.refused_set(fmu.setInteger, [bad], [1], bad)
+        self.refused_set(fmu.setBoolean, [bad], [True], bad)
+        self.refused_set(fmu.setBoolean, [name], [True], name)
+        self.refused_set(fmu.setString, [bad], ["x"], bad)
+        self.refused_set(fmu.setString, [real], ["x"], real)
+        # the good values in a mixed get are the same as alone; nothing was changed or blocked
+        status, vals, _ = self.call(fmu.getReal, [real, bad, real])
+        (alone,) = self.must_ok(fmu.getReal, [real])
+        if status == OK and not (vals[0] == vals[2] == alone):
+            self.violate(f"getReal([{real}, {bad}, {real}]) gave {vals}, alone {alone}")
+        self.must_ok(fmu.doStep, 0.0, self.dt)
+        self.counts["step_after_bad_references_ok"] += 1
+
+    # -- once fmi2Fatal (docs/robustness.md F1, F3, F6), now refused: each on its own instance
     def known(self, case):
         fmu = self.new(initialise=case != "param_extreme_before_init")
         if case == "set_output":
             self.counts["set_output"] += 1
             self.call(fmu.setReal, [self.outputs[0].valueReference], [1.0])
-        elif case == "get_bad_reference":
-            self.counts["get_bad_reference"] += 1
-            self.call(fmu.getReal, [99999])
+        elif case == "bad_reference":
+            self.bad_references(fmu)
         elif case == "param_extreme_before_init":
             self.counts["param_extreme_before_init"] += 1
             self.call(fmu.setReal, [self.by_name["mud.yield_stress"].valueReference], [8e5])
@@ -430,7 +494,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--sequences", type=int, default=40)
     ap.add_argument("--length", type=int, default=10)
-    ap.add_argument("--known", choices=["set_output", "get_bad_reference", "param_extreme_before_init"])
+    ap.add_argument("--known", choices=["set_output", "bad_reference", "param_extreme_before_init"])
     a = ap.parse_args(argv)
     summary = Fuzzer(a.fmu, a.seed, a.sequences, a.length).run(known=a.known)
     print("FUZZ-SUMMARY " + json.dumps(summary), flush=True)
@@ -475,15 +539,18 @@ if __name__ != "__main__":
         assert c["set_parameter_after_init"] == c["set_parameter_after_init_refused"]
         assert c["set_parameter_bad_before_init"] == c["set_parameter_bad_before_init_refused"]
         assert c["set_scenario_bad"] == c["set_scenario_bad_refused"]
+        assert c.get("step_ok_with_nonfinite_outputs", 0) == 0   # F5: such a step is discarded
 
-    @pytest.mark.parametrize("case", [
-        "set_output", "param_extreme_before_init",
-        pytest.param("get_bad_reference", marks=pytest.mark.xfail(
-            reason="pythonfmu's own binary reports an unknown value reference as fmi2Fatal", strict=True))])
+    @pytest.mark.parametrize("case", ["set_output", "param_extreme_before_init", "bad_reference"])
     def test_fmu_known_fatal_cases(fuzz_models, case):
         proc, summary = _drive(fuzz_models["Bit"], "--known", case, timeout=120)
         assert proc.returncode == 0, f"exit {proc.returncode}"
         assert summary is not None and summary["counts"].get("violations", 0) == 0, summary
+        c = summary["counts"]
+        if case == "bad_reference":
+            assert c["bad_reference_get"] == c["bad_reference_get_refused"] == 9
+            assert c["bad_reference_set"] == c["bad_reference_set_refused"] == 7
+            assert c["step_after_bad_references_ok"] == 1
 
 
 if __name__ == "__main__":

@@ -69,12 +69,18 @@ class Simulation:
         out[1 + L.N_DIAG:] = self.bstate
         return out
 
-    def advance(self, n_steps, out_every=None):
+    def advance(self, n_steps, out_every=None, *, last_only=False):
         """Advance n_steps; returns the output rows (t, diag, bstate) written every out_every
-        steps (default: the scenario's output interval)."""
+        steps (default: the scenario's output interval). With last_only, no row is kept on the
+        way (memory independent of n_steps) and the one row returned is the state after the
+        last step, as in last_row."""
         m = self.model
-        every = m.out_every if out_every is None else out_every
-        n_rows = (self.step_index + n_steps) // every - self.step_index // every
+        if last_only:
+            every = self.step_index + n_steps + 1   # no step index reaches a multiple of it
+            n_rows = 0
+        else:
+            every = m.out_every if out_every is None else out_every
+            n_rows = (self.step_index + n_steps) // every - self.step_index // every
         out = np.zeros((max(n_rows, 1), N_OUT))
         ws = self.ws
         rows = advance(self.U, self.rho, self.bstate, 0.0, self.step_index, n_steps, m.dt, every,
@@ -84,6 +90,12 @@ class Simulation:
         if rows < 0:
             raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
         self.step_index += n_steps
+        if last_only:
+            out[0, 0] = self.step_index * m.dt   # what the kernel writes into a row: t, diag, bstate
+            out[0, 1:1 + L.N_DIAG] = ws.diag
+            out[0, 1 + L.N_DIAG:] = self.bstate
+            self.last_row = out[0].copy()
+            return out
         if rows:
             self.last_row = out[rows - 1].copy()
         return out[:rows]
@@ -115,6 +127,18 @@ class Simulation:
         for k, a in self._evolving().items():
             a[...] = np.frombuffer(base64.b64decode(state[k]), dtype=np.float64).reshape(a.shape)
         self.step_index = int(state["step_index"])
+
+    def snapshot(self):
+        """A copy of everything that evolves, for a rollback in this process (restore): plain
+        array copies, several times cheaper than get_state's encoding."""
+        return self.step_index, [a.copy() for a in self._evolving().values()]
+
+    def restore(self, snap):
+        step_index, arrays = snap
+        for a, b in zip(self._evolving().values(), arrays):
+            a[...] = b
+        self.step_index = step_index
+
 
 def run(sc, *, t_end=None, dt=None, on_rows=None, progress=None):
     """Run scenario sc from its steady state to t_end (default numerics.t_end).

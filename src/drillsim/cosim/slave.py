@@ -4,7 +4,7 @@ table, forwards get/set/do_step to the unit, logs refused values with fmi2Error 
 variable and value, and saves the full solver state for get/set/serialize FMU state. The FMU
 scripts in fmu_src/ only name their unit."""
 
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from drillsim.cosim.units import UnitError
@@ -86,18 +86,79 @@ class _SlaveMethods:
             self._refuse(err)
 
     def do_step(self, current_time, step_size):
+        # a refused step leaves the instance as it was before it (fmi2Discard): the unit's
+        # state is copied first (snapshot: plain copies, 0.1–2.3 µs) and put back
         if self._refused:
             self._refuse("step refused while these values stand refused: " + "; ".join(self._refused.values()))
             return False
+        before = self.unit.snapshot()
         try:
             self.unit.step(current_time, step_size)
         except UnitError as err:
+            self.unit.restore(before)
             self._refuse(err)
             return False
         except Exception as err:  # a solver failure must not take the host process down
+            self.unit.restore(before)
             self._refuse(f"step at t = {current_time!r} s failed: {type(err).__name__}: {err}")
             return False
+        bad = self.unit.nonfinite_outputs()
+        if bad:
+            shown = ", ".join(f"{name} = {float(self.unit.values[name])!r}" for name in bad[:4])
+            more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
+            self.unit.restore(before)
+            self._refuse(f"step at t = {current_time!r} s (h = {step_size!r} s) discarded, non-finite "
+                         f"outputs: {shown}{more}; the state before the step is kept")
+            return False
         return True
+
+    # pythonfmu's get_*/set_* index self.vars[vr] and raise on an unknown reference or a
+    # variable of another type, which its binary reports as fmi2Fatal: log and go on instead
+    def _variable(self, vr, kind):
+        var = self.vars.get(vr)
+        if var is None:
+            self._refuse(f"value reference {vr!r}: no such variable")
+        elif not isinstance(var, kind):
+            self._refuse(f"value reference {vr!r} ({var.name}) is not of type {kind.__name__}")
+            var = None
+        return var
+
+    def _get_values(self, vrs, kind, convert, missing):
+        out = []
+        for vr in vrs:
+            var = self._variable(vr, kind)
+            out.append(missing if var is None else convert(var.getter()))
+        return out
+
+    def _set_values(self, vrs, values, kind):
+        for vr, value in zip(vrs, values):
+            var = self._variable(vr, kind)
+            if var is not None:
+                var.setter(value)
+
+    def get_real(self, vrs):
+        return self._get_values(vrs, Real, float, float("nan"))
+
+    def get_integer(self, vrs):
+        return self._get_values(vrs, Integer, int, 0)
+
+    def get_boolean(self, vrs):
+        return self._get_values(vrs, Boolean, bool, False)
+
+    def get_string(self, vrs):
+        return self._get_values(vrs, String, str, "")
+
+    def set_real(self, vrs, values):
+        self._set_values(vrs, values, Real)
+
+    def set_integer(self, vrs, values):
+        self._set_values(vrs, values, Integer)
+
+    def set_boolean(self, vrs, values):
+        self._set_values(vrs, values, Boolean)
+
+    def set_string(self, vrs, values):
+        self._set_values(vrs, values, String)
 
     def terminate(self):
         self.unit.terminate()

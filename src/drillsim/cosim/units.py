@@ -264,18 +264,51 @@ class Unit:
                             f"step {self.dt!r} s")
         return int(round(n))
 
+    MAX_SOLVER_STEPS = 2 ** 53   # past this h/dt is no longer a whole number a float can tell
+
+    def solver_steps(self, t, h):
+        """check_step for the units that march the solver: the number of solver steps in h."""
+        n = self.check_step(t, h)
+        if n > self.MAX_SOLVER_STEPS:
+            raise UnitError(f"communication step {h!r} s: {float(n):.3g} solver steps of {self.dt!r} s, "
+                            f"more than 2**53")
+        return n
+
     def step(self, t, h):
         raise NotImplementedError
 
     def terminate(self):
         self.terminated = True
 
-    # -- state (for rollback and serialisation): JSON-able
+    # -- state (for get/set FMU state and serialisation): JSON-able
     def get_state(self):
         return {"values": dict(self.values)}
 
     def set_state(self, state):
         self.values = dict(state["values"])
+
+    # -- rollback of one step (in this process only): copies, nothing encoded
+    def snapshot(self):
+        """Everything a step changes, copied, for restore() after a refused step."""
+        return dict(self.values)
+
+    def restore(self, snap):
+        self.values = dict(snap)
+
+    @classmethod
+    def real_outputs(cls):
+        names = cls.__dict__.get("_real_outputs")
+        if names is None:
+            names = tuple(v.name for v in cls.VARIABLES if v.causality == "output" and v.kind == "real")
+            cls._real_outputs = names
+        return names
+
+    def nonfinite_outputs(self):
+        """Names of the Real outputs that are not finite (none after a sound step)."""
+        names, v = self.real_outputs(), self.values
+        if all(map(math.isfinite, map(v.__getitem__, names))):
+            return []
+        return [name for name in names if not math.isfinite(v[name])]
 
 
 _STEADY_CACHE = {}
@@ -377,7 +410,7 @@ class StringHydraulicsUnit(Unit):
             self.values[name] = float(ws.ctx_bottom[k])
 
     def step(self, t, h):
-        n = self.check_step(t, h)
+        n = self.solver_steps(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         if not s.follow_schedules:
@@ -390,7 +423,7 @@ class StringHydraulicsUnit(Unit):
             bv[slot] = v[name]
             bv[slot + 1] = v[name + "_slope"]
             bv[slot + 2] = v[name + "_invariant"]
-        s.advance(n, out_every=1)
+        s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
         d = s.ws.diag
         self.values["hook_load"] = float(d[L.D_HOOK])
         self.values["standpipe_pressure"] = float(d[L.D_SPP])
@@ -404,6 +437,13 @@ class StringHydraulicsUnit(Unit):
     def set_state(self, state):
         self.values = dict(state["values"])
         self.sim.set_state(state["solver"])
+
+    def snapshot(self):
+        return dict(self.values), self.sim.snapshot()
+
+    def restore(self, snap):
+        self.values = dict(snap[0])
+        self.sim.restore(snap[1])
 
 
 # ----------------------------------------------------------------------------- drawworks
@@ -712,7 +752,7 @@ class DrillingSystemUnit(Unit):
         self.values["bit_depth"] = float(row[1 + L.N_DIAG + L.B_BIT_DEPTH])
 
     def step(self, t, h):
-        n = self.check_step(t, h)
+        n = self.solver_steps(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         if not s.follow_schedules:
@@ -721,8 +761,7 @@ class DrillingSystemUnit(Unit):
             s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
             s.ws.inputs[L.IN_BWG] = self.steady.control_base + self.values["control_torque_offset"]
             s.ws.inputs[L.IN_E] = self.values["intrinsic_energy"]
-        s.advance(n, out_every=1)
-        self._publish(s.last_row)
+        self._publish(s.advance(n, last_only=True)[0])
 
     def get_state(self):
         return {"values": dict(self.values), "solver": self.sim.get_state()}
@@ -730,6 +769,13 @@ class DrillingSystemUnit(Unit):
     def set_state(self, state):
         self.values = dict(state["values"])
         self.sim.set_state(state["solver"])
+
+    def snapshot(self):
+        return dict(self.values), self.sim.snapshot()
+
+    def restore(self, snap):
+        self.values = dict(snap[0])
+        self.sim.restore(snap[1])
 
 
 UNITS = {

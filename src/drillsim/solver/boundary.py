@@ -218,7 +218,8 @@ def fluid_at_bit(motor_torque_value, ctx, nozzle, params):
 
     Pipe R_i = C_i − z_i W, annulus R_o = C_o + z_o W (W_o = −W, eq. 33) and
     R_i − R_o = (ΔP_d + ΔP_h)/ρ_i (eq. 34), ΔP_d = ξ_d ρ Q + k_p B_m. The residual is strictly
-    decreasing in W: Newton with a bisection guard. Returns (W, ρ_i(L), Q_i(L), ΔP_I, ΔP_h).
+    decreasing in W: Newton with a bisection guard. Returns (W, ρ_i(L), Q_i(L), ΔP_I, ΔP_h);
+    W is NaN when the iteration met a NaN (non-finite inputs or an overflow in the laws).
     """
     xi = params[P_XI]
     kp = params[P_KP]
@@ -242,6 +243,11 @@ def fluid_at_bit(motor_torque_value, ctx, nozzle, params):
         else:
             w_hi = w
         w_new = w - res / (-(z_in + z_out) * rho - xi - dph_dq / rho)
+        if math.isnan(w_new):
+            # a NaN residual or iterate: NaN from here to the iteration limit (the bracket
+            # tests are all false for NaN), so leave now with the same result
+            w = w_new
+            break
         # bisect only inside a finite bracket; until both ends are known, trust Newton
         if (w_new <= w_lo or w_new >= w_hi) and w_lo > -1e29 and w_hi < 1e29:
             w_new = 0.5 * (w_lo + w_hi)
@@ -272,12 +278,16 @@ def _motor_residual(b, rotor_speed, ctx, nozzle, params):
 def motor_torque_at_rotor_speed(rotor_speed, b_guess, ctx, nozzle, params):
     """Motor torque B_m at rotor speed Ω: B_m = B_char(Ω − ω_s, Q̄) with the stator speed
     ω_s = (−B_m − C_t)/Z_t from the torsional characteristic and Q̄ from fluid_at_bit.
-    The residual B − B_char(...) is strictly increasing in B: bracket, then Illinois."""
+    The residual B − B_char(...) is strictly increasing in B: bracket, then Illinois.
+    NaN when a residual is not finite (non-finite inputs, or the laws overflow): the loops
+    leave at once instead of running to their limits (docs/robustness.md P1)."""
     step = max(abs(b_guess) * 1e-3, 1.0)
     lo = b_guess
     f_lo = _motor_residual(lo, rotor_speed, ctx, nozzle, params)
     if f_lo == 0.0:
         return lo
+    if not math.isfinite(f_lo):
+        return math.nan
     hi = lo
     f_hi = f_lo
     for _ in range(200):
@@ -285,11 +295,15 @@ def motor_torque_at_rotor_speed(rotor_speed, b_guess, ctx, nozzle, params):
             hi, f_hi = lo, f_lo
             lo = lo - step
             f_lo = _motor_residual(lo, rotor_speed, ctx, nozzle, params)
+            if not math.isfinite(f_lo):
+                return math.nan
             if f_lo <= 0.0:
                 break
         else:
             hi = lo + step
             f_hi = _motor_residual(hi, rotor_speed, ctx, nozzle, params)
+            if not math.isfinite(f_hi):
+                return math.nan
             if f_hi >= 0.0:
                 break
             lo, f_lo = hi, f_hi
@@ -303,6 +317,8 @@ def motor_torque_at_rotor_speed(rotor_speed, b_guess, ctx, nozzle, params):
         fx = _motor_residual(x, rotor_speed, ctx, nozzle, params)
         if fx == 0.0:
             break
+        if not math.isfinite(fx):  # a NaN iterate stays NaN; an infinite fx makes the next one NaN
+            return math.nan
         if fx > 0.0:
             hi, f_hi = x, fx
             if side == 1:
@@ -328,7 +344,8 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
     """Rotor by backward Euler, J_r (Ω − Ωⁿ)/Δt = B_m(Ω) − B_c(Ω) (eq. 20), with the motor
     torque from the characteristic against string and fluid and the bit torque from bitlaw.
     On bottom, a bit the motor cannot turn at Ω → 0⁺ sticks (Ω = 0).
-    Returns (Ω, B_m, stuck)."""
+    Returns (Ω, B_m, stuck); Ω and B_m are NaN when a residual is not finite (the loops leave
+    at once, docs/robustness.md P1)."""
     on_bottom = bitlaw[BL_ON_BOTTOM] != 0.0
     g0 = _rotor_residual(omega_old, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
     if g0 == 0.0:
@@ -338,6 +355,8 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
     if on_bottom and (g0 > 0.0 or omega_old <= 0.0) and _rotor_residual(
             0.0, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params) >= 0.0:
         return 0.0, motor_torque_at_rotor_speed(0.0, b_guess, ctx, nozzle, params), True
+    if not math.isfinite(g0):
+        return math.nan, math.nan, False
     step = max(abs(omega_old) * 1e-3, 1e-3)
     lo = omega_old
     f_lo = g0
@@ -350,11 +369,15 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
             if on_bottom and lo < 0.0:
                 lo = 0.0
             f_lo = _rotor_residual(lo, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
+            if not math.isfinite(f_lo):
+                return math.nan, math.nan, False
             if f_lo <= 0.0:
                 break
         else:
             hi = lo + step
             f_hi = _rotor_residual(hi, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
+            if not math.isfinite(f_hi):
+                return math.nan, math.nan, False
             if f_hi >= 0.0:
                 break
             lo, f_lo = hi, f_hi
@@ -368,6 +391,8 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
         fx = _rotor_residual(omega, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
         if fx == 0.0:
             break
+        if not math.isfinite(fx):
+            return math.nan, math.nan, False
         if fx > 0.0:
             hi, f_hi = omega, fx
             if side == 1:
