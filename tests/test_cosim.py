@@ -61,39 +61,58 @@ def fig9_study(system):
 
 
 def test_cosimulation_converges_with_the_communication_step(fig9_study):
-    """The coupling exchanges boundary velocities once per communication step (first order in
-    the step): the error against the monolithic run falls with the step at an order ≥ 0.8
-    (claimed 1, minus 0.2), measured on the median nRMS of the key outputs."""
+    """The partners close their laws against the string's waves extrapolated to the end of the
+    step, the motor–bit loop iterated: the error against the monolithic run falls with the step
+    at an order ≥ 0.9 (measured 1.28), on the median nRMS of the key outputs."""
     _mono, _runs, results = fig9_study
     errors = [cmp.summary_error(r) for r in results]
     order = cmp.observed_order([r["step_s"] for r in results], errors)
     print(f"median nRMS per step: {errors}, observed order {order:.3f}")
     assert errors[0] < errors[1] < errors[2]
-    assert order >= 0.8
+    assert order >= 0.9
 
 
 def test_cosimulation_stays_bounded_and_close(fig9_study):
+    """Fig. 9 over 2 s at the solver step: every key output within 6 % nRMS of the monolithic
+    run (measured ≤ 3.9 %, hook load; 13.5 % median with held inputs and Gauss–Seidel)."""
     mono, runs, results = fig9_study
     best = results[0]["outputs"]
     print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
     assert np.all(np.isfinite(runs[0]))
-    assert best["rop_m_per_h"]["nrms"] < 0.02
+    assert best["rop_m_per_h"]["nrms"] < 0.005
     for key in cmp.KEY_OUTPUTS:
-        assert best[key]["nrms"] < 0.5, key
+        assert best[key]["nrms"] < 0.06, key
 
 
-@pytest.mark.parametrize("algorithm", ["jacobi", "iterative"])
-def test_other_algorithms_run(system, algorithm):
+def test_extrapolating_the_waves_beats_holding_them(system):
+    """Held string outputs lag the partners' laws by one step; extrapolated to the step's end
+    they do not: over the hardening at 1 s of Fig. 9 the WOB error drops by more than half."""
+    sc = load_scenario("fig9")
+    dt = 1.0 / 600.0
+    err = {}
+    for extrapolation in ("none", "linear"):
+        _mono, _runs, results = cmp.compare("fig9", sc, ssd_path=system, t_end=1.5, steps=[dt],
+                                            algorithm="gauss-seidel", extrapolation=extrapolation)
+        err[extrapolation] = results[0]["outputs"]["wob_kN"]["nrms"]
+    print(err)
+    assert err["linear"] < 0.5 * err["none"]
+
+
+@pytest.mark.parametrize("algorithm,extrapolation", [("jacobi", "linear"), ("gauss-seidel", "none")])
+def test_other_algorithms_run(system, algorithm, extrapolation):
     rows = []
-    summary = co.cosimulate(system, scenario="fig9", t_end=1.2, algorithm=algorithm, on_rows=rows.extend)
+    summary = co.cosimulate(system, scenario="fig9", t_end=1.2, algorithm=algorithm, extrapolation=extrapolation,
+                            on_rows=rows.extend)
     rows = np.array(rows)
-    assert summary["algorithm"] == algorithm
+    assert summary["algorithm"] == algorithm and summary["extrapolation"] == extrapolation
     assert np.all(np.isfinite(rows)) and abs(rows[-1, 0] - 1.2) < 1e-9
 
 
-def test_unknown_algorithm_is_refused(system):
+def test_unknown_algorithm_or_extrapolation_is_refused(system):
     with pytest.raises(co.CosimError, match="unknown algorithm"):
         co.Coordinator(system, algorithm="newton-raphson")
+    with pytest.raises(co.CosimError, match="unknown extrapolation"):
+        co.Coordinator(system, extrapolation="cubic")
 
 
 def test_a_failing_fmu_stops_the_run_naming_it_and_frees_every_instance(system, monkeypatch):

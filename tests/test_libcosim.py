@@ -45,7 +45,7 @@ def test_libcosim_agrees_with_the_fmpy_coordinator(tmp_path):
 
     ours = []
     h = STEP_NS * 1e-9  # the same time base as libcosim's
-    cosimulate(ssd, scenario="fig9", t_end=1200 * h, step=h, algorithm="jacobi",
+    cosimulate(ssd, scenario="fig9", t_end=1200 * h, step=h, algorithm="jacobi", extrapolation="none",
                output_interval=6 * h, on_rows=ours.extend)
     ours = np.array(ours)[1:]
     assert ours.shape == other.shape

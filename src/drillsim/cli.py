@@ -143,7 +143,7 @@ def _models_ssd(models):
     return ssd
 
 
-def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, writer, bar):
+def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolation, writer, bar):
     from drillsim.compare import fmu_parameters
     from drillsim.cosim.coordinator import CosimError, cosimulate
 
@@ -152,7 +152,7 @@ def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, writer, bar
         bar.refresh()
     try:
         return cosimulate(ssd, scenario=scenario, t_end=t_end, step=step, algorithm=algorithm,
-                          parameters=fmu_parameters(overrides),
+                          extrapolation=extrapolation, parameters=fmu_parameters(overrides),
                           output_interval=sc["numerics"]["output_interval"], on_rows=writer.write,
                           progress=progress)
     except CosimError as err:
@@ -160,8 +160,13 @@ def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, writer, bar
         raise click.ClickException(str(err))
 
 
-_algorithm_option = click.option("--algorithm", type=click.Choice(["jacobi", "gauss-seidel", "iterative"]),
-                                 default="gauss-seidel", show_default=True, help="Master algorithm.")
+def _algorithm_option(f):
+    from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
+
+    f = click.option("--extrapolation", type=click.Choice(EXTRAPOLATIONS), default="linear", show_default=True,
+                     help="Inputs from the string's waves: extrapolated to the end of the step, or held.")(f)
+    return click.option("--algorithm", type=click.Choice(ALGORITHMS), default="iterative", show_default=True,
+                        help="Master algorithm.")(f)
 _models_option = click.option("--models", default="models", show_default=True,
                               type=click.Path(file_okay=False), help="Folder with the FMUs and DrillingSystem.ssd.")
 
@@ -175,7 +180,7 @@ _models_option = click.option("--models", default="models", show_default=True,
 @_models_option
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 @click.option("--no-plot", is_flag=True, help="Skip transients.png.")
-def cosim(scenario, overrides, t_end, step, algorithm, models, out_dir, no_plot):
+def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, out_dir, no_plot):
     """Co-simulate SCENARIO with the four subsystem FMUs through fmpy."""
     from tqdm import tqdm
 
@@ -194,7 +199,7 @@ def cosim(scenario, overrides, t_end, step, algorithm, models, out_dir, no_plot)
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
     try:
         with ResultsWriter(csv_path) as writer:
-            summary = _run_cosim(ssd, scenario, sc, overrides, total, step, algorithm, writer, bar)
+            summary = _run_cosim(ssd, scenario, sc, overrides, total, step, algorithm, extrapolation, writer, bar)
     except KeyboardInterrupt:
         bar.close()
         click.echo(f"interrupted: the rows computed so far are in {csv_path}", err=True)
@@ -219,7 +224,7 @@ def cosim(scenario, overrides, t_end, step, algorithm, models, out_dir, no_plot)
 @_models_option
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
-def compare(scenario, overrides, t_end, step, steps, algorithm, models, out_dir, as_json):
+def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, models, out_dir, as_json):
     """Run SCENARIO monolithic and co-simulated and compare every output."""
     from drillsim import compare as cmp
     from drillsim.cosim.coordinator import CosimError
@@ -240,7 +245,8 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, models, out_dir,
     os.makedirs(out_dir, exist_ok=True)
     try:
         mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,
-                                          algorithm=algorithm, overrides=overrides)
+                                          algorithm=algorithm, extrapolation=extrapolation,
+                                          overrides=overrides)
     except CosimError as err:
         raise click.ClickException(str(err))
     series = lambda rows: {c: rows[:, i] for i, c in enumerate(RESULT_COLUMNS)}  # noqa: E731

@@ -65,7 +65,8 @@ def fmu_parameters(overrides):
     return params
 
 
-def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", overrides=()):
+def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="iterative", extrapolation="linear",
+            overrides=()):
     """Run scenario sc (loaded from `scenario` with `overrides`) monolithic once and co-simulated
     once per communication step. Returns (mono rows, [cosim rows per step], [result per step])."""
     mono, wall_mono, _dt = monolithic_rows(sc, t_end)
@@ -73,12 +74,13 @@ def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", o
     for h in steps:
         rows = []
         summary = cosimulate(ssd_path, scenario=scenario, t_end=t_end, step=h, algorithm=algorithm,
-                             parameters=fmu_parameters(overrides),
+                             extrapolation=extrapolation, parameters=fmu_parameters(overrides),
                              output_interval=sc["numerics"]["output_interval"], on_rows=rows.extend)
         rows = np.array(rows)
         runs.append(rows)
         results.append({"step_s": summary["step_s"], "wall_monolithic_s": wall_mono,
                         "wall_cosim_s": summary["wall_time_s"], "algorithm": algorithm,
+                        "extrapolation": extrapolation,
                         "outputs": differences(mono, rows)})
     return mono, runs, results
 

@@ -1,0 +1,7 @@
+"""Co-simulation: the FMU units, their slaves, the SSP system and the coordinator.
+
+The coordinator's choices live here so that the command line can offer them without importing
+fmpy (drillsim.cosim.coordinator documents what each does)."""
+
+ALGORITHMS = ("iterative", "gauss-seidel", "jacobi")
+EXTRAPOLATIONS = ("linear", "none")

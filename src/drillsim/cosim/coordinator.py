@@ -7,6 +7,13 @@ Algorithms (docs/cosimulation.md):
 - "gauss-seidel": drawworks → pdm → bit → string, each with the freshest outputs;
 - "iterative": gauss-seidel with the stiff motor–bit loop iterated to a fixed point inside the
   step, rolling motor and bit back through their FMU state between iterations.
+
+Extrapolation of the string's outputs (the wave invariants and impedances its partners solve
+their laws against): "linear" feeds each partner the value extrapolated to the end of the step it
+is about to take, v(t) + h (v(t) − v(t − h_prev)) / h_prev — the partners close their laws at
+t + h (backward Euler for rotor and drum), and the invariants, carried in by the string's waves,
+are smooth on the step's scale. "none" holds v(t). The motor–bit exchange is never extrapolated
+(it is stiff: extrapolating it is unstable at 4 solver steps); iterate it instead.
 """
 
 import math
@@ -21,10 +28,11 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy import calloc, free
 
+from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
 from drillsim.cosim.system import read_ssd
 from drillsim.results import RESULT_COLUMNS, RPM
 
-ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
+EXTRAPOLATED_SOURCE = "string"
 ORDER = ("drawworks", "pdm", "bit", "string")
 
 # results column → (instance, variable, scale to drilling units)
@@ -131,11 +139,15 @@ class Instance:
 class Coordinator:
     """The four instances of an SSP system, their connections and one communication step."""
 
-    def __init__(self, ssd_path, *, scenario=None, parameters=None, algorithm="gauss-seidel",
-                 iterations=4, tolerance=1e-10):
+    def __init__(self, ssd_path, *, scenario=None, parameters=None, algorithm="iterative",
+                 extrapolation="linear", iterations=4, tolerance=1e-10):
         if algorithm not in ALGORITHMS:
             raise CosimError(f"unknown algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
+        if extrapolation not in EXTRAPOLATIONS:
+            raise CosimError(f"unknown extrapolation {extrapolation!r}: choose one of {', '.join(EXTRAPOLATIONS)}")
         self.algorithm = algorithm
+        self.extrapolation = extrapolation
+        self._string_before = None  # (values, step) of the string's previous communication point
         self.iterations = iterations
         self.tolerance = tolerance
         ssd_path = Path(ssd_path)
@@ -177,11 +189,18 @@ class Coordinator:
             self.free()
             raise
 
-    def _feed(self, t, name):
+    def _feed(self, t, name, h=None):
         vals = {bv: self.values[a][av] for a, av, bv in self.inputs[name]}
+        if h is not None and self.extrapolation == "linear" and self._string_before is not None:
+            before, h_before = self._string_before
+            for a, av, bv in self.inputs[name]:
+                if a == EXTRAPOLATED_SOURCE:
+                    vals[bv] += (vals[bv] - before[av]) * (h / h_before)
         self.instances[name].set_values(t, vals)
 
     def _step_one(self, t, h, name):
+        if name == EXTRAPOLATED_SOURCE:
+            self._string_before = (self.values[name], h)
         self.instances[name].call(t, "doStep", t, h)
         self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
 
@@ -189,15 +208,15 @@ class Coordinator:
         """One communication step from t to t + h."""
         if self.algorithm == "jacobi":
             for name in ORDER:
-                self._feed(t, name)
+                self._feed(t, name, h)
             for name in ORDER:
                 self._step_one(t, h, name)
             return
-        self._feed(t, "drawworks")
+        self._feed(t, "drawworks", h)
         self._step_one(t, h, "drawworks")
         if self.algorithm == "gauss-seidel":
             for name in ("pdm", "bit"):
-                self._feed(t, name)
+                self._feed(t, name, h)
                 self._step_one(t, h, name)
         else:
             pdm, bit = self.instances["pdm"], self.instances["bit"]
@@ -208,16 +227,16 @@ class Coordinator:
                     if k:
                         pdm.call(t, "setFMUstate", saved[0])
                         bit.call(t, "setFMUstate", saved[1])
-                    self._feed(t, "bit")
+                    self._feed(t, "bit", h)
                     self._step_one(t, h, "bit")
-                    self._feed(t, "pdm")
+                    self._feed(t, "pdm", h)
                     self._step_one(t, h, "pdm")
                     omega = self.values["pdm"]["bit_speed"]
                     if previous is not None and abs(omega - previous) <= self.tolerance * (abs(omega) + 1.0):
                         break
                     previous = omega
                     bit.call(t, "setFMUstate", saved[1])  # the bit's final step takes the new speed
-                    self._feed(t, "bit")
+                    self._feed(t, "bit", h)
                     self._step_one(t, h, "bit")
             finally:
                 pdm.call(t, "freeFMUstate", saved[0])
@@ -238,12 +257,13 @@ class Coordinator:
         self._unzipped = []
 
 
-def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="gauss-seidel", parameters=None,
-               output_interval=0.01, on_rows=None, progress=None):
+def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="iterative", extrapolation="linear",
+               parameters=None, output_interval=0.01, on_rows=None, progress=None):
     """Run the system of ssd_path on a scenario to t_end with communication step `step`
     (default: the solver's step). Rows go to on_rows as they are made. Returns a summary."""
     t0 = time.perf_counter()
-    coord = Coordinator(ssd_path, scenario=scenario, parameters=parameters, algorithm=algorithm)
+    coord = Coordinator(ssd_path, scenario=scenario, parameters=parameters, algorithm=algorithm,
+                        extrapolation=extrapolation)
     try:
         h = coord.step_size if step is None else float(step)
         n = int(round(t_end / h))
@@ -265,7 +285,7 @@ def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="gauss-seidel"
         if chunk and on_rows is not None:
             on_rows(np.array(chunk))
         wall = time.perf_counter() - t0
-        return {"scenario": scenario, "algorithm": algorithm, "step_s": h, "steps": n,
+        return {"scenario": scenario, "algorithm": algorithm, "extrapolation": extrapolation, "step_s": h, "steps": n,
                 "wall_time_s": wall, "wall_time_stepping_s": time.perf_counter() - t_start,
                 "t_end_s": n * h}
     finally:
