@@ -297,6 +297,22 @@ def test_percent_in_a_refused_value_reaches_the_log_verbatim(models, capfd):
         shutil.rmtree(unzip, ignore_errors=True)
 
 
+def test_unknown_value_reference_is_an_error_not_fatal(models, capfd):
+    fmu, vr, unzip, md = _instance(models["Pdm"], name="pdm_vr")
+    dt = float(md.defaultExperiment.stepSize)
+    try:
+        for call, args in (("getReal", ([99999],)), ("setReal", ([99999], [1.0])),
+                           ("getString", ([vr["pipe_invariant"]],))):  # a Real read as a String
+            with pytest.raises(FMICallException) as err:
+                getattr(fmu, call)(*args)
+            assert err.value.status == 3, call
+        assert "value reference 99999" in capfd.readouterr().out
+        fmu.doStep(0.0, dt)  # nothing was set: the instance steps on
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
 def test_fmu_runs_in_a_non_python_host(models, tmp_path):
     """A 50-line C host (tests/c_host/host.c) with the exports `drillsim fmu-env` prints loads
     Bit.fmu's binary, sets an input to NaN (fmi2Error, then a discarded step), restores it, runs
