@@ -9,10 +9,16 @@ import hashlib as _hashlib
 import os as _os
 
 
+_DIGEST = []
+
+
 def _source_digest():
     """Hash of the package's sources: numba invalidates a cached kernel only when the file that
     defines it changes, not when a function it inlines from another file does, so the cache
-    folder is keyed by the whole package."""
+    folder is keyed by the whole package (and so is the on-disk steady-state cache of
+    drillsim.steady). Computed once per process, and only when needed."""
+    if _DIGEST:
+        return _DIGEST[0]
     root = _os.path.dirname(_os.path.abspath(__file__))
     digest = _hashlib.sha256()
     for folder, dirs, files in _os.walk(root):
@@ -23,14 +29,14 @@ def _source_digest():
                 digest.update(_os.path.relpath(path, root).encode())
                 with open(path, "rb") as f:
                     digest.update(f.read())
-    return digest.hexdigest()[:16]
+    _DIGEST.append(digest.hexdigest()[:16])
+    return _DIGEST[0]
 
 
 # Compiled kernels are cached per user so that a second process (an FMU instance, a sweep
 # worker) loads them instead of recompiling. Set before numba is imported anywhere.
-_os.environ.setdefault(
-    "NUMBA_CACHE_DIR",
-    _os.path.join(_os.path.expanduser("~"), ".cache", "drillsim", "numba", _source_digest()),
-)
+if "NUMBA_CACHE_DIR" not in _os.environ:
+    _os.environ["NUMBA_CACHE_DIR"] = _os.path.join(
+        _os.path.expanduser("~"), ".cache", "drillsim", "numba", _source_digest())
 
 __version__ = "0.1.0"

@@ -42,19 +42,38 @@ fmu.instantiate()
 fmu.setupExperiment(startTime=0.0)
 fmu.enterInitializationMode()
 fmu.exitInitializationMode()
-print(time.perf_counter() - t0)
+t1 = time.perf_counter()
+try:
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=float(md.defaultExperiment.stepSize))
+    print(time.perf_counter() - t1)
+except Exception:
+    print("nan")
+print(t1 - t0)
 fmu.terminate()
 fmu.freeInstance()
 shutil.rmtree(unzip, ignore_errors=True)
 """
 
 
-def _subprocess_seconds(code, env, *args):
+# the FMUs whose warm start-up is measured (Drawworks: like Bit, the lightest)
+FMU_STARTUP_NAMES = ("Bit", "Pdm", "StringHydraulics", "DrillingSystem")
+
+
+def _subprocess_seconds(code, env, *args, lines=1):
+    """The last number a fresh subprocess prints (with lines=k, the last k numbers)."""
     out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
                          text=True, timeout=900)
     if out.returncode != 0 and not out.stdout.strip():
         raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "subprocess failed")
-    return float(out.stdout.strip().splitlines()[-1])
+    values = [float(x) for x in out.stdout.strip().splitlines()[-lines:]]
+    return values[0] if lines == 1 else values
+
+
+def fmu_startup(fmu, env, repeat):
+    """Medians over `repeat` fresh processes of (instantiate + initialise, first doStep) wall
+    seconds of one FMU: the process imports fmpy first, as a Python host does."""
+    runs = [_subprocess_seconds(_FMU_STARTUP, env, str(fmu), lines=2) for _ in range(repeat)]
+    return float(np.median([r[1] for r in runs])), float(np.median([r[0] for r in runs]))
 
 
 def monolithic_run(sc, t_end):
@@ -113,15 +132,26 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
         res["cosim_startup_s"] = summary["wall_time_s"] - summary["wall_time_stepping_s"]
         res["cosim_realtime_factor"] = span / summary["wall_time_stepping_s"]
         res["cosim_wall_ratio"] = summary["wall_time_stepping_s"] / mono
-        fmu = str(Path(models) / "StringHydraulics.fmu")
+        repeat = 1 if quick else 5
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as home:
-            # a cold start: empty numba cache and no stable copy of the FMU's solver yet
+            # a cold start: empty numba cache (and steady-state cache, which lives in it) and no
+            # stable copy of the FMU's solver yet; then warm starts, each in a fresh process
             env = dict(os.environ, NUMBA_CACHE_DIR=cache, HOME=home)
-            res["fmu_instantiate_cold_s"] = _subprocess_seconds(_FMU_STARTUP, env, fmu)
-            res["fmu_instantiate_warm_s"] = _subprocess_seconds(_FMU_STARTUP, env, fmu)
+            res["fmu_instantiate_cold_s"] = _subprocess_seconds(
+                _FMU_STARTUP, env, str(Path(models) / "StringHydraulics.fmu"), lines=2)[1]
+            warm, first = {}, {}
+            for name in FMU_STARTUP_NAMES:
+                fmu = Path(models) / f"{name}.fmu"
+                if fmu.exists():
+                    _subprocess_seconds(_FMU_STARTUP, env, str(fmu), lines=2)  # fills the caches
+                    warm[name], first[name] = fmu_startup(fmu, env, repeat)
+        res["fmu_instantiate_warm_s"] = warm.get("StringHydraulics")
+        res["fmu_instantiate_warm_max_s"] = max(warm.values()) if warm else None
+        res["fmu_instantiate_warm_by_fmu_s"] = warm
+        res["fmu_first_step_warm_s"] = first
     else:
         for key in ("cosim_wall_s", "cosim_realtime_factor", "cosim_wall_ratio",
-                    "fmu_instantiate_cold_s", "fmu_instantiate_warm_s"):
+                    "fmu_instantiate_cold_s", "fmu_instantiate_warm_s", "fmu_instantiate_warm_max_s"):
             res[key] = None
         res["note"] = f"{ssd} not found: build the FMUs (python build_fmu.py) to measure co-simulation"
     return res
@@ -138,7 +168,10 @@ def format_table(res):
         ("co-simulation real-time factor", f(res["cosim_realtime_factor"], ".2f"), ""),
         ("co-simulated / monolithic wall", f(res["cosim_wall_ratio"], ".2f"), ""),
         ("FMU instantiate + initialise, cold", f(res["fmu_instantiate_cold_s"], ".2f"), "s"),
-        ("FMU instantiate + initialise, warm", f(res["fmu_instantiate_warm_s"], ".2f"), "s"),
+        ("FMU instantiate + initialise, warm", f(res["fmu_instantiate_warm_s"], ".2f"),
+         "s (StringHydraulics, median of fresh processes)"),
+        ("FMU instantiate + initialise, warm, slowest", f(res.get("fmu_instantiate_warm_max_s"), ".2f"),
+         "s (of " + ", ".join(FMU_STARTUP_NAMES) + ")"),
         ("scaling exponent against 1/Δs", f(res["scaling_exponent"], ".2f"), "(cells × steps: 2)"),
         ("speed-up over interpreted kernels", f(res["numpy_speedup"], ".0f"), "×"),
     ]

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drillsim import steady_cache
 from drillsim.physics.bit import depth_of_cut_at_wob, torque_on_bit
 from drillsim.physics.drawworks import steady_brake_torque
 from drillsim.physics.nozzle import nozzle_pressure_drop
@@ -83,7 +84,24 @@ def _fluid_cell(j, R_target_face, sign, W, rho_j, inner, p_in, p_out, strain, mo
 
 def steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     """The steady state of scenario sc (a validated scenario dict). Values for which no finite
-    operating point exists raise SteadyStateError naming the failure."""
+    operating point exists raise SteadyStateError naming the failure.
+
+    A steady state once computed is kept on disk beside the compiled kernels (drillsim.steady_cache)
+    and read back, bit for bit, by the next process that asks for the same
+    scenario: an FMU instance then starts without the march and without loading the kernels
+    only the march uses."""
+    cached = steady_cache.cache_file(sc, dt, max_iterations)
+    if cached is not None:
+        st = steady_cache.load(cached, sc, SteadyState)
+        if st is not None:
+            return st
+    st = _computed_steady_state(sc, dt=dt, max_iterations=max_iterations)
+    if cached is not None:
+        steady_cache.store(cached, st)
+    return st
+
+
+def _computed_steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     try:
         st = _steady_state(sc, dt=dt, max_iterations=max_iterations)
     except (ArithmeticError, ValueError) as err:

@@ -137,6 +137,13 @@ def _locate(ref: str | os.PathLike, relative_to: Path | None, context: str = "")
     return p
 
 
+# Parsed documents by file content: an FMU re-reads its scenario on every parameter it is
+# given, and parsing is most of the cost of a load. Keyed by the bytes themselves, so an edited
+# file is parsed again; callers receive a deep copy and may change it freely.
+_PARSED: dict[bytes, dict] = {}
+_PARSED_MAX = 32
+
+
 def _read_toml(path: Path) -> dict:
     try:
         data = path.read_bytes()
@@ -144,6 +151,16 @@ def _read_toml(path: Path) -> dict:
         raise ScenarioError(f"{path}: no such scenario file") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    doc = _PARSED.get(data)
+    if doc is None:
+        doc = _parse_toml(path, data)
+        if len(_PARSED) >= _PARSED_MAX:
+            _PARSED.clear()
+        _PARSED[data] = doc
+    return copy.deepcopy(doc)
+
+
+def _parse_toml(path: Path, data: bytes) -> dict:
     try:
         return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
@@ -210,14 +227,27 @@ def _split_key(key: str) -> list[str]:
     return key.split(".")
 
 
+_VALUES: dict[str, Any] = {}  # override text → parsed value (never mutated: set by deep copy)
+_VALUES_MAX = 4096
+
+
 def _parse_value(text: str) -> Any:
     """A TOML value, or the text itself when it is not one."""
     text = text.strip()
     try:
+        return _VALUES[text]
+    except KeyError:
+        pass
+    try:
         doc = tomllib.loads(f"v = {text}")
     except (ValueError, RecursionError):  # TOMLDecodeError, >4300-digit ints, deep nesting
-        return text
-    return doc["v"] if list(doc) == ["v"] else text
+        value = text
+    else:
+        value = doc["v"] if list(doc) == ["v"] else text
+    if len(_VALUES) >= _VALUES_MAX:
+        _VALUES.clear()
+    _VALUES[text] = value
+    return value
 
 
 def _show(parts: list[str]) -> str:
