@@ -2,8 +2,10 @@
 path, so that numba's on-disk cache (keyed by source path) survives the fresh extraction folder
 every FMU instantiation gets. A process that already imported drillsim keeps it."""
 
+import compileall
 import hashlib
 import os
+import py_compile
 import shutil
 import sys
 import tempfile
@@ -24,6 +26,9 @@ def _stable_copy(packed):
         os.makedirs(os.path.dirname(base), exist_ok=True)
         tmp = tempfile.mkdtemp(dir=os.path.dirname(base))
         shutil.copytree(packed, os.path.join(tmp, "drillsim"))
+        # bytecode now, once: a host with PYTHONDONTWRITEBYTECODE would recompile every start
+        compileall.compile_dir(os.path.join(tmp, "drillsim"), quiet=2,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
         try:
             os.replace(tmp, base)
         except OSError:  # another process won the race: use its copy
