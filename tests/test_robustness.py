@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from drillsim.physics import bit, drawworks, friction, nozzle, pdm, rheology
@@ -411,8 +411,9 @@ def test_bit_depth_of_cut_at_wob_inverts_the_law(h, rb, e, z, k, w, mg):
 
 
 @FAST
-@given(push=st.floats(-1e6, 1e6), za=st.floats(1e3, 1e6), om=st.floats(0.0, 100.0),
+@given(push=st.floats(-1e6, 1e6, allow_subnormal=False), za=st.floats(1e3, 1e6), om=st.floats(0.0, 100.0),
        rb=rb_s, e=e_s, z=zeta_s, k=kappa_s, w=wear_s, mg=mug_s)
+@example(push=2.2e-309, za=1e3, om=100.0, rb=0.1, e=100e6, z=0.8, k=0.6, w=0.0, mg=0.5)
 def test_bit_against_string_meets_the_characteristic(push, za, om, rb, e, z, k, w, mg):
     h = bit.depth_of_cut_against_string(-push, za, om, rb, e, z, k, w)
     assert math.isfinite(h) and h >= 0.0
@@ -422,7 +423,9 @@ def test_bit_against_string_meets_the_characteristic(push, za, om, rb, e, z, k, 
     # G_b = push − Z u with u = hΩ/2π, and G_b from the law at h
     g = bit.weight_on_bit(h, rb, e, z, k, w, mg)
     u = h * om / (2 * math.pi)
-    assert math.isclose(g, push - za * u, rel_tol=1e-9, abs_tol=1e-9 * push)
+    # the floor: products of a push near the bottom of the float range go subnormal, where the
+    # relative precision of a double is gone (a 1e-300 N mismatch is no physics)
+    assert math.isclose(g, push - za * u, rel_tol=1e-9, abs_tol=1e-9 * push + 1e-300)
     rop = bit.rop_from_bit_speed(om, bit.torque_on_bit(h, rb, e, z, k, w, mg), rb, e, z, k, w, mg)
     assert math.isfinite(rop) and rop >= -1e-12 * om
 

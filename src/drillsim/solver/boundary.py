@@ -211,6 +211,90 @@ def nozzle_law(q, rho, nozzle, params):
 
 
 # ----------------------------------------------------------------------------- motor + fluid
+#
+# The bottom closure solves three equations for the rotor speed Ω, the motor torque B_m and the
+# mass flux W through motor and nozzles (with ρ_i(L) following W):
+#
+#     fluid jump      F = (C_i − C_o − (z_i + z_o) W) ρ_i − (ξ_d ρ_i Q + k_p B_m + ΔP_h(Q)) = 0
+#     motor           M = B_m − B_char(Ω − ω_s(B_m), Q̄, B_I/Ω_I) = 0
+#     rotor           G = J_r (Ω − Ωⁿ)/Δt − B_m + B_c(Ω) = 0
+#
+# F falls strictly with W, M rises strictly with B_m (dM/dB_m ≥ 1; see `_relative_speed_partials`
+# for the one corner where that needs a check) and G rises strictly with Ω wherever
+# J_r/Δt > |dB_c/dΩ| (B_m(Ω) falls with Ω). So each has one root, and the route to it is free.
+# The nested bracketed solves (`_rotor_solve_bracketed` → `_motor_torque_bracketed` →
+# `fluid_at_bit`) find it in a few hundred evaluations of the laws; one Newton iteration on the
+# three unknowns together (`_system_newton`) finds it in a handful, to the same tolerances. The
+# nested solves stay as the fallback for anything the Newton iteration does not settle: a
+# non-finite value (their early NaN exits, docs/robustness.md P1), no flow (Q̄ ≤ 0), a residual
+# the uniqueness argument does not cover, no convergence within NEWTON_ITERATIONS.
+
+NEWTON_ITERATIONS = 16
+ROUND = 2.220446049250313e-16  # double precision unit round-off
+
+
+@jit
+def _density_at(w, rho, ctx, params):
+    """ρ_i(L) at mass flux W: three fixed-point passes ρ ← ρ(R_i = C_i − z_i W, v = W/(ρ A_i))
+    from ρ. A pass that returns its input ends them (the later ones would return it too)."""
+    r_in = ctx[K_CI] - ctx[K_ZI] * w
+    area_in = ctx[K_AREA_IN]
+    depth = ctx[K_DEPTH]
+    for _k in range(3):
+        new = density_from_momentum_flux(r_in, w / (rho * area_in), depth, params)
+        if new == rho:
+            break
+        rho = new
+    return rho
+
+
+@jit
+def _fluid_guess(motor_torque_value, ctx, nozzle, params):
+    """W from the fluid jump with ρ_i frozen at the cell's density: a quadratic for the orifice
+    law (ΔP_h = W|W|/(2 C_d² A_n² ρ)), linear for a linearised nozzle. Starts the iterations."""
+    rho = ctx[K_RHO_IN]
+    zf = ctx[K_ZI] + ctx[K_ZO]
+    a = (ctx[K_CI] - ctx[K_CO]) * rho - params[P_KP] * motor_torque_value
+    d = zf * rho + params[P_XI]
+    if nozzle[NZ_LINEAR] != 0.0:
+        a -= nozzle[NZ_DP0] - nozzle[NZ_SLOPE] * nozzle[NZ_Q0]
+        d += nozzle[NZ_SLOPE] / rho
+        if d > 0.0:
+            return a / d
+        return (ctx[K_CI] - ctx[K_CO] - params[P_KP] * motor_torque_value / rho) / zf
+    ca = params[P_CD] * params[P_AN]
+    k = 1.0 / (2.0 * ca * ca * rho)
+    w = 2.0 * a / (d + math.sqrt(d * d + 4.0 * k * abs(a)))
+    if math.isfinite(w) or not math.isfinite(a):
+        return w
+    return (ctx[K_CI] - ctx[K_CO] - params[P_KP] * motor_torque_value / rho) / zf  # an overflow
+
+
+@jit
+def _fluid_eval(motor_torque_value, w, rho, ctx, nozzle, params):
+    """The fluid jump residual F at (B_m, W), ρ_i refreshed from ρ (`_density_at`), and its
+    derivative along W with ρ_i's dependence on W. Returns (F, dF/dW, ρ_i, Q, dQ/dW)."""
+    c = params[P_C]
+    xi = params[P_XI]
+    area_in = ctx[K_AREA_IN]
+    rho = _density_at(w, rho, ctx, params)
+    q = w / rho
+    dph, dph_dq = nozzle_law(q, rho, nozzle, params)
+    jump = ctx[K_CI] - ctx[K_CO] - (ctx[K_ZI] + ctx[K_ZO]) * w
+    res = jump * rho - (xi * rho * q + params[P_KP] * motor_torque_value + dph)
+    # d ln ρ/dW from ln ρ = (R_i + g y − v²/2)/c² + const, v = W/(ρ A_i); left out (the
+    # derivative at frozen ρ_i) for a flow near the speed of sound, far outside the model
+    v = q / area_in
+    dlnrho = 0.0
+    if v * v < 0.25 * c * c:
+        dlnrho = -(ctx[K_ZI] + v / (rho * area_in)) / (c * c - v * v)
+    dq = 1.0 / rho - q * dlnrho
+    ddph = dph_dq * dq
+    if nozzle[NZ_LINEAR] == 0.0:
+        ddph += dph * dlnrho  # the orifice law is ∝ ρ at fixed Q
+    dres = -(ctx[K_ZI] + ctx[K_ZO]) * rho + jump * rho * dlnrho - xi - ddph
+    return res, dres, rho, q, dq
+
 
 @jit
 def fluid_at_bit(motor_torque_value, ctx, nozzle, params):
@@ -218,31 +302,24 @@ def fluid_at_bit(motor_torque_value, ctx, nozzle, params):
 
     Pipe R_i = C_i − z_i W, annulus R_o = C_o + z_o W (W_o = −W, eq. 33) and
     R_i − R_o = (ΔP_d + ΔP_h)/ρ_i (eq. 34), ΔP_d = ξ_d ρ Q + k_p B_m. The residual is strictly
-    decreasing in W: Newton with a bisection guard. Returns (W, ρ_i(L), Q_i(L), ΔP_I, ΔP_h);
+    decreasing in W: Newton (with ρ_i's dependence on W in the derivative) with a bisection
+    guard, from the root with ρ_i frozen. Returns (W, ρ_i(L), Q_i(L), ΔP_I, ΔP_h);
     W is NaN when the iteration met a NaN (non-finite inputs or an overflow in the laws).
     """
     xi = params[P_XI]
-    kp = params[P_KP]
-    c_in, c_out, z_in, z_out = ctx[K_CI], ctx[K_CO], ctx[K_ZI], ctx[K_ZO]
-    area_in, depth = ctx[K_AREA_IN], ctx[K_DEPTH]
     rho = ctx[K_RHO_IN]
     w_lo = -1e30
     w_hi = 1e30
-    w = (c_in - c_out - kp * motor_torque_value / rho) / (z_in + z_out)
+    w = _fluid_guess(motor_torque_value, ctx, nozzle, params)
     for _ in range(100):
-        r_in = c_in - z_in * w
-        for _k in range(3):
-            rho = density_from_momentum_flux(r_in, w / (rho * area_in), depth, params)
-        q = w / rho
-        dph, dph_dq = nozzle_law(q, rho, nozzle, params)
-        res = (c_in - c_out - (z_in + z_out) * w) * rho - (xi * rho * q + kp * motor_torque_value + dph)
+        res, dres, rho, _q, _dq = _fluid_eval(motor_torque_value, w, rho, ctx, nozzle, params)
         if res == 0.0:
             break
         if res > 0.0:
             w_lo = w
         else:
             w_hi = w
-        w_new = w - res / (-(z_in + z_out) * rho - xi - dph_dq / rho)
+        w_new = w - res / dres
         if math.isnan(w_new):
             # a NaN residual or iterate: NaN from here to the iteration limit (the bracket
             # tests are all false for NaN), so leave now with the same result
@@ -255,9 +332,7 @@ def fluid_at_bit(motor_torque_value, ctx, nozzle, params):
             w = w_new
             break
         w = w_new
-    r_in = c_in - z_in * w
-    for _k in range(3):
-        rho = density_from_momentum_flux(r_in, w / (rho * area_in), depth, params)
+    rho = _density_at(w, rho, ctx, params)
     q = w / rho
     dph, _d = nozzle_law(q, rho, nozzle, params)
     return w, rho, q, idle_pressure_drop(xi, rho, q), dph
@@ -275,12 +350,8 @@ def _motor_residual(b, rotor_speed, ctx, nozzle, params):
 
 
 @jit
-def motor_torque_at_rotor_speed(rotor_speed, b_guess, ctx, nozzle, params):
-    """Motor torque B_m at rotor speed Ω: B_m = B_char(Ω − ω_s, Q̄) with the stator speed
-    ω_s = (−B_m − C_t)/Z_t from the torsional characteristic and Q̄ from fluid_at_bit.
-    The residual B − B_char(...) is strictly increasing in B: bracket, then Illinois.
-    NaN when a residual is not finite (non-finite inputs, or the laws overflow): the loops
-    leave at once instead of running to their limits (docs/robustness.md P1)."""
+def _motor_torque_bracketed(rotor_speed, b_guess, ctx, nozzle, params):
+    """motor_torque_at_rotor_speed by bracketing from b_guess and Illinois (the fallback)."""
     step = max(abs(b_guess) * 1e-3, 1.0)
     lo = b_guess
     f_lo = _motor_residual(lo, rotor_speed, ctx, nozzle, params)
@@ -333,6 +404,114 @@ def motor_torque_at_rotor_speed(rotor_speed, b_guess, ctx, nozzle, params):
 
 
 @jit
+def _relative_speed_partials(b, qrel, idle_speed, stall_torque, nonlinearity, slope):
+    """The motor's characteristic as Newton uses it: Δω(B_m, Q̄, B_I/Ω_I) (pdm.relative_speed,
+    the inverse of pdm.motor_torque) and its partial derivatives along B_m, Q̄ and B_I/Ω_I.
+
+    In this form the curve is smooth at idle for β ≥ 1 (B_char has an infinite slope there).
+    The last value tells whether Δω falls with Q̄ at fixed B_m, or rises but not by more than
+    where M = B_m − B_char is sure to stay monotone: false only deep in the overrun branch,
+    (β − 1)(−B_m/Q̄B_max)^β ≥ 1, and for β < 1 (there the Newton iteration is not used)."""
+    b_stall = qrel * stall_torque
+    if b > b_stall:
+        return (-(b - b_stall) / slope, -1.0 / slope, stall_torque / slope,
+                (b - b_stall) / (slope * slope), nonlinearity >= 1.0)
+    r = b / b_stall
+    if r >= 0.0:
+        rb1 = r ** (nonlinearity - 1.0)
+        rb = rb1 * r
+        return (qrel * idle_speed * (1.0 - rb), -idle_speed * nonlinearity * rb1 / stall_torque,
+                idle_speed * (1.0 + (nonlinearity - 1.0) * rb), 0.0, nonlinearity >= 1.0)
+    rb1 = (-r) ** (nonlinearity - 1.0)
+    rb = rb1 * (-r)
+    return (qrel * idle_speed * (1.0 + rb), -idle_speed * nonlinearity * rb1 / stall_torque,
+            idle_speed * (1.0 - (nonlinearity - 1.0) * rb), 0.0,
+            nonlinearity >= 1.0 and (nonlinearity - 1.0) * rb < 1.0)
+
+
+@jit
+def _motor_fluid_step(omega, b, w, rho, ctx, nozzle, params):
+    """Fluid jump and motor at (Ω, B_m, W), W eliminated from the Newton system.
+
+    The motor is taken in its inverse form M' = Ω − ω_s(B_m) − Δω(B_m, Q̄) (rad/s), which has
+    the same root as M. Returns (F, dF/dW, ρ_i, r, m, noise, ok): the Newton step obeys
+    dΩ + m dB = r, dW = (k_p dB − F)/(dF/dW); noise bounds the round-off of M' (rad/s); ok is
+    false at no flow, a non-finite value or where `_relative_speed_partials` says so."""
+    kp = params[P_KP]
+    qnom = params[P_QNOM]
+    omi = params[P_OMI]
+    res_f, f_w, rho, q, dq = _fluid_eval(b, w, rho, ctx, nozzle, params)
+    qrel = q / qnom
+    if not qrel > 0.0:
+        return res_f, f_w, rho, 0.0, 0.0, 0.0, False
+    slope = pumping_slope(params[P_XI], rho, q, params[P_VDISP], omi)
+    rel_speed, d_b, d_q, d_s, ok = _relative_speed_partials(b, qrel, omi, params[P_BMAX],
+                                                            params[P_BETA], slope)
+    stator = (-b - ctx[K_CT]) / ctx[K_ZT]
+    res_m = omega - stator - rel_speed
+    m_b = 1.0 / ctx[K_ZT] - d_b
+    m_w = -(d_q * dq / qnom + d_s * params[P_XI] * params[P_VDISP] / (TWO_PI * omi))
+    m = m_b + m_w * kp / f_w
+    r = -res_m + m_w * res_f / f_w
+    noise = 8.0 * ROUND * (abs(omega) + abs(stator) + abs(rel_speed) + abs(ctx[K_CT] / ctx[K_ZT]))
+    ok = ok and math.isfinite(r) and math.isfinite(m) and m > 0.0 and f_w < 0.0
+    return res_f, f_w, rho, r, m, noise, ok
+
+
+@jit
+def _newton_tolerances(b, w, rho, m, noise, motor_torque_value_scale, ctx, params):
+    """Step tolerances for B_m and W: those of the bracketed solves (1e-13 (|B_m| + 1) and
+    1e-14 (|W| + 1e-6)) or, where they are finer than the laws resolve, the round-off of the
+    residuals carried to the unknown."""
+    tol_b = max(1e-13 * (abs(b) + 1.0), noise / m)
+    jump_scale = (abs(ctx[K_CI]) + abs(ctx[K_CO]) + (ctx[K_ZI] + ctx[K_ZO]) * abs(w)) * rho
+    f_scale = jump_scale + params[P_XI] * abs(w) + motor_torque_value_scale
+    f_w = (ctx[K_ZI] + ctx[K_ZO]) * rho + params[P_XI]
+    tol_w = max(1e-14 * (abs(w) + 1e-6), 8.0 * ROUND * f_scale / f_w)
+    return tol_b, tol_w
+
+
+@jit
+def _motor_newton(rotor_speed, b, w, rho, ctx, nozzle, params):
+    """B_m (and W, ρ_i) at rotor speed Ω by Newton on the fluid jump and the motor together,
+    from (B_m, W, ρ_i). Returns (B_m, W, ρ_i, converged)."""
+    kp = params[P_KP]
+    for _ in range(NEWTON_ITERATIONS):
+        res_f, f_w, rho, r, m, noise, ok = _motor_fluid_step(rotor_speed, b, w, rho, ctx, nozzle, params)
+        if not ok:
+            return b, w, rho, False
+        d_b = r / m
+        d_w = (kp * d_b - res_f) / f_w
+        if not (math.isfinite(d_b) and math.isfinite(d_w)):
+            return b, w, rho, False
+        if abs(d_w) > 0.5 * abs(w):  # a long step (far from the root): keep the flow's sign
+            cut = 0.5 * abs(w) / abs(d_w)
+            d_b *= cut
+            d_w *= cut
+        b += d_b
+        w += d_w
+        tol_b, tol_w = _newton_tolerances(b, w, rho, m, noise, abs(kp * b), ctx, params)
+        if abs(d_b) <= tol_b and abs(d_w) <= tol_w:
+            return b, w, _density_at(w, rho, ctx, params), True
+    return b, w, rho, False
+
+
+@jit
+def motor_torque_at_rotor_speed(rotor_speed, b_guess, ctx, nozzle, params):
+    """Motor torque B_m at rotor speed Ω: B_m = B_char(Ω − ω_s, Q̄) with the stator speed
+    ω_s = (−B_m − C_t)/Z_t from the torsional characteristic and Q̄ from fluid_at_bit.
+    The residual B − B_char(...) is strictly increasing in B, so it has one root: Newton on
+    B_m and W together from b_guess (`_motor_newton`), else bracket from b_guess, then Illinois.
+    NaN when a residual is not finite (non-finite inputs, or the laws overflow): the loops
+    leave at once instead of running to their limits (docs/robustness.md P1)."""
+    b, _w, _rho, ok = _motor_newton(rotor_speed, b_guess, _fluid_guess(b_guess, ctx, nozzle, params),
+                                    ctx[K_RHO_IN], ctx, nozzle, params)
+    if ok:
+        return b
+    return _motor_torque_bracketed(rotor_speed, b_guess, ctx, nozzle, params)
+
+
+@jit
 def _rotor_residual(omega, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
     bm = motor_torque_at_rotor_speed(omega, b_guess, ctx, nozzle, params)
     bc, _h = bit_torque_law(omega, ctx, bitlaw, params)
@@ -340,12 +519,8 @@ def _rotor_residual(omega, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
 
 
 @jit
-def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
-    """Rotor by backward Euler, J_r (Ω − Ωⁿ)/Δt = B_m(Ω) − B_c(Ω) (eq. 20), with the motor
-    torque from the characteristic against string and fluid and the bit torque from bitlaw.
-    On bottom, a bit the motor cannot turn at Ω → 0⁺ sticks (Ω = 0).
-    Returns (Ω, B_m, stuck); Ω and B_m are NaN when a residual is not finite (the loops leave
-    at once, docs/robustness.md P1)."""
+def _rotor_solve_bracketed(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
+    """rotor_solve by the stuck test, bracketing from Ωⁿ and Illinois (the fallback)."""
     on_bottom = bitlaw[BL_ON_BOTTOM] != 0.0
     g0 = _rotor_residual(omega_old, omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
     if g0 == 0.0:
@@ -407,6 +582,137 @@ def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
 
 
 @jit
+def _bit_torque_and_slope(omega, ctx, bitlaw, params):
+    """B_c(Ω) as bit_torque_law gives it, and dB_c/dΩ."""
+    bc, h = bit_torque_law(omega, ctx, bitlaw, params)
+    if bitlaw[BL_ON_BOTTOM] == 0.0:
+        return bc, 0.0
+    if bitlaw[BL_LINEAR] != 0.0:
+        return bc, bitlaw[BL_SLOPE] if bc > 0.0 else 0.0
+    if omega <= 0.0:  # depth_of_cut_against_string holds h at its Ω = 0 value below 0
+        return bc, 0.0
+    z_ax = ctx[K_ZA]
+    a1, _a2, b1, _b2 = cutting_coefficients(h, params[P_RB], bitlaw[BL_E], params[P_ZETA],
+                                            params[P_KAPPA], params[P_WEAR], params[P_MUG])
+    return bc, -b1 * h * (z_ax / TWO_PI) / (a1 + z_ax * omega / TWO_PI)
+
+
+@jit
+def _bit_torque_slope_bound(ctx, bitlaw, params):
+    """An upper bound of |dB_c/dΩ| over Ω ≥ 0 (on bottom): for the exact law
+    b1 h (Z/2π)/(a1 + ZΩ/2π) ≤ max over both branches of (b1/a1) · h(0) Z/2π, as h falls with Ω."""
+    if bitlaw[BL_ON_BOTTOM] == 0.0:
+        return 0.0
+    if bitlaw[BL_LINEAR] != 0.0:
+        return max(-bitlaw[BL_SLOPE], 0.0)
+    e = bitlaw[BL_E]
+    rb = params[P_RB]
+    zeta = params[P_ZETA]
+    kappa = params[P_KAPPA]
+    mug = params[P_MUG]
+    h0 = depth_of_cut_against_string(ctx[K_CA], ctx[K_ZA], 0.0, rb, e, zeta, kappa, params[P_WEAR])
+    ratio = max(0.5 * rb * (1.0 + mug * kappa) / (zeta + kappa), 0.5 * rb / zeta)
+    return ratio * h0 * ctx[K_ZA] / TWO_PI
+
+
+@jit
+def _system_newton(omega, omega_old, jr_dt, b, w, rho, ctx, bitlaw, nozzle, params):
+    """Ω, B_m, W (and ρ_i) of the rotor's backward-Euler step by Newton on the fluid jump, the
+    motor and the rotor together, from (Ω, B_m, W, ρ_i). The rotor's tolerance is the bracketed
+    solve's, 1e-13 (|Ω| + 1). Returns (Ω, B_m, W, ρ_i, converged)."""
+    kp = params[P_KP]
+    for _ in range(NEWTON_ITERATIONS):
+        res_f, f_w, rho, r, m, noise, ok = _motor_fluid_step(omega, b, w, rho, ctx, nozzle, params)
+        if not ok:
+            return omega, b, w, rho, False
+        bc, dbc = _bit_torque_and_slope(omega, ctx, bitlaw, params)
+        res_g = jr_dt * (omega - omega_old) - b + bc
+        g_o = jr_dt + dbc
+        d_omega = (r - m * res_g) / (1.0 + m * g_o)
+        d_b = res_g + g_o * d_omega
+        d_w = (kp * d_b - res_f) / f_w
+        if not (math.isfinite(d_omega) and math.isfinite(d_b) and math.isfinite(d_w)):
+            return omega, b, w, rho, False
+        if abs(d_w) > 0.5 * abs(w):  # a long step (far from the root): keep the flow's sign
+            cut = 0.5 * abs(w) / abs(d_w)
+            d_omega *= cut
+            d_b *= cut
+            d_w *= cut
+        omega += d_omega
+        b += d_b
+        w += d_w
+        tol_b, tol_w = _newton_tolerances(b, w, rho, m, noise, abs(kp * b), ctx, params)
+        if abs(d_omega) <= 1e-13 * (abs(omega) + 1.0) and abs(d_b) <= tol_b and abs(d_w) <= tol_w:
+            return omega, b, w, _density_at(w, rho, ctx, params), True
+    return omega, b, w, rho, False
+
+
+@jit
+def _rotor_newton(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
+    """rotor_solve by Newton (`_system_newton`, `_motor_newton`), with the same stuck test.
+
+    G rises strictly with Ω when J_r/Δt exceeds the bound of |dB_c/dΩ|; then its one root is
+    the bracketed solve's, and on bottom the stuck test G(0) ≥ 0 (with G(Ωⁿ) > 0 or Ωⁿ ≤ 0)
+    holds exactly when that root is not above 0: G(0) is evaluated whenever the root is not
+    clearly positive. Returns (Ω, B_m, stuck, W, ρ_i, ok); not ok: use the bracketed solve."""
+    on_bottom = bitlaw[BL_ON_BOTTOM] != 0.0
+    jr_dt = params[P_JR] / dt
+    bound = _bit_torque_slope_bound(ctx, bitlaw, params)
+    if not jr_dt > bound:
+        return math.nan, math.nan, False, math.nan, math.nan, False
+    b = b_guess
+    w = _fluid_guess(b_guess, ctx, nozzle, params)
+    rho = ctx[K_RHO_IN]
+    omega = omega_old
+    tested = False
+    if on_bottom and omega_old <= 0.0:
+        # a held bit (or one turning backwards): the stuck test first
+        b, w, rho, ok = _motor_newton(0.0, b, w, rho, ctx, nozzle, params)
+        if not ok:
+            return math.nan, math.nan, False, math.nan, math.nan, False
+        bc0, _h = bit_torque_law(0.0, ctx, bitlaw, params)
+        g = jr_dt * (0.0 - omega_old) - b + bc0
+        if g == 0.0 and omega_old == 0.0:
+            return 0.0, b, False, w, rho, True  # Ωⁿ is the root: the bracketed solve's first exit
+        if g >= 0.0:
+            return 0.0, b, True, w, rho, True
+        tested = True
+        omega = 0.0
+    omega, b, w, rho, ok = _system_newton(omega, omega_old, jr_dt, b, w, rho, ctx, bitlaw, nozzle, params)
+    if not ok:
+        return math.nan, math.nan, False, math.nan, math.nan, False
+    if on_bottom and not tested:
+        # G(0) ≤ −(J_r/Δt − bound) Ω at the root: clearly negative, or evaluated
+        bc, _h = bit_torque_law(omega, ctx, bitlaw, params)
+        scale = abs(b) + abs(bc) + jr_dt * abs(omega_old) + 1.0
+        if omega * (jr_dt - bound) <= 1e-9 * scale:
+            b0, w0, rho0, ok = _motor_newton(0.0, b, w, rho, ctx, nozzle, params)
+            if not ok:
+                return math.nan, math.nan, False, math.nan, math.nan, False
+            bc0, _h = bit_torque_law(0.0, ctx, bitlaw, params)
+            if jr_dt * (0.0 - omega_old) - b0 + bc0 >= 0.0:
+                return 0.0, b0, True, w0, rho0, True
+            tested = True
+    if on_bottom and omega < 0.0:
+        # G(0) < 0 but a root below 0: only round-off can do that; let the bracket decide
+        return math.nan, math.nan, False, math.nan, math.nan, False
+    return omega, b, False, w, rho, True
+
+
+@jit
+def rotor_solve(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params):
+    """Rotor by backward Euler, J_r (Ω − Ωⁿ)/Δt = B_m(Ω) − B_c(Ω) (eq. 20), with the motor
+    torque from the characteristic against string and fluid and the bit torque from bitlaw.
+    On bottom, a bit the motor cannot turn at Ω → 0⁺ sticks (Ω = 0).
+    Returns (Ω, B_m, stuck); Ω and B_m are NaN when a residual is not finite (the loops leave
+    at once, docs/robustness.md P1)."""
+    omega, bm, stuck, _w, _rho, ok = _rotor_newton(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
+    if ok:
+        return omega, bm, stuck
+    return _rotor_solve_bracketed(omega_old, dt, b_guess, ctx, bitlaw, nozzle, params)
+
+
+@jit
 def motor_admittances(omega, bm, ctx, nozzle, params):
     """How the motor's answers move with the string's waves, at fixed rotor speed:
     dW/d(C_i − C_o) from the fluid jump, and dω_s/dC_t = −1/(Z_t − ∂B_m/∂Δω) from the stator
@@ -458,8 +764,16 @@ def bottom_closure(ctx, params, inputs, bstate, dt, bstate_new, face, diag, bitl
     bitlaw[BL_E] = e
     nozzle[NZ_LINEAR] = 0.0
     omega_old = bstate[B_ROTOR]
-    omega, bm, stuck = rotor_solve(omega_old, dt, bstate[B_MOTOR_TORQUE], ctx, bitlaw, nozzle, params)
-    w, rho_in, q, dpi, dph = fluid_at_bit(bm, ctx, nozzle, params)
+    omega, bm, stuck, w, rho_in, ok = _rotor_newton(omega_old, dt, bstate[B_MOTOR_TORQUE], ctx,
+                                                    bitlaw, nozzle, params)
+    if ok:
+        q = w / rho_in
+        dph, _d = nozzle_law(q, rho_in, nozzle, params)
+        dpi = idle_pressure_drop(params[P_XI], rho_in, q)
+    else:
+        omega, bm, stuck = _rotor_solve_bracketed(omega_old, dt, bstate[B_MOTOR_TORQUE], ctx,
+                                                  bitlaw, nozzle, params)
+        w, rho_in, q, dpi, dph = fluid_at_bit(bm, ctx, nozzle, params)
     stator = (-bm - ctx[K_CT]) / ctx[K_ZT]
     h, u, wob, tob, _dtob = bit_response(omega, stuck, on_bottom, ctx, e, params)
     if stuck:
