@@ -62,8 +62,8 @@ def fig9_study(system):
 
 def test_cosimulation_converges_with_the_communication_step(fig9_study):
     """The partners close their laws against the string's waves extrapolated to the end of the
-    step, the motor–bit loop iterated: the error against the monolithic run falls with the step
-    at an order ≥ 0.9 (measured 1.28), on the median nRMS of the key outputs."""
+    step (the default, with Gauss–Seidel): the error against the monolithic run falls with the
+    step at an order ≥ 0.9 (measured 1.26), on the median nRMS of the key outputs."""
     _mono, _runs, results = fig9_study
     errors = [cmp.summary_error(r) for r in results]
     order = cmp.observed_order([r["step_s"] for r in results], errors)
@@ -73,13 +73,27 @@ def test_cosimulation_converges_with_the_communication_step(fig9_study):
 
 
 def test_cosimulation_stays_bounded_and_close(fig9_study):
-    """Fig. 9 over 2 s at the solver step: every key output within 6 % nRMS of the monolithic
-    run (measured ≤ 3.9 %, hook load; 13.5 % median with held inputs and Gauss–Seidel)."""
+    """Fig. 9 over 2 s at the solver step, defaults: median nRMS of the key outputs below 6 %
+    (measured 4.3 %; 13.5 % with held inputs), every key output below 15 % (PDM Δp 10.6 %)."""
     mono, runs, results = fig9_study
     best = results[0]["outputs"]
     print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
     assert np.all(np.isfinite(runs[0]))
+    assert cmp.summary_error(results[0]) < 0.06
     assert best["rop_m_per_h"]["nrms"] < 0.005
+    for key in cmp.KEY_OUTPUTS:
+        assert best[key]["nrms"] < 0.15, key
+
+
+def test_iterating_the_motor_bit_loop_halves_the_error(system):
+    """The iterative algorithm (motor–bit fixed point with rollback): Fig. 9, 2 s, solver step,
+    every key output within 6 % (measured ≤ 3.9 %, hook load; median 2.3 %)."""
+    sc = load_scenario("fig9")
+    _mono, _runs, results = cmp.compare("fig9", sc, ssd_path=system, t_end=2.0, steps=[1.0 / 600.0],
+                                        algorithm="iterative")
+    best = results[0]["outputs"]
+    print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
+    assert cmp.summary_error(results[0]) < 0.035
     for key in cmp.KEY_OUTPUTS:
         assert best[key]["nrms"] < 0.06, key
 
@@ -98,7 +112,7 @@ def test_extrapolating_the_waves_beats_holding_them(system):
     assert err["linear"] < 0.5 * err["none"]
 
 
-@pytest.mark.parametrize("algorithm,extrapolation", [("jacobi", "linear"), ("gauss-seidel", "none")])
+@pytest.mark.parametrize("algorithm,extrapolation", [("jacobi", "linear"), ("iterative", "none")])
 def test_other_algorithms_run(system, algorithm, extrapolation):
     rows = []
     summary = co.cosimulate(system, scenario="fig9", t_end=1.2, algorithm=algorithm, extrapolation=extrapolation,

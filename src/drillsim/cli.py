@@ -165,7 +165,7 @@ def _algorithm_option(f):
 
     f = click.option("--extrapolation", type=click.Choice(EXTRAPOLATIONS), default="linear", show_default=True,
                      help="Inputs from the string's waves: extrapolated to the end of the step, or held.")(f)
-    return click.option("--algorithm", type=click.Choice(ALGORITHMS), default="iterative", show_default=True,
+    return click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gauss-seidel", show_default=True,
                         help="Master algorithm.")(f)
 _models_option = click.option("--models", default="models", show_default=True,
                               type=click.Path(file_okay=False), help="Folder with the FMUs and DrillingSystem.ssd.")

@@ -65,7 +65,7 @@ def fmu_parameters(overrides):
     return params
 
 
-def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="iterative", extrapolation="linear",
+def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", extrapolation="linear",
             overrides=()):
     """Run scenario sc (loaded from `scenario` with `overrides`) monolithic once and co-simulated
     once per communication step. Returns (mono rows, [cosim rows per step], [result per step])."""

@@ -3,5 +3,5 @@
 The coordinator's choices live here so that the command line can offer them without importing
 fmpy (drillsim.cosim.coordinator documents what each does)."""
 
-ALGORITHMS = ("iterative", "gauss-seidel", "jacobi")
+ALGORITHMS = ("gauss-seidel", "iterative", "jacobi")
 EXTRAPOLATIONS = ("linear", "none")

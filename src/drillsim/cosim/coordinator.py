@@ -139,7 +139,7 @@ class Instance:
 class Coordinator:
     """The four instances of an SSP system, their connections and one communication step."""
 
-    def __init__(self, ssd_path, *, scenario=None, parameters=None, algorithm="iterative",
+    def __init__(self, ssd_path, *, scenario=None, parameters=None, algorithm="gauss-seidel",
                  extrapolation="linear", iterations=4, tolerance=1e-10):
         if algorithm not in ALGORITHMS:
             raise CosimError(f"unknown algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
@@ -257,7 +257,7 @@ class Coordinator:
         self._unzipped = []
 
 
-def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="iterative", extrapolation="linear",
+def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="gauss-seidel", extrapolation="linear",
                parameters=None, output_interval=0.01, on_rows=None, progress=None):
     """Run the system of ssd_path on a scenario to t_end with communication step `step`
     (default: the solver's step). Rows go to on_rows as they are made. Returns a summary."""

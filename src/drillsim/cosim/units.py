@@ -168,10 +168,14 @@ class Unit:
 
     @classmethod
     def variable(cls, name):
-        for v in cls.variables():
-            if v.name == name:
-                return v
-        raise UnitError(f"unknown variable {name!r}")
+        table = cls.__dict__.get("_BY_NAME")  # this class's own, not a base's
+        if table is None:
+            table = {v.name: v for v in cls.variables()}
+            cls._BY_NAME = table
+        try:
+            return table[name]
+        except KeyError:
+            raise UnitError(f"unknown variable {name!r}") from None
 
     def get(self, name):
         v = self.variable(name)
