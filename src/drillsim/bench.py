@@ -17,6 +17,7 @@ import numpy as np
 
 from drillsim.monolithic import Simulation
 from drillsim.scenario import load_scenario
+from drillsim.solver.vectorised import VectorisedStepper
 
 _STARTUP = """
 import time, sys
@@ -86,6 +87,31 @@ def monolithic_run(sc, t_end):
     return time.perf_counter() - t0, sim.model.n_cells, n
 
 
+def numpy_against_numba(sc, span, repeat=3):
+    """(wall s per step of the plain-numpy solver, of the compiled one) over the same `span`
+    simulated seconds from the steady state of sc, kernels loaded and both warmed up by a few
+    steps; each the fastest of `repeat` runs of the span from the same state."""
+    sim = Simulation(sc)
+    sim.advance(6)
+    n = max(1, int(round(span / sim.dt)))
+    start = sim.snapshot()
+    numba_s = []
+    for _ in range(repeat):
+        sim.restore(start)
+        t0 = time.perf_counter()
+        sim.advance(n)
+        numba_s.append((time.perf_counter() - t0) / n)
+    sim.restore(start)
+    VectorisedStepper(sim).advance(2)   # warm-up: the closures' compiled callees, numpy's first calls
+    numpy_s = []
+    for _ in range(repeat):
+        vs = VectorisedStepper(sim)
+        t0 = time.perf_counter()
+        vs.advance(n)
+        numpy_s.append((time.perf_counter() - t0) / n)
+    return min(numpy_s), min(numba_s)
+
+
 def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False):
     """All measurements, as a dict with the keys of `drillsim bench --json`."""
     res = {"machine": {"python": sys.version.split()[0], "cpu_count": os.cpu_count()}}
@@ -112,14 +138,16 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
     res["scaling"] = {"cell_length_m": list(lengths), "wall_per_simulated_s": per_second}
     res["scaling_exponent"] = float(np.polyfit(np.log(1.0 / np.array(lengths)), np.log(per_second), 1)[0])
 
-    # the same kernels interpreted by Python (numba disabled) over a short span
-    span_py = 0.01
-    code = _STARTUP.replace('sim.advance(6)\nprint(time.perf_counter() - t0)',
-                            'n = 6\nt0 = time.perf_counter()\nsim.advance(n)\nprint(time.perf_counter() - t0)')
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    interpreted = _subprocess_seconds(code, env) / span_py
-    res["numpy_speedup"] = interpreted / (wall / simulated)
-    res["numpy_speedup_reference"] = "the same kernels run by the Python interpreter (NUMBA_DISABLE_JIT=1)"
+    # the same scheme in plain numpy (drillsim.solver.vectorised) over a short span
+    numpy_step, numba_step = numpy_against_numba(sc, 0.1 if quick else 0.3, repeat=1 if quick else 3)
+    res["numpy_speedup"] = numpy_step / numba_step
+    res["numpy_step_s"] = numpy_step
+    res["numba_step_s"] = numba_step
+    res["numpy_speedup_reference"] = (
+        "wall per step of the same scheme in plain numpy (drillsim.solver.vectorised: cell loops "
+        "as array expressions, no numba in them) over that of the compiled solver, fig9 from its "
+        "steady state, " + ("0.1" if quick else "0.3") + " s simulated, fastest of "
+        + ("1" if quick else "3") + " runs each")
 
     ssd = Path(models) / "DrillingSystem.ssd"
     if ssd.exists():
@@ -160,6 +188,9 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
 def format_table(res):
     def f(x, spec):
         return "—" if x is None else format(x, spec)
+
+    def ms(seconds):
+        return f(None if seconds is None else 1e3 * seconds, ".2f")
     rows = [
         ("monolithic throughput", f(res["cell_steps_per_s"] / 1e6, ".3f"), "M cell-steps/s"),
         ("real-time factor (fig9)", f(res["realtime_factor"], ".2f"), "simulated s / wall s"),
@@ -173,7 +204,8 @@ def format_table(res):
         ("FMU instantiate + initialise, warm, slowest", f(res.get("fmu_instantiate_warm_max_s"), ".2f"),
          "s (of " + ", ".join(FMU_STARTUP_NAMES) + ")"),
         ("scaling exponent against 1/Δs", f(res["scaling_exponent"], ".2f"), "(cells × steps: 2)"),
-        ("speed-up over interpreted kernels", f(res["numpy_speedup"], ".0f"), "×"),
+        ("speed-up over plain numpy (same scheme)", f(res["numpy_speedup"], ".1f"),
+         f"× (numpy {ms(res.get('numpy_step_s'))} / numba {ms(res.get('numba_step_s'))} ms per step, fig9)"),
     ]
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {name:<{width}}  {value:>10} {unit}" for name, value, unit in rows)

@@ -1,0 +1,463 @@
+"""The solver's scheme in plain numpy: what a Python user would write without numba.
+
+The same discrete scheme as `drillsim.solver.stepper.step` in MODE_SYSTEM — the two-stage Heun
+step over the well-balanced MUSCL reconstruction, the two end closures, the interior Riemann
+solutions and the cell rates — with every per-cell loop of `kernels.reconstruct`,
+`kernels.interface_fluxes` and `kernels.cell_rates` (and the laws they call per cell: the
+density Newton of `densities_from_masses`, `hb_loss` for pipe and annulus, `momentum_flux`,
+`face_pressure`, `effective_tension`, the axial and torque load densities with the soft-string
+contact force, the limited slopes, the faces, the Riemann solutions and the rates) written as
+numpy array expressions over all cells at once: branches by `np.where` / masks, the per-cell
+Newton as at most the same 8 passes with a mask of the cells still iterating (a cell leaves
+on the kernel's own test, so it keeps exactly the kernel's iterate).
+
+No numba in the per-cell work. The two end closures and the input schedules are O(1) per
+stage: they are the pure-Python originals (`.py_func`) of the jitted `top_context`,
+`bottom_context`, `top_closure`, `bottom_closure` and `evaluate_inputs`. Their bodies run in
+the interpreter, but the jitted functions they call (`bore_area`, `top_fluid_and_rotation`,
+`drum_step`, `_rotor_newton`, `bit_response`, `schedule_value`, ...) are the compiled ones —
+numba's dispatchers called from Python — so the bit's motor/rotor root-finding, the costliest
+scalar part, runs compiled here too. That is a constant per step, independent of the cells.
+
+The operations are the kernels' in the kernels' order, so the results are the compiled
+solver's up to the last bit of exp, log, pow and sin, where numpy's SIMD versions may differ
+from the C library's that the kernels call (fig9 and the J well fig12, 200 steps from the
+steady state: ≤ 1.5e-11 relative); inside `with libm_functions():` the laws take the C
+library's, element by element, and the two solvers are bit-identical
+(tests/test_vectorised.py).
+
+`VectorisedStepper(sim)` copies a `drillsim.monolithic.Simulation`'s state and advances it
+like `Simulation.advance` (inputs following the scenario's schedules); `reconstruct`,
+`interface_fluxes` and `cell_rates` are the kernels of one stage, returning new arrays.
+"""
+
+import contextlib
+import math
+
+import numpy as np
+
+from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure, top_context
+from drillsim.solver.kernels import (
+    A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIR, A_PO, A_POL, A_POR, A_PSI,
+    A_PSO, A_RHOI, A_RHOO, A_TE, A_ZI, A_ZO, N_AUX,
+)
+from drillsim.solver.layout import (
+    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
+    C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO, C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA,
+    C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INC,
+    C_KFR, C_M0, C_OD, C_RIP, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_Y, LIMITER_MC, LIMITER_MINMOD,
+    LIMITER_SUPERBEE, M_I, M_O, N_BITLAW, N_BSTATE, N_CONTEXT, N_DIAG, N_NOZZLE, N_RECON, OMEGA,
+    P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0,
+    P_VREG, Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
+)
+from drillsim.solver.stepper import evaluate_inputs
+
+_top_context = top_context.py_func
+_bottom_context = bottom_context.py_func
+_top_closure = top_closure.py_func
+_bottom_closure = bottom_closure.py_func
+_evaluate_inputs = evaluate_inputs.py_func
+
+N_OUT = 1 + N_DIAG + N_BSTATE
+
+# The elementary functions of the per-cell laws. numpy's own (SIMD) exp, log, pow and sin may
+# differ from the C library's, which the compiled kernels call, in the last bit;
+# `libm_functions()` swaps in the C library's, element by element (slow: for verification).
+_exp, _log, _pow, _sin = np.exp, np.log, np.power, np.sin
+
+
+def _elementwise(fun, nin):
+    ufunc = np.frompyfunc(fun, nin, 1)
+    return lambda *args: np.asarray(ufunc(*args), dtype=float)
+
+
+@contextlib.contextmanager
+def libm_functions():
+    """Within the block the vectorised laws take exp, log, pow and sin from the C library
+    (Python's math module, as the compiled kernels do) instead of numpy's ufuncs: the
+    vectorised solver is then bit-identical to the compiled one, not only equal to round-off."""
+    global _exp, _log, _pow, _sin
+    saved = _exp, _log, _pow, _sin
+    _exp, _log = _elementwise(math.exp, 1), _elementwise(math.log, 1)
+    _pow, _sin = _elementwise(math.pow, 2), _elementwise(math.sin, 1)
+    try:
+        yield
+    finally:
+        _exp, _log, _pow, _sin = saved
+
+
+# ----------------------------------------------------------------------------- cell laws
+
+def _pressure(rho, p):
+    c = p[P_C]
+    return c * c * (rho - p[P_RHO0]) + p[P_P0]
+
+
+def _face_pressure(r_face, w_face, m_cell, depth, p):
+    """kernels.face_pressure over arrays: P(ρ(R, v = W/m, y))."""
+    c = p[P_C]
+    v = w_face / m_cell
+    rho = p[P_RHO0] * _exp((r_face + p[P_G] * depth - 0.5 * v * v) / (c * c))
+    return _pressure(rho, p)
+
+
+def _momentum_flux(v, rho, depth, p):
+    c = p[P_C]
+    return 0.5 * v * v + c * c * _log(rho / p[P_RHO0]) - p[P_G] * depth
+
+
+def _densities(m_in, m_out, strain, rho_in, rho_out, cells, p):
+    """kernels.densities_from_masses for every cell: up to 8 Newton passes, a cell leaving the
+    iteration (keeping its iterate) on the kernel's test."""
+    c2 = p[P_C] * p[P_C]
+    ai0, aipi, aipo, aieps = cells[C_AI0], cells[C_AIPI], cells[C_AIPO], cells[C_AIEPS]
+    ao0, aopi, aopo, aoeps = cells[C_AO0], cells[C_AOPI], cells[C_AOPO], cells[C_AOEPS]
+    rho_in = rho_in.copy()
+    rho_out = rho_out.copy()
+    active = np.ones(rho_in.shape, dtype=bool)
+    for _ in range(8):
+        p_in = _pressure(rho_in, p)
+        p_out = _pressure(rho_out, p)
+        a_in = ai0 + aipi * p_in + aipo * p_out + aieps * strain
+        a_out = ao0 + aopi * p_in + aopo * p_out + aoeps * strain
+        f1 = rho_in * a_in - m_in
+        f2 = rho_out * a_out - m_out
+        j11 = a_in + rho_in * aipi * c2
+        j12 = rho_in * aipo * c2
+        j21 = rho_out * aopi * c2
+        j22 = a_out + rho_out * aopo * c2
+        det = j11 * j22 - j12 * j21
+        d_in = (f1 * j22 - f2 * j12) / det
+        d_out = (j11 * f2 - j21 * f1) / det
+        rho_in = np.where(active, rho_in - d_in, rho_in)
+        rho_out = np.where(active, rho_out - d_out, rho_out)
+        active &= ~((np.abs(d_in) <= 1e-15 * rho_in) & (np.abs(d_out) <= 1e-15 * rho_out))
+        if not active.any():
+            break
+    return rho_in, rho_out
+
+
+def _pnorm12(a, b):
+    """rheology._pnorm12 over arrays."""
+    hi = np.maximum(a, b)
+    lo = np.minimum(a, b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = lo / hi
+        r4 = r * r
+        r4 = r4 * r4
+        out = hi * _pow(1.0 + r4 * r4 * r4, 1.0 / 12.0)
+    out = np.where(np.isinf(hi), hi, out)
+    return np.where(hi <= 0.0, 0.0, out)
+
+
+def _inv_pnorm8(a, b):
+    """rheology._inv_pnorm8 over arrays."""
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = lo / hi
+        r8 = r * r
+        r8 = r8 * r8
+        r8 = r8 * r8
+        out = lo / np.sqrt(np.sqrt(np.sqrt(1.0 + r8)))
+    out = np.where(np.isinf(hi), lo, out)
+    return np.where(lo <= 0.0, 0.0, out)
+
+
+def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index, d_hyd, a, b, re_c):
+    """rheology.hb_loss over arrays (both branches of Re_G < 1 evaluated, one kept)."""
+    v = np.abs(velocity)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        tau_w = yield_term + consistency * _pow(shear_factor * v, flow_index)
+        re = 8.0 * density * v * v / tau_w
+        # Re_G < 1
+        x = (re / re_c) ** 2
+        y = a * _pow(re, 1.0 - b) / 16.0
+        mag_low = 4.0 * tau_w / d_hyd * _pnorm12(_inv_pnorm8(x, y), 1.0)
+        # Re_G >= 1
+        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a / _pow(re, b)), 16.0 / re)
+        mag_high = 2.0 * f * density * v * v / d_hyd
+    mag = np.where(re < 1.0, mag_low, mag_high)
+    mag = np.where(velocity < 0.0, -mag, mag)
+    return np.where(v == 0.0, 0.0, mag)
+
+
+def _limited_slope(a, b, limiter):
+    """kernels.limited_slope over arrays."""
+    s = np.where(a > 0.0, 1.0, -1.0)
+    a = np.abs(a)
+    b = np.abs(b)
+    if limiter == LIMITER_MINMOD:
+        out = s * np.minimum(a, b)
+    elif limiter == LIMITER_MC:
+        out = s * np.minimum(np.minimum(2.0 * a, 2.0 * b), 0.5 * (a + b))
+    elif limiter == LIMITER_SUPERBEE:
+        out = s * np.maximum(np.minimum(2.0 * a, b), np.minimum(a, 2.0 * b))
+    else:  # van Leer
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = s * 2.0 * a * b / (a + b)
+    return out
+
+
+def _deviation_slopes(q, slope, ds, p):
+    """kernels._deviation_slopes for a block of rows (k, n): the limited slope of the deviation
+    from equilibrium, 0 in the end cells (and everywhere at first order)."""
+    sigma = np.zeros_like(q)
+    if p[P_ORDER] < 2.0 or q.shape[-1] < 3:
+        return sigma
+    hl = 0.5 * (ds[:-2] + ds[1:-1])
+    hr = 0.5 * (ds[1:-1] + ds[2:])
+    lower = q - 0.5 * ds * slope    # the equilibrium-extrapolated left face of each cell
+    upper = q + 0.5 * ds * slope    # ... and its right face
+    dl = (lower[:, 1:-1] - upper[:, :-2]) / hl
+    dr = (lower[:, 2:] - upper[:, 1:-1]) / hr
+    sigma[:, 1:-1] = np.where(dl * dr <= 0.0, 0.0, _limited_slope(dl, dr, int(p[P_LIMITER])))
+    return sigma
+
+
+def _contact_force(w, tension, inc, dinc, dazi):
+    a = w * _sin(inc) - tension * dinc
+    b = tension * _sin(inc) * dazi
+    return np.sqrt(a * a + b * b)
+
+
+def _friction_speed(u, omega, od, vreg):
+    vt = 0.5 * omega * od
+    return vt, np.sqrt(u * u + vt * vt + vreg * vreg)
+
+
+def _pressure_part(p_in, p_out, cells, p):
+    return (1.0 - 2.0 * p[P_NU]) * (p_out * cells[C_APO] - p_in * cells[C_API])
+
+
+# ----------------------------------------------------------------------------- the scheme
+
+def reconstruct(U, rho, cells, faces, p):
+    """kernels.reconstruct: returns (aux, q, slope, sigma, q_left, q_right) and updates rho
+    (the Newton guess on entry, the densities on exit) in place."""
+    n = U.shape[1]
+    ds = cells[C_DS]
+    aux = np.zeros((N_AUX, n))
+    q = np.zeros((N_RECON, n))
+    slope = np.zeros((N_RECON, n))
+    sigma = np.zeros((N_RECON, n))
+    m_in, m_out = U[M_I], U[M_O]
+    v_in, v_out = U[V_I], U[V_O]
+    rho_in, rho_out = _densities(m_in, m_out, U[EPS], rho[0], rho[1], cells, p)
+    rho[0] = rho_in
+    rho[1] = rho_out
+    aux[A_RHOI] = rho_in
+    aux[A_RHOO] = rho_out
+    aux[A_PI] = _pressure(rho_in, p)
+    aux[A_PO] = _pressure(rho_out, p)
+    loss_in = _hb_loss(v_in, rho_in, cells[C_HBI_YIELD], cells[C_HBI_SHEAR], p[P_K], p[P_N],
+                       cells[C_HBI_DHYD], p[P_HB_A], p[P_HB_B], p[P_HB_REC])
+    loss_out = _hb_loss(v_out, rho_out, cells[C_HBO_YIELD], cells[C_HBO_SHEAR], p[P_K], p[P_N],
+                        cells[C_HBO_DHYD], p[P_HB_A], p[P_HB_B], p[P_HB_REC])
+    aux[A_LOSSI] = loss_in
+    aux[A_LOSSO] = loss_out
+    aux[A_PHII] = -loss_in / rho_in
+    aux[A_PHIO] = -loss_out / rho_out
+    aux[A_ZI] = cells[C_CI] / m_in
+    aux[A_ZO] = cells[C_CO] / m_out
+    q[Q_RI] = _momentum_flux(v_in, rho_in, cells[C_Y], p)
+    q[Q_WI] = m_in * v_in
+    q[Q_RO] = _momentum_flux(v_out, rho_out, cells[C_Y], p)
+    q[Q_WO] = m_out * v_out
+    slope[Q_RI] = aux[A_PHII]
+    slope[Q_RO] = aux[A_PHIO]
+    fluid = slice(Q_RI, Q_WO + 1)
+    sigma[fluid] = _deviation_slopes(q[fluid], slope[fluid], ds, p)
+    half = 0.5 * ds * (slope + sigma)   # the string rows are overwritten below
+    q_left = q - half
+    q_right = q + half
+    # string: pressure gradients from the fluid faces, then the loads
+    y_left, y_right = faces[F_Y, :-1], faces[F_Y, 1:]
+    aux[A_PIL] = _face_pressure(q_left[Q_RI], q_left[Q_WI], m_in, y_left, p)
+    aux[A_PIR] = _face_pressure(q_right[Q_RI], q_right[Q_WI], m_in, y_right, p)
+    aux[A_POL] = _face_pressure(q_left[Q_RO], q_left[Q_WO], m_out, y_left, p)
+    aux[A_POR] = _face_pressure(q_right[Q_RO], q_right[Q_WO], m_out, y_right, p)
+    ps_in = (aux[A_PIR] - aux[A_PIL]) / ds
+    ps_out = (aux[A_POR] - aux[A_POL]) / ds
+    aux[A_PSI] = ps_in
+    aux[A_PSO] = ps_out
+    tension = cells[C_EA] * U[EPS] + _pressure_part(aux[A_PI], aux[A_PO], cells, p)
+    aux[A_TE] = tension
+    u, omega = U[U_AX], U[OMEGA]
+    weight = p[P_G] * (cells[C_M0] - cells[C_APO] * rho_out + cells[C_API] * rho_in)
+    fn = _contact_force(weight, tension, cells[C_INC], cells[C_DINC], cells[C_DAZI])
+    vt, speed = _friction_speed(u, omega, cells[C_OD], p[P_VREG])
+    fc = cells[C_KFR] * fn * u / speed
+    shear = loss_in * cells[C_API] + loss_out * (cells[C_AHOLE] - cells[C_APO]) * cells[C_SPLIT]
+    load = (cells[C_API] * ps_in - cells[C_APO] * ps_out
+            + cells[C_M0] * p[P_G] * cells[C_COSA] - fc + shear)
+    aux[A_FC] = fc
+    b = cells[C_KFR] * fn * 0.5 * cells[C_OD] * vt / speed
+    aux[A_B] = b
+    q[Q_T] = tension
+    q[Q_U] = u
+    q[Q_B] = cells[C_GIP] * U[THETA]
+    q[Q_W] = omega
+    slope[Q_T] = -load
+    slope[Q_B] = b
+    string = slice(Q_T, Q_W + 1)
+    sigma[string] = _deviation_slopes(q[string], slope[string], ds, p)
+    half = 0.5 * ds * (slope[string] + sigma[string])
+    q_left[string] = q[string] - half
+    q_right[string] = q[string] + half
+    return aux, q, slope, sigma, q_left, q_right
+
+
+def _fluid_riemann(r_l, w_l, z_l, r_r, w_r, z_r):
+    w = (r_l - r_r + z_l * w_l + z_r * w_r) / (z_l + z_r)
+    return r_l + z_l * (w_l - w), w
+
+
+def _string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
+    g = (f_r - f_l + z_l * g_l + z_r * g_r) / (z_l + z_r)
+    return f_l + z_l * (g - g_l), g
+
+
+def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bottom):
+    """kernels.interface_fluxes: the (8, n + 1) interface values, Riemann solutions inside."""
+    n = q_left.shape[1]
+    flux = np.empty((N_RECON, n + 1))
+    flux[:, 0] = face_top
+    flux[:, n] = face_bottom
+    ql = q_right[:, :-1]   # the left cell's right face at faces 1 … n − 1
+    qr = q_left[:, 1:]     # the right cell's left face
+    al, ar = aux[:, :-1], aux[:, 1:]
+    cl, cr = cells[:, :-1], cells[:, 1:]
+    ri, wi = _fluid_riemann(ql[Q_RI], ql[Q_WI], al[A_ZI], qr[Q_RI], qr[Q_WI], ar[A_ZI])
+    ro, wo = _fluid_riemann(ql[Q_RO], ql[Q_WO], al[A_ZO], qr[Q_RO], qr[Q_WO], ar[A_ZO])
+    y = faces[F_Y, 1:n]
+    pil = _face_pressure(ri, wi, U[M_I, :-1], y, p)
+    pol = _face_pressure(ro, wo, U[M_O, :-1], y, p)
+    pir = _face_pressure(ri, wi, U[M_I, 1:], y, p)
+    por = _face_pressure(ro, wo, U[M_O, 1:], y, p)
+    t_l = ql[Q_T] + _pressure_part(pil, pol, cl, p) - _pressure_part(al[A_PIR], al[A_POR], cl, p)
+    t_r = qr[Q_T] + _pressure_part(pir, por, cr, p) - _pressure_part(ar[A_PIL], ar[A_POL], cr, p)
+    t, u = _string_riemann(t_l, ql[Q_U], cl[C_ZA], t_r, qr[Q_U], cr[C_ZA])
+    b, w = _string_riemann(ql[Q_B], ql[Q_W], cl[C_ZT], qr[Q_B], qr[Q_W], cr[C_ZT])
+    flux[Q_RI, 1:n] = ri
+    flux[Q_WI, 1:n] = wi
+    flux[Q_RO, 1:n] = ro
+    flux[Q_WO, 1:n] = wo
+    flux[Q_T, 1:n] = t
+    flux[Q_U, 1:n] = u
+    flux[Q_B, 1:n] = b
+    flux[Q_W, 1:n] = w
+    return flux
+
+
+def cell_rates(U, flux, slope, aux, cells, faces, p):
+    """kernels.cell_rates: dU/dt (8, n)."""
+    ds = cells[C_DS]
+    dflux = (flux[:, 1:] - flux[:, :-1]) / ds   # (F(j + 1) − F(j))/Δs for every row
+    dudt = np.empty_like(U)
+    dudt[V_I] = -dflux[Q_RI] + aux[A_PHII]
+    dudt[M_I] = -dflux[Q_WI]
+    dudt[V_O] = -dflux[Q_RO] + aux[A_PHIO]
+    dudt[M_O] = -dflux[Q_WO]
+    y_left, y_right = faces[F_Y, :-1], faces[F_Y, 1:]
+    pil = _face_pressure(flux[Q_RI, :-1], flux[Q_WI, :-1], U[M_I], y_left, p)
+    pir = _face_pressure(flux[Q_RI, 1:], flux[Q_WI, 1:], U[M_I], y_right, p)
+    pol = _face_pressure(flux[Q_RO, :-1], flux[Q_WO, :-1], U[M_O], y_left, p)
+    por = _face_pressure(flux[Q_RO, 1:], flux[Q_WO, 1:], U[M_O], y_right, p)
+    dps_in = (pir - pil) - (aux[A_PIR] - aux[A_PIL])
+    dps_out = (por - pol) - (aux[A_POR] - aux[A_POL])
+    load = -slope[Q_T] + (cells[C_API] * dps_in - cells[C_APO] * dps_out) / ds
+    dudt[U_AX] = (dflux[Q_T] + load) / cells[C_M0]
+    dudt[EPS] = dflux[Q_U]
+    dudt[OMEGA] = (dflux[Q_B] - slope[Q_B]) / cells[C_RIP]
+    dudt[THETA] = dflux[Q_W]
+    return dudt
+
+
+class VectorisedStepper:
+    """The monolithic solver (stepper.advance in MODE_SYSTEM, inputs following the scenario's
+    schedules) in plain numpy, started from a Simulation's current state.
+
+    The state (U, rho, bstate, inputs, diag, totals, step_index) is copied from the
+    Simulation; the Simulation itself is not advanced.
+    """
+
+    def __init__(self, sim):
+        m = sim.model
+        self.model = m
+        self.cells = m.cells
+        self.faces = m.faces
+        self.params = m.params
+        self.dt = m.dt
+        self.control_base = sim.steady.control_base
+        self.U = sim.U.copy()
+        self.rho = sim.rho.copy()
+        self.bstate = sim.bstate.copy()
+        self.inputs = sim.ws.inputs.copy()
+        self.diag = sim.ws.diag.copy()
+        self.totals = sim.ws.totals.copy()
+        self.step_index = sim.step_index
+        # the closures' scratch
+        self.ctx_top = np.zeros(N_CONTEXT)
+        self.ctx_bottom = np.zeros(N_CONTEXT)
+        self.face_top = np.zeros(N_RECON)
+        self.face_bottom = np.zeros(N_RECON)
+        self.bitlaw = np.zeros(N_BITLAW)
+        self.nozzle = np.zeros(N_NOZZLE)
+
+    @property
+    def time(self):
+        return self.step_index * self.dt
+
+    def evaluate_stage(self, U, bstate):
+        """L(U): (dU/dt, the boundary state advanced by the closures, the net mass flux into
+        the well); rho updated to U's densities, diag written by the closures."""
+        cells, faces, p, dt = self.cells, self.faces, self.params, self.dt
+        aux, _q, slope, _sigma, q_left, q_right = reconstruct(U, self.rho, cells, faces, p)
+        _top_context(U, q_left, aux, cells, faces, self.ctx_top)
+        _bottom_context(U, q_right, aux, cells, faces, self.ctx_bottom)
+        bstate_new = bstate.copy()
+        _top_closure(self.ctx_top, p, self.inputs, bstate, dt, bstate_new, self.face_top, self.diag)
+        _bottom_closure(self.ctx_bottom, p, self.inputs, bstate, dt, bstate_new, self.face_bottom,
+                        self.diag, self.bitlaw, self.nozzle)
+        flux = interface_fluxes(U, q_left, q_right, aux, cells, faces, p, self.face_top,
+                                self.face_bottom)
+        dudt = cell_rates(U, flux, slope, aux, cells, faces, p)
+        net = (flux[Q_WI, 0] + flux[Q_WO, 0]) - (flux[Q_WI, -1] + flux[Q_WO, -1])
+        return dudt, bstate_new, net
+
+    def step(self):
+        """One Heun step in place (stepper.step, MODE_SYSTEM)."""
+        dt = self.dt
+        U = self.U
+        dudt, b1, f1 = self.evaluate_stage(U, self.bstate)
+        u1 = U + dt * dudt
+        dudt, b2, f2 = self.evaluate_stage(u1, b1)
+        self.U = 0.5 * (U + u1 + dt * dudt)
+        bstate = self.bstate
+        hole_old = bstate[B_HOLE_DEPTH]
+        bstate[:] = 0.5 * (bstate + b2)
+        bstate[B_MOTOR_TORQUE] = b2[B_MOTOR_TORQUE]
+        bstate[B_HOLE_DEPTH] = max(hole_old, bstate[B_BIT_DEPTH])
+        self.totals[0] += 0.5 * dt * (f1 + f2)
+        self.totals[1] += 1.0
+
+    def advance(self, n_steps, out_every=None):
+        """Advance n_steps with the inputs following the schedules (stepper.advance); returns
+        the rows (t, diag..., bstate...) after every out_every-th step (default: the
+        scenario's output interval), as Simulation.advance does."""
+        m = self.model
+        every = m.out_every if out_every is None else out_every
+        rows = []
+        for _ in range(n_steps):
+            t = self.step_index * self.dt
+            _evaluate_inputs(t, self.bstate, m.sched_keys, m.sched_values, m.sched_len,
+                             m.sched_kind, self.control_base, self.inputs)
+            self.step()
+            d = self.diag
+            if not np.isfinite(d[0] + d[4] + d[8] + d[14] + self.U[0, 0] + self.U[4, 0]):
+                raise FloatingPointError(f"non-finite state near t = {self.time:.6g} s")
+            self.step_index += 1
+            if self.step_index % every == 0:
+                rows.append(np.concatenate(([self.step_index * self.dt], d, self.bstate)))
+        return np.array(rows).reshape(len(rows), N_OUT)
