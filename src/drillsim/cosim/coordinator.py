@@ -235,7 +235,8 @@ class Coordinator:
                     if previous is not None and abs(omega - previous) <= self.tolerance * (abs(omega) + 1.0):
                         break
                     previous = omega
-                    bit.call(t, "setFMUstate", saved[1])  # the bit's final step takes the new speed
+                else:  # not converged: the bit's final step takes the last speed
+                    bit.call(t, "setFMUstate", saved[1])
                     self._feed(t, "bit", h)
                     self._step_one(t, h, "bit")
             finally:
