@@ -420,7 +420,7 @@ def test_linearised_laws_rotor_motor_and_fluid_equal_the_nested_solves(fig9_cont
     Linearised at a held bit (B_c = B_m, slope 0 at Ω = 0) and solved at the same state, the
     residual at Ωⁿ = 0 is zero to round-off: then the stuck flag is decided by the last bit of
     B_m in the reference too (a residual of exactly 0 takes the `Ωⁿ is the root` exit, not
-    stuck). There only Ω = 0 and B_m are compared."""
+    stuck). There only Ω = 0 (to 1e-12 rad/s) and B_m are compared."""
     model, cases = fig9_contexts
     params = model.params
     bmax = params[P_BMAX]
@@ -439,7 +439,8 @@ def test_linearised_laws_rotor_motor_and_fluid_equal_the_nested_solves(fig9_cont
             held += ref[2]
             if new[2] != ref[2]:
                 g0 = _ref_rotor_residual(0.0, 0.0, model.dt, b[B_MOTOR_TORQUE], c, lin, nozzle, params)
-                assert c is ctx and b[B_ROTOR] == 0.0 and new[0] == ref[0] == 0.0
+                # a tie: both at Ω = 0 to round-off (the reference's bracket may end at 1e-15)
+                assert c is ctx and b[B_ROTOR] == 0.0 and abs(new[0]) <= 1e-12 and abs(ref[0]) <= 1e-12
                 assert abs(g0) <= 1e-12 * bmax
                 ties += 1
         for nz in (nozzle, np.zeros(L.N_NOZZLE)):

@@ -7,6 +7,7 @@ and the drawworks, integrated with a Godunov-type finite-volume scheme.
 
 import hashlib as _hashlib
 import os as _os
+import sys as _sys
 
 
 _DIGEST = []
@@ -34,9 +35,14 @@ def _source_digest():
 
 
 # Compiled kernels are cached per user so that a second process (an FMU instance, a sweep
-# worker) loads them instead of recompiling. Set before numba is imported anywhere.
+# worker) loads them instead of recompiling. numba reads NUMBA_CACHE_DIR when it is imported;
+# where it was imported first, its configuration is set too, before any kernel is defined
+# (else it would cache beside the sources, keyed by file, and keep a caller compiled against
+# an older version of a function in another file).
 if "NUMBA_CACHE_DIR" not in _os.environ:
     _os.environ["NUMBA_CACHE_DIR"] = _os.path.join(
         _os.path.expanduser("~"), ".cache", "drillsim", "numba", _source_digest())
+if "numba" in _sys.modules and not getattr(_sys.modules["numba"].config, "CACHE_DIR", ""):
+    _sys.modules["numba"].config.CACHE_DIR = _os.environ["NUMBA_CACHE_DIR"]
 
 __version__ = "0.1.0"

@@ -48,7 +48,24 @@ def _pnorm12(a, b):
     r = lo / hi
     r4 = r * r
     r4 *= r4
-    return hi * (1.0 + r4 * r4 * r4) ** (1.0 / 12.0)
+    x = r4 * r4 * r4
+    if x <= _SERIES_MAX:
+        return hi * _root12_series(x)
+    return hi * (1.0 + x) ** (1.0 / 12.0)
+
+
+# (1 + x)^(1/12) for small x by its Taylor series to x³: pow with a base this close to 1 takes
+# libm's slow path (≈ 50 ns against 2 ns here, and this is in every friction evaluation); at
+# x ≤ 1e-4 the first term left out, 0.018 x⁴, is below 2e-18, under half an ulp of 1.
+_SERIES_MAX = 1e-4
+_C1 = 1.0 / 12.0
+_C2 = -11.0 / 288.0
+_C3 = 253.0 / 10368.0
+
+
+@jit
+def _root12_series(x):
+    return 1.0 + x * (_C1 + x * (_C2 + x * _C3))
 
 
 @jit

@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from drillsim.physics import rheology as _R
 from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure, top_context
 from drillsim.solver.kernels import (
     A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIR, A_PO, A_POL, A_POR, A_PSI,
@@ -145,7 +146,9 @@ def _pnorm12(a, b):
         r = lo / hi
         r4 = r * r
         r4 = r4 * r4
-        out = hi * _pow(1.0 + r4 * r4 * r4, 1.0 / 12.0)
+        x = r4 * r4 * r4
+        series = 1.0 + x * (_R._C1 + x * (_R._C2 + x * _R._C3))
+        out = hi * np.where(x <= _R._SERIES_MAX, series, _pow(1.0 + x, 1.0 / 12.0))
     out = np.where(np.isinf(hi), hi, out)
     return np.where(hi <= 0.0, 0.0, out)
 
