@@ -338,3 +338,20 @@ def test_compiled_matches_py_func(fn, args):
         assert compiled == 0.0
     else:
         assert compiled == pytest.approx(python, rel=1e-12)
+
+
+def test_blend_root_series_is_exact_to_the_last_bit_where_it_replaces_pow():
+    """(1 + x)^(1/12) by its cubic Taylor polynomial for x ≤ 1e-4 (the blend's 12th root, where
+    pow is slow): against 40-digit decimal arithmetic within one ulp, and continuous with pow at
+    the switch."""
+    from decimal import Decimal, getcontext
+
+    R = rheology
+    getcontext().prec = 40
+    for x in np.concatenate([[0.0], np.geomspace(1e-20, R._SERIES_MAX, 400)]):
+        exact = float(((Decimal(1) + Decimal(float(x))).ln() / 12).exp())
+        got = R._root12_series(float(x))
+        assert abs(got - exact) <= np.spacing(exact), x
+    below = R._pnorm12(R._SERIES_MAX ** (1 / 12) * (1 - 1e-12), 1.0)
+    above = R._pnorm12(R._SERIES_MAX ** (1 / 12) * (1 + 1e-12), 1.0)
+    assert abs(above - below) <= 1e-15
