@@ -334,9 +334,28 @@ def _schedule_at(model, row, x):
     return float(schedule_value(model.sched_keys[row], model.sched_values[row], model.sched_len[row], x))
 
 
+class _SolverUnit(Unit):
+    """A unit that owns a running solver (self.sim, a drillsim.monolithic.Simulation): its state
+    and rollback carry the solver's arrays beside the named values."""
+
+    def get_state(self):
+        return {"values": dict(self.values), "solver": self.sim.get_state()}
+
+    def set_state(self, state):
+        self.values = dict(state["values"])
+        self.sim.set_state(state["solver"])
+
+    def snapshot(self):
+        return dict(self.values), self.sim.snapshot()
+
+    def restore(self, snap):
+        self.values = dict(snap[0])
+        self.sim.restore(snap[1])
+
+
 # ----------------------------------------------------------------------------- string
 
-class StringHydraulicsUnit(Unit):
+class StringHydraulicsUnit(_SolverUnit):
     """Mud in pipe and annulus, axial and torsional string: the PDE part."""
     DESCRIPTION = ("Drill string and mud (pipe + annulus): compressible flow, axial and torsional "
                    "waves; Godunov-type finite volumes (Tikhonov et al. 2019).")
@@ -434,20 +453,6 @@ class StringHydraulicsUnit(Unit):
         self.values["surface_torque"] = float(d[L.D_SURF_TORQUE])
         self.values["bottomhole_pressure"] = float(d[L.D_BHP])
         self._publish_contexts()
-
-    def get_state(self):
-        return {"values": dict(self.values), "solver": self.sim.get_state()}
-
-    def set_state(self, state):
-        self.values = dict(state["values"])
-        self.sim.set_state(state["solver"])
-
-    def snapshot(self):
-        return dict(self.values), self.sim.snapshot()
-
-    def restore(self, snap):
-        self.values = dict(snap[0])
-        self.sim.restore(snap[1])
 
 
 # ----------------------------------------------------------------------------- drawworks
@@ -707,7 +712,7 @@ class BitUnit(Unit):
 
 # ----------------------------------------------------------------------------- system
 
-class DrillingSystemUnit(Unit):
+class DrillingSystemUnit(_SolverUnit):
     """The whole monolithic system as one unit."""
     DESCRIPTION = ("Drilling system with a PDM (Tikhonov et al. 2019): string, mud, motor, bit and "
                    "drawworks in one monolithic solver.")
@@ -766,20 +771,6 @@ class DrillingSystemUnit(Unit):
             s.ws.inputs[L.IN_BWG] = self.steady.control_base + self.values["control_torque_offset"]
             s.ws.inputs[L.IN_E] = self.values["intrinsic_energy"]
         self._publish(s.advance(n, last_only=True)[0])
-
-    def get_state(self):
-        return {"values": dict(self.values), "solver": self.sim.get_state()}
-
-    def set_state(self, state):
-        self.values = dict(state["values"])
-        self.sim.set_state(state["solver"])
-
-    def snapshot(self):
-        return dict(self.values), self.sim.snapshot()
-
-    def restore(self, snap):
-        self.values = dict(snap[0])
-        self.sim.restore(snap[1])
 
 
 UNITS = {
