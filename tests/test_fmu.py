@@ -197,15 +197,16 @@ def test_string_fmu_equals_string_stepper(models, tmp_path):
     p = sim.steady.point
     ub = p["rop_m_per_s"] * (1.0 + 0.5 * np.sin(2 * np.pi * t / 0.05))
     inputs = tmp_path / "string_in.csv"
-    _write_inputs(inputs, t, {"bit_velocity": ub})
+    _write_inputs(inputs, t, {"bit_velocity": ub, "bit_velocity_predictor": ub})
     data = _cli_simulate(models["StringHydraulics"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
     ws = sim.ws
     ws.bvel[:] = 0.0
     ws.bvel[L.BV_TOP_U] = p["rop_m_per_s"]
     ws.bvel[L.BV_BOTTOM_W] = p["mass_flow_kg_s"]
     ws.bvel[L.BV_BOTTOM_OMEGA] = p["stator_speed_rad_s"]
+    ws.bvel[L.N_BVEL_LAW:] = ws.bvel[:L.N_BVEL_LAW]
     for k in range(n):
-        ws.bvel[L.BV_BOTTOM_U] = ub[k]
+        ws.bvel[L.BV_BOTTOM_U] = ws.bvel[L.N_BVEL_LAW + L.BV_BOTTOM_U] = ub[k]
         sim.advance(1, out_every=1)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
         assert abs(data["hook_load"][row] - ws.diag[L.D_HOOK]) <= 1e-9 * abs(ws.diag[L.D_HOOK])

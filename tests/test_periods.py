@@ -31,6 +31,7 @@ def _string_only(sc):
     bv[L.BV_BOTTOM_OMEGA] = p["stator_speed_rad_s"]
     bv[L.BV_BOTTOM_OMEGA_SLOPE] = -1.0 / ws.ctx_bottom[L.K_ZT]  # B(L) held
     bv[L.BV_BOTTOM_OMEGA_REF] = ws.ctx_bottom[L.K_CT]
+    bv[L.N_BVEL_LAW:] = bv[:L.N_BVEL_LAW]  # the same laws in both stages
     return sim
 
 

@@ -266,7 +266,7 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
 
     # one evaluation of the scheme at this state: its rates are the steady residual
     b_new = np.zeros(L.N_BSTATE)
-    evaluate_stage(U, rho, bstate, inputs, model.dt, MODE_SYSTEM, ws.bvel, cells, faces, params,
+    evaluate_stage(U, rho, bstate, inputs, model.dt, MODE_SYSTEM, ws.bvel, 0, cells, faces, params,
                    ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
                    ws.face_top, ws.face_bottom, b_new, ws.diag, ws.ctx_top, ws.ctx_bottom,
                    ws.bitlaw, ws.nozzle)

@@ -33,6 +33,7 @@ from drillsim.cosim.system import read_ssd
 from drillsim.results import RESULT_COLUMNS, RPM
 
 EXTRAPOLATED_SOURCE = "string"
+PREDICTED = "_predicted"
 ORDER = ("drawworks", "pdm", "bit", "string")
 
 # results column → (instance, variable, scale to drilling units)
@@ -189,61 +190,84 @@ class Coordinator:
             self.free()
             raise
 
-    def _feed(self, t, name, h=None):
+    def _feed(self, t, name, h, fresh=False):
+        """Set the inputs of `name` for the step from t to t + h. The string's waves at the
+        step's start go in as they are; its waves at its predicted state (`_predicted`) are
+        the string's own values when `fresh` (a repeated pass) or with extrapolation "none",
+        else its end-of-step waves extrapolated to t + h."""
         vals = {bv: self.values[a][av] for a, av, bv in self.inputs[name]}
-        if h is not None and self.extrapolation == "linear" and self._string_before is not None:
+        if not fresh and self.extrapolation == "linear" and self._string_before is not None:
             before, h_before = self._string_before
+            now = self.values[EXTRAPOLATED_SOURCE]
             for a, av, bv in self.inputs[name]:
-                if a == EXTRAPOLATED_SOURCE:
-                    vals[bv] += (vals[bv] - before[av]) * (h / h_before)
+                if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED):
+                    base = av[:-len(PREDICTED)]
+                    vals[bv] = now[base] + (now[base] - before[base]) * (h / h_before)
         self.instances[name].set_values(t, vals)
 
-    def _step_one(self, t, h, name):
-        if name == EXTRAPOLATED_SOURCE:
-            self._string_before = (self.values[name], h)
+    def _step_one(self, t, h, name, fresh=False):
+        self._feed(t, name, h, fresh)
         self.instances[name].call(t, "doStep", t, h)
         self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
 
+    def _motor_and_bit(self, t, h, fresh):
+        """The stiff motor–bit exchange: once (Gauss–Seidel order pdm → bit), or iterated to a
+        fixed point of both stages' bit speeds, rolling both back through their FMU state."""
+        if self.algorithm == "gauss-seidel":
+            self._step_one(t, h, "pdm", fresh)
+            self._step_one(t, h, "bit", fresh)
+            return
+        pdm, bit = self.instances["pdm"], self.instances["bit"]
+        saved = (pdm.call(t, "getFMUstate"), bit.call(t, "getFMUstate"))
+        try:
+            previous = None
+            for k in range(self.iterations):
+                if k:
+                    pdm.call(t, "setFMUstate", saved[0])
+                    bit.call(t, "setFMUstate", saved[1])
+                self._step_one(t, h, "bit", fresh)
+                self._step_one(t, h, "pdm", fresh)
+                speeds = (self.values["pdm"]["bit_speed"], self.values["pdm"]["bit_speed_predictor"])
+                if previous is not None and all(abs(a - b) <= self.tolerance * (abs(a) + 1.0)
+                                                for a, b in zip(speeds, previous)):
+                    break
+                previous = speeds
+            else:  # not converged: the bit's final step takes the last speeds
+                bit.call(t, "setFMUstate", saved[1])
+                self._step_one(t, h, "bit", fresh)
+        finally:
+            pdm.call(t, "freeFMUstate", saved[0])
+            bit.call(t, "freeFMUstate", saved[1])
+
     def step(self, t, h):
         """One communication step from t to t + h."""
+        start = self.values[EXTRAPOLATED_SOURCE]
         if self.algorithm == "jacobi":
             for name in ORDER:
                 self._feed(t, name, h)
             for name in ORDER:
-                self._step_one(t, h, name)
-            return
-        self._feed(t, "drawworks", h)
-        self._step_one(t, h, "drawworks")
-        if self.algorithm == "gauss-seidel":
-            for name in ("pdm", "bit"):
-                self._feed(t, name, h)
+                self.instances[name].call(t, "doStep", t, h)
+                self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
+        elif self.algorithm == "gauss-seidel":
+            for name in ("drawworks", "pdm", "bit", "string"):
                 self._step_one(t, h, name)
         else:
-            pdm, bit = self.instances["pdm"], self.instances["bit"]
-            saved = (pdm.call(t, "getFMUstate"), bit.call(t, "getFMUstate"))
+            # pass 1 learns the string's predicted waves; pass 2 repeats the step with them
+            saved = {n: inst.call(t, "getFMUstate") for n, inst in self.instances.items()}
             try:
-                previous = None
-                for k in range(self.iterations):
-                    if k:
-                        pdm.call(t, "setFMUstate", saved[0])
-                        bit.call(t, "setFMUstate", saved[1])
-                    self._feed(t, "bit", h)
-                    self._step_one(t, h, "bit")
-                    self._feed(t, "pdm", h)
-                    self._step_one(t, h, "pdm")
-                    omega = self.values["pdm"]["bit_speed"]
-                    if previous is not None and abs(omega - previous) <= self.tolerance * (abs(omega) + 1.0):
-                        break
-                    previous = omega
-                else:  # not converged: the bit's final step takes the last speed
-                    bit.call(t, "setFMUstate", saved[1])
-                    self._feed(t, "bit", h)
-                    self._step_one(t, h, "bit")
+                for fresh in (False, True):
+                    if fresh:
+                        for n, inst in self.instances.items():
+                            inst.call(t, "setFMUstate", saved[n])
+                        self.values[EXTRAPOLATED_SOURCE] = {**start, **{
+                            k: v for k, v in self.values[EXTRAPOLATED_SOURCE].items() if k.endswith(PREDICTED)}}
+                    self._step_one(t, h, "drawworks", fresh)
+                    self._motor_and_bit(t, h, fresh)
+                    self._step_one(t, h, "string", fresh)
             finally:
-                pdm.call(t, "freeFMUstate", saved[0])
-                bit.call(t, "freeFMUstate", saved[1])
-        self._feed(t, "string")
-        self._step_one(t, h, "string")
+                for n, inst in self.instances.items():
+                    inst.call(t, "freeFMUstate", saved[n])
+        self._string_before = (start, h)
 
     def row(self, t):
         """A results row (RESULT_COLUMNS, drilling units) from the current outputs."""

@@ -23,7 +23,7 @@ _STRING_TO_PDM = ("pipe_invariant", "annulus_invariant", "pipe_impedance", "annu
                   "bit_tvd", "bit_pipe_density")
 _BIT_TO_PDM = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
                "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
-_PDM_TO_BIT = ("bit_speed", "motor_torque", "stalled", "motor_flow", "motor_density")
+_PDM_TO_BIT = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
 
 
 def _velocity(src, name):
@@ -31,8 +31,8 @@ def _velocity(src, name):
             (src, f"{name}_invariant", "string", f"{name}_invariant")]
 
 
-# (start instance, start variable, end instance, end variable)
-CONNECTIONS = (
+# (start instance, start variable, end instance, end variable): the values of one Heun stage
+_STAGE_CONNECTIONS = (
     [("string", v, "drawworks", v) for v in ("top_axial_invariant", "top_axial_impedance")]
     + [("string", v, "pdm", v) for v in _STRING_TO_PDM]
     + [("string", v, "bit", v) for v in ("axial_invariant", "axial_impedance")]
@@ -43,6 +43,14 @@ CONNECTIONS = (
     + _velocity("bit", "bit_velocity")
     + _velocity("pdm", "stator_speed")
 )
+
+# Every connection twice (docs/cosimulation.md, "stage-exact coupling"): as named, the string's
+# waves at the end of the step and the partners' answers of their corrector stage; with the
+# suffix, the string's waves at its predicted state U¹ (`_predicted`) and the partners' answers
+# of their predictor stage (`_predictor`).
+CONNECTIONS = tuple(_STAGE_CONNECTIONS) + tuple(
+    (a, av + sfx, b, bv + sfx) for a, av, b, bv in _STAGE_CONNECTIONS
+    for sfx in ["_predicted" if a == "string" else "_predictor"])
 
 
 def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None):

@@ -73,6 +73,8 @@ PORTS = {
     "motor_mass_flow_invariant": dict(unit="m2/s2", description="C_i − C_o the flux was solved for"),
     "motor_mass_flow_slope": dict(unit="kg.s/m2", description="dW / d(C_i − C_o) at the solution"),
     "motor_torque": dict(unit="N.m", description="Motor torque B_m"),
+    "transmitted_torque": dict(unit="N.m", description="Torque the rotor passes to the bit B_m − J_r (Ω − Ωⁿ)/Δt "
+                               "(B_c while it turns, the holding torque while it is stuck)"),
     "nozzle_flow": dict(unit="m3/s", description="Flow of the nozzle linearisation point"),
     "nozzle_pressure_drop": dict(unit="Pa", description="Nozzle loss ΔP_h"),
     "nozzle_slope": dict(unit="Pa.s/m3", description="dΔP_h/dQ", minimum=0.0),
@@ -92,9 +94,37 @@ PORTS = {
 }
 
 
+# The stage-exact coupling (docs/cosimulation.md) carries each crossing value of a Heun step
+# twice: the string's waves also at its predicted state U¹ (suffix _predicted, what the partners'
+# corrector stage solves against), the partners' answers also from their predictor stage (suffix
+# _predictor, what closes the string's predictor stage).
+PREDICTED = ("top_axial_invariant", "top_axial_impedance", "pipe_invariant", "annulus_invariant",
+             "pipe_impedance", "annulus_impedance", "torsional_invariant", "torsional_impedance",
+             "bit_bore_area", "bit_annulus_area", "bit_tvd", "bit_pipe_density", "axial_invariant",
+             "axial_impedance")
+PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant",
+             "motor_mass_flow", "motor_mass_flow_slope", "motor_mass_flow_invariant",
+             "stator_speed", "stator_speed_slope", "stator_speed_invariant",
+             "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
+             "bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density",
+             "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+             "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+for _n in PREDICTED:
+    PORTS[_n + "_predicted"] = dict(PORTS[_n], description=PORTS[_n]["description"]
+                                    + ", at the string's predicted state U¹ (Heun corrector stage)")
+for _n in PREDICTOR:
+    PORTS[_n + "_predictor"] = dict(PORTS[_n], description=PORTS[_n]["description"]
+                                    + ", of the predictor stage (Heun stage 1)")
+
+
 def _port(name, causality):
     """The declaration of a crossing variable, as an input or an output."""
     return Var(name, causality, **PORTS[name])
+
+
+def _ports(names, causality, suffix):
+    """A group of crossing variables and their stage twins (suffix _predicted or _predictor)."""
+    return tuple(_port(n, causality) for n in names) + tuple(_port(n + suffix, causality) for n in names)
 
 
 # Scenario values a user would change, exposed on every unit (the SSP sets them alike on all,
@@ -245,6 +275,10 @@ class Unit:
             self.dt = self.steady.model.dt
             self.values = {}
             self._start()
+            for v in self.VARIABLES:  # a steady state: both stages of a step see the same values
+                for sfx in ("_predicted", "_predictor"):
+                    if v.name.endswith(sfx) and v.name not in self.values:
+                        self.values[v.name] = self.values[v.name[:-len(sfx)]]
             self._started = True
 
     def _start(self):
@@ -363,36 +397,19 @@ class StringHydraulicsUnit(_SolverUnit):
         Var("pump_rate", "input", "m3/s", "Pump rate at the standpipe Q_g", minimum=0.0),
         Var("back_pressure", "input", "Pa", "Wellhead back-pressure P_g", minimum=0.0),
         Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g"),
-        _port("surface_velocity", "input"),
-        _port("motor_mass_flow", "input"),
-        _port("bit_velocity", "input"),
-        _port("stator_speed", "input"),
-        _port("surface_velocity_slope", "input"),
-        _port("surface_velocity_invariant", "input"),
-        _port("motor_mass_flow_slope", "input"),
-        _port("motor_mass_flow_invariant", "input"),
-        _port("bit_velocity_slope", "input"),
-        _port("bit_velocity_invariant", "input"),
-        _port("stator_speed_slope", "input"),
-        _port("stator_speed_invariant", "input"),
-        _port("top_axial_invariant", "output"),
-        _port("top_axial_impedance", "output"),
+        *_ports(("surface_velocity", "motor_mass_flow", "bit_velocity", "stator_speed",
+                 "surface_velocity_slope", "surface_velocity_invariant", "motor_mass_flow_slope",
+                 "motor_mass_flow_invariant", "bit_velocity_slope", "bit_velocity_invariant",
+                 "stator_speed_slope", "stator_speed_invariant"), "input", "_predictor"),
+        *_ports(("top_axial_invariant", "top_axial_impedance"), "output", "_predicted"),
         Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
         Var("standpipe_pressure", "output", "Pa", "Pipe pressure at the surface P_i(0)"),
         Var("surface_torque", "output", "N.m", "Torque at the rotary table −B(0)"),
         Var("bottomhole_pressure", "output", "Pa", "Annulus pressure at the bit P_o(L)"),
-        _port("pipe_invariant", "output"),
-        _port("annulus_invariant", "output"),
-        _port("pipe_impedance", "output"),
-        _port("annulus_impedance", "output"),
-        _port("axial_invariant", "output"),
-        _port("axial_impedance", "output"),
-        _port("torsional_invariant", "output"),
-        _port("torsional_impedance", "output"),
-        _port("bit_bore_area", "output"),
-        _port("bit_annulus_area", "output"),
-        _port("bit_tvd", "output"),
-        _port("bit_pipe_density", "output"),
+        *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
+                 "axial_invariant", "axial_impedance", "torsional_invariant", "torsional_impedance",
+                 "bit_bore_area", "bit_annulus_area", "bit_tvd", "bit_pipe_density"), "output",
+                "_predicted"),
         Var("bit_annulus_density", "output", "kg/m3", "Mud density in the annulus's last cell", minimum=0.0),
     )
     _BOTTOM = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
@@ -417,14 +434,19 @@ class StringHydraulicsUnit(_SolverUnit):
             "hook_load": p["hook_load_N"], "standpipe_pressure": p["standpipe_pressure_Pa"],
             "surface_torque": p["surface_torque_Nm"], "bottomhole_pressure": p["bottomhole_pressure_Pa"],
         })
-        self._publish_contexts()
+        self._publish_contexts(predicted=False)
         self.values["surface_velocity_invariant"] = self.values["top_axial_invariant"]
         self.values["motor_mass_flow_invariant"] = self.values["pipe_invariant"] - self.values["annulus_invariant"]
         self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
         self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
 
-    def _publish_contexts(self):
+    def _publish_contexts(self, predicted=True):
         s, m, ws = self.sim, self.sim.model, self.sim.ws
+        if predicted:  # the last corrector stage left the contexts of its predicted state U¹ here
+            self.values["top_axial_invariant_predicted"] = float(ws.ctx_top[L.K_CA])
+            self.values["top_axial_impedance_predicted"] = float(ws.ctx_top[L.K_ZA])
+            for name, k in self._BOTTOM[:-1]:
+                self.values[name + "_predicted"] = float(ws.ctx_bottom[k])
         boundary_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma,
                           ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)
         self.values["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
@@ -441,11 +463,12 @@ class StringHydraulicsUnit(_SolverUnit):
             s.ws.inputs[L.IN_PG] = self.values["back_pressure"]
             s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
         bv, v = s.ws.bvel, self.values
-        for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
-                           (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed")):
-            bv[slot] = v[name]
-            bv[slot + 1] = v[name + "_slope"]
-            bv[slot + 2] = v[name + "_invariant"]
+        for law, sfx in ((0, "_predictor"), (L.N_BVEL_LAW, "")):
+            for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
+                               (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed")):
+                bv[law + slot] = v[name + sfx]
+                bv[law + slot + 1] = v[name + "_slope" + sfx]
+                bv[law + slot + 2] = v[name + "_invariant" + sfx]
         s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
         d = s.ws.diag
         self.values["hook_load"] = float(d[L.D_HOOK])
@@ -458,15 +481,17 @@ class StringHydraulicsUnit(_SolverUnit):
 # ----------------------------------------------------------------------------- drawworks
 
 class DrawworksUnit(Unit):
-    """Drum and brake (eqs. 28, 30) against the string's axial characteristic at the top."""
+    """Drum and brake (eqs. 28, 30) against the string's axial characteristic at the top.
+
+    A step is the solver's Heun step of the drum: a predictor stage against the string's waves
+    at the step's start, a corrector stage from its result against the waves at the string's
+    predicted state, and the mean of start and corrector as the new state."""
     DESCRIPTION = "Drawworks: drum inertia and brake time constant, solved against the string's top wave."
     VARIABLES = (
-        _port("top_axial_invariant", "input"),
-        _port("top_axial_impedance", "input"),
+        *_ports(("top_axial_invariant", "top_axial_impedance"), "input", "_predicted"),
         Var("control_torque_offset", "input", "N.m", "Control torque B_wg as a change from the steady brake torque"),
-        _port("surface_velocity", "output"),
-        _port("surface_velocity_slope", "output"),
-        _port("surface_velocity_invariant", "output"),
+        *_ports(("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant"), "output",
+                "_predictor"),
         Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
         Var("brake_torque", "output", "N.m", "Brake torque B_w"),
         Var("block_position", "output", "m", "Travelling-block displacement since the start (down +)"),
@@ -482,25 +507,36 @@ class DrawworksUnit(Unit):
             "surface_velocity": p["rop_m_per_s"], "hook_load": p["hook_load_N"],
             "brake_torque": p["brake_torque_Nm"], "block_position": 0.0,
             "surface_velocity_slope": 0.0, "surface_velocity_invariant": p["hook_load_N"] + z * p["rop_m_per_s"],
+            "state.drum_velocity": p["rop_m_per_s"],
         })
+
+    def _stage(self, sfx, u_old, brake_old, block_old, target, h):
+        """One backward-Euler stage against the top waves of input set sfx."""
+        params = self.steady.model.params
+        ctx = np.zeros(L.N_CONTEXT)
+        ctx[L.K_CA] = self.values["top_axial_invariant" + sfx]
+        ctx[L.K_ZA] = self.values["top_axial_impedance" + sfx]
+        u, brake = drum_step(ctx, u_old, brake_old, target, h, params)
+        m_eq = params[L.P_JW] / params[L.P_RW] ** 2
+        law = {"surface_velocity": float(u), "surface_velocity_slope": 1.0 / (m_eq / h + ctx[L.K_ZA]),
+               "surface_velocity_invariant": float(ctx[L.K_CA])}
+        return float(u), float(brake), block_old + h * float(u), law, float(ctx[L.K_CA] - ctx[L.K_ZA] * u)
 
     def step(self, t, h):
         self.check_step(t, h)
         offset = (_schedule_at(self.steady.model, S_BWG, t)
                   if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
-        ctx = np.zeros(L.N_CONTEXT)
-        ctx[L.K_CA] = self.values["top_axial_invariant"]
-        ctx[L.K_ZA] = self.values["top_axial_impedance"]
-        u, brake = drum_step(ctx, self.values["surface_velocity"], self.values["brake_torque"],
-                             self.brake_base + offset, h, self.steady.model.params)
-        self.values["block_position"] += 0.5 * h * (u + self.values["surface_velocity"])
-        self.values["surface_velocity"] = float(u)
-        self.values["brake_torque"] = float(brake)
-        self.values["hook_load"] = float(ctx[L.K_CA] - ctx[L.K_ZA] * u)
-        params = self.steady.model.params
-        m_eq = params[L.P_JW] / params[L.P_RW] ** 2
-        self.values["surface_velocity_slope"] = 1.0 / (m_eq / h + ctx[L.K_ZA])
-        self.values["surface_velocity_invariant"] = float(ctx[L.K_CA])
+        target = self.brake_base + offset
+        v = self.values
+        u0, brake0, block0 = v["state.drum_velocity"], v["brake_torque"], v["block_position"]
+        u1, brake1, block1, law1, _hook = self._stage("", u0, brake0, block0, target, h)
+        u2, brake2, block2, law2, hook = self._stage("_predicted", u1, brake1, block1, target, h)
+        v.update({k + "_predictor": x for k, x in law1.items()})
+        v.update(law2)
+        v["hook_load"] = hook
+        v["state.drum_velocity"] = 0.5 * (u0 + u2)
+        v["brake_torque"] = 0.5 * (brake0 + brake2)
+        v["block_position"] = 0.5 * (block0 + block2)
 
 
 # ----------------------------------------------------------------------------- motor
@@ -508,44 +544,34 @@ class DrawworksUnit(Unit):
 class PdmUnit(Unit):
     """Positive displacement motor: rotor ODE, characteristic, pressure drop — solved against the
     string's torsional and fluid characteristics at the bit, with the bit's torque and nozzle
-    loss linearised by the bit unit."""
+    loss linearised by the bit unit.
+
+    A step is the solver's Heun step of the rotor: a predictor stage against the string's waves at
+    the step's start and the bit's predictor-stage laws, a corrector stage from its result against
+    the waves at the string's predicted state and the bit's corrector-stage laws; the rotor speed
+    moves to the mean of start and corrector, the outputs are the corrector stage's."""
     DESCRIPTION = "PDM: rotor (J_r), mechanical and hydro-mechanical characteristics, with the bit's laws linearised."
     VARIABLES = (
-        _port("pipe_invariant", "input"),
-        _port("annulus_invariant", "input"),
-        _port("pipe_impedance", "input"),
-        _port("annulus_impedance", "input"),
-        _port("torsional_invariant", "input"),
-        _port("torsional_impedance", "input"),
-        _port("bit_bore_area", "input"),
-        _port("bit_annulus_area", "input"),
-        _port("bit_tvd", "input"),
-        _port("bit_pipe_density", "input"),
-        _port("bit_on_bottom", "input"),
-        _port("bit_torque", "input"),
-        _port("bit_torque_slope", "input"),
-        _port("bit_torque_speed", "input"),
-        _port("nozzle_pressure_drop", "input"),
-        _port("nozzle_slope", "input"),
-        _port("nozzle_flow", "input"),
-        _port("bit_speed", "output"),
-        _port("motor_torque", "output"),
-        _port("stator_speed", "output"),
-        _port("motor_mass_flow", "output"),
-        _port("motor_flow", "output"),
+        *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
+                 "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
+                 "bit_tvd", "bit_pipe_density"), "input", "_predicted"),
+        *_ports(("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+                 "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", "_predictor"),
+        *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
+                "output", "_predictor"),
+        Var("motor_torque", "output", "N.m", "Motor torque B_m"),
         Var("motor_flow_rel", "output", "1", "Relative motor flow Q̄ = Q_i(L)/Q_nom"),
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
-        _port("motor_density", "output"),
-        _port("stalled", "output"),
-        _port("motor_mass_flow_slope", "output"),
-        _port("motor_mass_flow_invariant", "output"),
-        _port("stator_speed_slope", "output"),
-        _port("stator_speed_invariant", "output"),
+        *_ports(("motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
+                 "stator_speed_slope", "stator_speed_invariant"), "output", "_predictor"),
     )
     _CTX = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
             ("annulus_impedance", L.K_ZO), ("torsional_invariant", L.K_CT),
             ("torsional_impedance", L.K_ZT), ("bit_bore_area", L.K_AREA_IN),
             ("bit_annulus_area", L.K_AREA_OUT), ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN))
+    _LAWS = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow", "motor_density",
+             "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant", "stator_speed_slope",
+             "stator_speed_invariant")
 
     def _start(self):
         st = self.steady
@@ -562,7 +588,7 @@ class PdmUnit(Unit):
                                     ws.ctx_bottom[L.K_RHO_IN], m.params)
         self.values.update(bit)
         self.values.update({
-            "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"],
+            "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"], "transmitted_torque": p["tob_Nm"],
             "stator_speed": p["stator_speed_rad_s"], "motor_mass_flow": p["mass_flow_kg_s"],
             "motor_flow": p["motor_flow_rel"] * m.params[L.P_QNOM], "motor_flow_rel": p["motor_flow_rel"],
             "pdm_pressure_drop": p["motor_dp_Pa"], "stalled": 0.0,
@@ -570,94 +596,101 @@ class PdmUnit(Unit):
             "motor_mass_flow_invariant": float(ws.ctx_bottom[L.K_CI] - ws.ctx_bottom[L.K_CO]),
             "stator_speed_invariant": float(ws.ctx_bottom[L.K_CT]),
             "motor_density": p["mass_flow_kg_s"] / (p["motor_flow_rel"] * m.params[L.P_QNOM]),
+            "state.rotor_speed": p["bit_speed_rad_s"],
         })
 
-    def step(self, t, h):
-        self.check_step(t, h)
-        params = self.steady.model.params
+    def _stage(self, ctx_sfx, bit_sfx, omega_old, bm_guess, h):
+        """One backward-Euler stage of the rotor against the string's waves of input set ctx_sfx
+        and the bit's laws of input set bit_sfx. Returns the stage's outputs."""
+        params, v = self.steady.model.params, self.values
         ctx = np.zeros(L.N_CONTEXT)
         for name, k in self._CTX:
-            ctx[k] = self.values[name]
+            ctx[k] = v[name + ctx_sfx]
         bitlaw = np.zeros(L.N_BITLAW)
         bitlaw[L.BL_LINEAR] = 1.0
-        bitlaw[L.BL_ON_BOTTOM] = 1.0 if self.values["bit_on_bottom"] >= 0.5 else 0.0
-        bitlaw[L.BL_TOB0] = self.values["bit_torque"]
-        bitlaw[L.BL_SLOPE] = self.values["bit_torque_slope"]
-        bitlaw[L.BL_OMEGA0] = self.values["bit_torque_speed"]
+        bitlaw[L.BL_ON_BOTTOM] = 1.0 if v["bit_on_bottom" + bit_sfx] >= 0.5 else 0.0
+        bitlaw[L.BL_TOB0] = v["bit_torque" + bit_sfx]
+        bitlaw[L.BL_SLOPE] = v["bit_torque_slope" + bit_sfx]
+        bitlaw[L.BL_OMEGA0] = v["bit_torque_speed" + bit_sfx]
         nozzle = np.zeros(L.N_NOZZLE)
         nozzle[L.NZ_LINEAR] = 1.0
-        nozzle[L.NZ_DP0] = self.values["nozzle_pressure_drop"]
-        nozzle[L.NZ_SLOPE] = self.values["nozzle_slope"]
-        nozzle[L.NZ_Q0] = self.values["nozzle_flow"]
-        omega, bm, stuck = rotor_solve(self.values["bit_speed"], h, self.values["motor_torque"],
-                                       ctx, bitlaw, nozzle, params)
+        nozzle[L.NZ_DP0] = v["nozzle_pressure_drop" + bit_sfx]
+        nozzle[L.NZ_SLOPE] = v["nozzle_slope" + bit_sfx]
+        nozzle[L.NZ_Q0] = v["nozzle_flow" + bit_sfx]
+        omega, bm, stuck = rotor_solve(omega_old, h, bm_guess, ctx, bitlaw, nozzle, params)
         w, rho, q, dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
-        self.values.update({
+        dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
+        return {
             "bit_speed": float(omega), "motor_torque": float(bm),
+            "transmitted_torque": float(bm - params[L.P_JR] * (omega - omega_old) / h),
             "stator_speed": float((-bm - ctx[L.K_CT]) / ctx[L.K_ZT]), "motor_mass_flow": float(w),
             "motor_flow": float(q), "motor_flow_rel": float(q / params[L.P_QNOM]),
             "pdm_pressure_drop": float(dpi + params[L.P_KP] * bm), "motor_density": float(rho),
             "stalled": 1.0 if stuck else 0.0,
-        })
-        dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
-        self.values.update({
             "motor_mass_flow_slope": float(dw), "motor_mass_flow_invariant": float(ctx[L.K_CI] - ctx[L.K_CO]),
             "stator_speed_slope": float(domega), "stator_speed_invariant": float(ctx[L.K_CT]),
-        })
+        }
+
+    def step(self, t, h):
+        self.check_step(t, h)
+        v = self.values
+        omega0 = v["state.rotor_speed"]
+        first = self._stage("", "_predictor", omega0, v["motor_torque"], h)  # B_m guess: last corrector's
+        second = self._stage("_predicted", "", first["bit_speed"], first["motor_torque"], h)
+        v.update({k + "_predictor": first[k] for k in self._LAWS})
+        v.update(second)
+        v["state.rotor_speed"] = 0.5 * (omega0 + second["bit_speed"])
 
 
 # ----------------------------------------------------------------------------- bit
 
 class BitUnit(Unit):
     """Bit–rock interaction, hole depth and nozzle loss, solved against the string's axial
-    characteristic at the bit for the motor's bit speed."""
+    characteristic at the bit for the motor's bit speed.
+
+    A step is the solver's Heun step of the bit's position: a predictor stage against the
+    string's axial wave at the step's start and the motor's predictor stage, a corrector stage
+    from its result against the wave at the string's predicted state and the motor's corrector
+    stage; the bit depth moves to the mean of start and corrector."""
     DESCRIPTION = "PDC bit: cutting and wear-flat law, hole depth, nozzle loss."
     VARIABLES = (
-        _port("axial_invariant", "input"),
-        _port("axial_impedance", "input"),
-        _port("bit_speed", "input"),
-        _port("motor_torque", "input"),
-        _port("stalled", "input"),
-        _port("motor_flow", "input"),
-        _port("motor_density", "input"),
+        *_ports(("axial_invariant", "axial_impedance"), "input", "_predicted"),
+        *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
+                "_predictor"),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
-        _port("bit_torque", "output"),
-        _port("bit_torque_slope", "output"),
-        _port("bit_torque_speed", "output"),
-        _port("bit_on_bottom", "output"),
-        _port("bit_velocity", "output"),
-        _port("bit_velocity_slope", "output"),
-        _port("bit_velocity_invariant", "output"),
+        *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_on_bottom", "bit_velocity",
+                 "bit_velocity_slope", "bit_velocity_invariant"), "output", "_predictor"),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
         Var("hole_depth", "output", "m", "Measured depth of the hole bottom"),
-        _port("nozzle_pressure_drop", "output"),
-        _port("nozzle_slope", "output"),
-        _port("nozzle_flow", "output"),
+        *_ports(("nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "output", "_predictor"),
     )
+    _LAWS = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_on_bottom", "bit_velocity",
+             "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop", "nozzle_slope",
+             "nozzle_flow")
 
     @staticmethod
-    def linearisation(ctx, omega, on_bottom, stuck, e, motor_torque, q, rho, params):
-        """The bit's outputs for the motor: TOB and its slope at Ω against the axial wave, and
-        the nozzle loss with its slope at Q."""
-        h, u, wob, tob, dtob = bit_response(omega, stuck, on_bottom, ctx, e, params)
+    def linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rho, params):
+        """The bit's outputs for the motor: the cutting law's TOB and its slope at Ω against the
+        axial wave (at Ω → 0⁺ while stuck: the torque that would start the bit), and the nozzle
+        loss with its slope at Q. Stuck, the reported TOB is the torque the rotor transmits."""
+        h, u, wob, tob, dtob = bit_response(max(omega, 0.0) if stuck else omega, False, on_bottom, ctx, e, params)
+        law_tob = tob
         if not on_bottom:
             du = -1.0 / ctx[L.K_ZA]
         elif stuck:
-            du = 0.0
+            h, u, wob, tob, du = 0.0, 0.0, -ctx[L.K_CA], transmitted_torque, 0.0
         else:
             a1, _a2, _b1, _b2 = cutting_coefficients(h, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA],
                                                      params[L.P_WEAR], params[L.P_MUG])
             w = max(omega, 0.0) / (2.0 * math.pi)
             du = -w / (a1 + ctx[L.K_ZA] * w)
-        if stuck:
-            tob = motor_torque
         nz = np.zeros(L.N_NOZZLE)
         dph, dph_dq = nozzle_law(q, rho, nz, params)
-        return {"bit_torque": float(tob), "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
+        return {"bit_torque": float(law_tob), "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
                 "bit_on_bottom": 1.0 if on_bottom else 0.0, "nozzle_pressure_drop": float(dph),
                 "nozzle_slope": float(dph_dq), "nozzle_flow": float(q),
                 "wob": float(wob), "tob": float(tob), "bit_velocity": float(u),
@@ -673,7 +706,7 @@ class BitUnit(Unit):
         rho = p["mass_flow_kg_s"] / q if q != 0 else m.params[L.P_RHO0]
         self.values.update({
             "axial_invariant": -p["wob_N"] - z * p["rop_m_per_s"], "axial_impedance": z,
-            "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"], "stalled": 0.0,
+            "bit_speed": p["bit_speed_rad_s"], "transmitted_torque": p["tob_Nm"], "stalled": 0.0,
             "motor_flow": q, "motor_density": rho,
             "intrinsic_energy": p["intrinsic_energy_Pa"],
             "bit_depth": m.well.bit_depth, "hole_depth": m.well.bit_depth,
@@ -682,10 +715,10 @@ class BitUnit(Unit):
         self.values.update(self.linearisation(ctx, p["bit_speed_rad_s"], p["wob_N"] > 0, False,
                                               p["intrinsic_energy_Pa"], p["tob_Nm"], q, rho, m.params))
 
-    def _ctx(self):
+    def _ctx(self, sfx=""):
         ctx = np.zeros(L.N_CONTEXT)
-        ctx[L.K_CA] = self.values["axial_invariant"]
-        ctx[L.K_ZA] = self.values["axial_impedance"]
+        ctx[L.K_CA] = self.values["axial_invariant" + sfx]
+        ctx[L.K_ZA] = self.values["axial_impedance" + sfx]
         return ctx
 
     def _energy(self, t):
@@ -695,19 +728,30 @@ class BitUnit(Unit):
         x = self.values["hole_depth"] if m.sched_kind[S_E] == 1 else t
         return _schedule_at(m, S_E, x)
 
+    def _stage(self, ctx_sfx, motor_sfx, depth, hole, e, h):
+        """One stage of the bit from (depth, hole) against the axial wave of input set ctx_sfx
+        and the motor's answers of input set motor_sfx. Returns (outputs, new depth, new hole)."""
+        v = self.values
+        ctx = self._ctx(ctx_sfx)
+        on_bottom = bit_on_bottom(ctx, depth, hole, h)
+        stuck = on_bottom and v["stalled" + motor_sfx] >= 0.5
+        out = self.linearisation(ctx, v["bit_speed" + motor_sfx], on_bottom, stuck, e,
+                                 v["transmitted_torque" + motor_sfx], v["motor_flow" + motor_sfx],
+                                 v["motor_density" + motor_sfx], self.steady.model.params)
+        new = depth + h * out["bit_velocity"]
+        return out, new, max(hole, new)
+
     def step(self, t, h):
         self.check_step(t, h)
-        ctx = self._ctx()
+        v = self.values
         e = self._energy(t)
-        on_bottom = bit_on_bottom(ctx, self.values["bit_depth"], self.values["hole_depth"], h)
-        stuck = on_bottom and self.values["stalled"] >= 0.5
-        out = self.linearisation(ctx, self.values["bit_speed"], on_bottom, stuck, e,
-                                 self.values["motor_torque"], self.values["motor_flow"],
-                                 self.values["motor_density"], self.steady.model.params)
-        self.values.update(out)
-        bit = self.values["bit_depth"] + h * out["bit_velocity"]
-        self.values["bit_depth"] = bit
-        self.values["hole_depth"] = max(self.values["hole_depth"], bit)
+        depth0, hole0 = v["bit_depth"], v["hole_depth"]
+        first, depth1, hole1 = self._stage("", "_predictor", depth0, hole0, e, h)
+        second, depth2, _hole2 = self._stage("_predicted", "", depth1, hole1, e, h)
+        v.update({k + "_predictor": first[k] for k in self._LAWS})
+        v.update(second)
+        v["bit_depth"] = 0.5 * (depth0 + depth2)
+        v["hole_depth"] = max(hole0, v["bit_depth"])
 
 
 # ----------------------------------------------------------------------------- system

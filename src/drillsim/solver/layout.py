@@ -67,9 +67,11 @@ N_NOZZLE = 4
 
 # --- boundary velocities prescribed to a string-only stepper (co-simulation): each a value at a
 # reference invariant and its slope against the invariant (the partner law's admittance), so the
-# string re-evaluates it against its current waves in every stage
+# string re-evaluates it against its current waves. Two sets of N_BVEL_LAW: the first closes the
+# predictor stage of every Heun step, the second (offset N_BVEL_LAW) the corrector stage
 (BV_TOP_U, BV_TOP_U_SLOPE, BV_TOP_U_REF,
  BV_BOTTOM_W, BV_BOTTOM_W_SLOPE, BV_BOTTOM_W_REF,
  BV_BOTTOM_U, BV_BOTTOM_U_SLOPE, BV_BOTTOM_U_REF,
  BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_OMEGA_REF) = range(12)
-N_BVEL = 12
+N_BVEL_LAW = 12
+N_BVEL = 2 * N_BVEL_LAW

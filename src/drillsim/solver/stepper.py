@@ -21,7 +21,7 @@ from drillsim.solver.layout import (
     BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_U, BV_BOTTOM_U_REF, BV_BOTTOM_U_SLOPE, BV_BOTTOM_W,
     BV_BOTTOM_W_REF, BV_BOTTOM_W_SLOPE, BV_TOP_U, BV_TOP_U_REF, BV_TOP_U_SLOPE, D_BHP, K_CA,
     K_CI, K_CO, K_CT, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT,
-    N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO,
+    N_BVEL_LAW, N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO,
 )
 
 # what closes the two ends of the string
@@ -69,11 +69,13 @@ class Workspace:
 
 
 @jit
-def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, slope,
+def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, law, cells, faces, params, aux, q, slope,
                    sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag,
                    ctx_top, ctx_bottom, bitlaw, nozzle):
     """L(U): reconstruct, close both ends (advancing the boundary ODEs into bstate_new), solve
-    the interior Riemann problems and form dU/dt. Returns the net mass flux into the well."""
+    the interior Riemann problems and form dU/dt. Returns the net mass flux into the well.
+    In MODE_STRING the prescribed velocities are the set of bvel starting at `law` (0: the
+    predictor stage's, N_BVEL_LAW: the corrector stage's)."""
     for k in range(bstate.shape[0]):
         bstate_new[k] = bstate[k]
     reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right)
@@ -86,13 +88,15 @@ def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params,
     else:
         top_fluid_and_rotation(ctx_top, inputs[IN_QG], inputs[IN_PG], inputs[IN_OMG], params,
                                face_top, diag)
-        u_top = bvel[BV_TOP_U] + bvel[BV_TOP_U_SLOPE] * (ctx_top[K_CA] - bvel[BV_TOP_U_REF])
+        b = law
+        u_top = bvel[b + BV_TOP_U] + bvel[b + BV_TOP_U_SLOPE] * (ctx_top[K_CA] - bvel[b + BV_TOP_U_REF])
         top_axial_from_velocity(ctx_top, u_top, face_top, diag)
-        w = bvel[BV_BOTTOM_W] + bvel[BV_BOTTOM_W_SLOPE] * (
-            ctx_bottom[K_CI] - ctx_bottom[K_CO] - bvel[BV_BOTTOM_W_REF])
-        u_bit = bvel[BV_BOTTOM_U] + bvel[BV_BOTTOM_U_SLOPE] * (ctx_bottom[K_CA] - bvel[BV_BOTTOM_U_REF])
-        omega_s = bvel[BV_BOTTOM_OMEGA] + bvel[BV_BOTTOM_OMEGA_SLOPE] * (
-            ctx_bottom[K_CT] - bvel[BV_BOTTOM_OMEGA_REF])
+        w = bvel[b + BV_BOTTOM_W] + bvel[b + BV_BOTTOM_W_SLOPE] * (
+            ctx_bottom[K_CI] - ctx_bottom[K_CO] - bvel[b + BV_BOTTOM_W_REF])
+        u_bit = bvel[b + BV_BOTTOM_U] + bvel[b + BV_BOTTOM_U_SLOPE] * (
+            ctx_bottom[K_CA] - bvel[b + BV_BOTTOM_U_REF])
+        omega_s = bvel[b + BV_BOTTOM_OMEGA] + bvel[b + BV_BOTTOM_OMEGA_SLOPE] * (
+            ctx_bottom[K_CT] - bvel[b + BV_BOTTOM_OMEGA_REF])
         bottom_faces(ctx_bottom, w, u_bit, omega_s, face_bottom)
         diag[D_BHP] = bottomhole_pressure(ctx_bottom, face_bottom, params)
     interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, face_bottom, flux)
@@ -108,13 +112,13 @@ def step(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, s
     """One Heun step of the whole system (mode MODE_SYSTEM) or of the string alone with its
     boundary velocities prescribed (MODE_STRING), in place on U and bstate."""
     nf, n = U.shape
-    f1 = evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q,
+    f1 = evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, 0, cells, faces, params, aux, q,
                         slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
                         ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
         for j in range(n):
             u1[k, j] = U[k, j] + dt * dudt[k, j]
-    f2 = evaluate_stage(u1, rho, b1, inputs, dt, mode, bvel, cells, faces, params, aux, q,
+    f2 = evaluate_stage(u1, rho, b1, inputs, dt, mode, bvel, N_BVEL_LAW, cells, faces, params, aux, q,
                         slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
                         ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
