@@ -4,6 +4,8 @@ table, forwards get/set/do_step to the unit, logs refused values with fmi2Error 
 variable and value, and saves the full solver state for get/set/serialize FMU state. The FMU
 scripts in fmu_src/ only name their unit."""
 
+import math
+
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
@@ -34,6 +36,11 @@ class _SlaveMethods:
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=self.unit.dt)
         for v in self.unit_class.variables():
             self.register_variable(self._fmi_variable(v), nested=False)
+        # the co-simulation's hot path: Real inputs and outputs by value reference, read and
+        # checked here with the same rules as Unit.get/Unit.set (which every other case takes)
+        by_name = {v.name: v for v in self.unit_class.variables()}
+        self._real_io = {vr: by_name[var.name] for vr, var in self.vars.items()
+                         if by_name[var.name].kind == "real" and by_name[var.name].causality != "parameter"}
 
     def _fmi_variable(self, v):
         kind = _KINDS[v.kind]
@@ -137,6 +144,10 @@ class _SlaveMethods:
                 var.setter(value)
 
     def get_real(self, vrs):
+        unit, io = self.unit, self._real_io
+        if unit._started and all(vr in io for vr in vrs):
+            values = unit.values
+            return [float(values[io[vr].name]) for vr in vrs]
         return self._get_values(vrs, Real, float, float("nan"))
 
     def get_integer(self, vrs):
@@ -149,7 +160,21 @@ class _SlaveMethods:
         return self._get_values(vrs, String, str, "")
 
     def set_real(self, vrs, values):
-        self._set_values(vrs, values, Real)
+        unit, io = self.unit, self._real_io
+        if not (unit._started and not unit.terminated):
+            return self._set_values(vrs, values, Real)
+        store, refused = unit.values, self._refused
+        for vr, value in zip(vrs, values):
+            v = io.get(vr)
+            value = float(value)
+            if (v is None or v.causality != "input" or not math.isfinite(value)
+                    or (v.minimum is not None and value < v.minimum)
+                    or (v.maximum is not None and value > v.maximum)):
+                self._set_values([vr], [value], Real)  # refused or not an input: the full rules
+                continue
+            store[v.name] = value
+            if refused:
+                refused.pop(v.name, None)
 
     def set_integer(self, vrs, values):
         self._set_values(vrs, values, Integer)

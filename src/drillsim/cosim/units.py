@@ -27,7 +27,7 @@ from drillsim.solver.boundary import (
     bit_on_bottom, bit_response, drum_step, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
 )
 from drillsim.solver.stepper import (
-    MODE_STRING, boundary_contexts, schedule_value, S_BWG, S_E,
+    MODE_STRING, boundary_contexts, end_contexts, schedule_value, S_BWG, S_E,
 )
 from drillsim.solver.model import CourantError
 from drillsim.steady import SteadyStateError, steady_state
@@ -447,8 +447,7 @@ class StringHydraulicsUnit(_SolverUnit):
             self.values["top_axial_impedance_predicted"] = float(ws.ctx_top[L.K_ZA])
             for name, k in self._BOTTOM[:-1]:
                 self.values[name + "_predicted"] = float(ws.ctx_bottom[k])
-        boundary_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma,
-                          ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)
+        end_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.ctx_top, ws.ctx_bottom)
         self.values["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
         self.values["top_axial_impedance"] = float(ws.ctx_top[L.K_ZA])
         for name, k in self._BOTTOM:
