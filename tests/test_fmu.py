@@ -116,6 +116,9 @@ def _write_inputs(path, times, columns):
 
 
 def test_drawworks_fmu_equals_shared_drum_law(models, tmp_path):
+    """The Drawworks FMU through fmpy's command line is the solver's Heun step of the drum: a
+    backward-Euler predictor against the waves at t, a corrector from it against the waves of
+    the string's predicted state, the state moving to the mean of start and corrector."""
     unit = UNITS["Drawworks"]()
     dt = unit.dt
     n = 60
@@ -123,8 +126,11 @@ def test_drawworks_fmu_equals_shared_drum_law(models, tmp_path):
     c0 = unit.get("top_axial_invariant")
     z = unit.get("top_axial_impedance")
     inv = c0 + 2e4 * np.sin(2 * np.pi * t / 0.05)
+    predicted = c0 + 2e4 * np.sin(2 * np.pi * (t + dt) / 0.05)
     inputs = tmp_path / "drawworks_in.csv"
-    _write_inputs(inputs, t, {"top_axial_invariant": inv, "top_axial_impedance": np.full_like(t, z)})
+    _write_inputs(inputs, t, {"top_axial_invariant": inv, "top_axial_impedance": np.full_like(t, z),
+                              "top_axial_invariant_predicted": predicted,
+                              "top_axial_impedance_predicted": np.full_like(t, z)})
     data = _cli_simulate(models["Drawworks"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
     params = unit.steady.model.params
     u, brake = unit.get("surface_velocity"), unit.get("brake_torque")
@@ -132,22 +138,36 @@ def test_drawworks_fmu_equals_shared_drum_law(models, tmp_path):
     ctx = np.zeros(L.N_CONTEXT)
     for k in range(n):
         ctx[L.K_CA], ctx[L.K_ZA] = inv[k], z
-        u, brake = drum_step(ctx, u, brake, base, dt, params)
+        u1, brake1 = drum_step(ctx, u, brake, base, dt, params)
+        ctx[L.K_CA] = predicted[k]
+        u2, brake2 = drum_step(ctx, u1, brake1, base, dt, params)
+        u, brake = 0.5 * (u + u2), 0.5 * (brake + brake2)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
-        assert abs(data["surface_velocity"][row] - u) <= 1e-12 * max(abs(u), 1e-3)
-        assert abs(data["hook_load"][row] - (inv[k] - z * u)) <= 1e-9 * abs(inv[k])
+        assert abs(data["surface_velocity_predictor"][row] - u1) <= 1e-12 * max(abs(u1), 1e-3)
+        assert abs(data["surface_velocity"][row] - u2) <= 1e-12 * max(abs(u2), 1e-3)
+        assert abs(data["hook_load"][row] - (predicted[k] - z * u2)) <= 1e-9 * abs(predicted[k])
+        assert abs(data["brake_torque"][row] - brake) <= 1e-12 * abs(brake)
+    assert np.ptp(data["surface_velocity"]) > 0.0
 
 
 def test_bit_fmu_equals_shared_bit_law(models, tmp_path):
+    """The Bit FMU is the solver's Heun step of the bit: each stage the bit law against its
+    own axial wave and bit speed, from the depth the stage starts at; the depth moves to the
+    mean of start and corrector."""
     unit = UNITS["Bit"]()
     dt = unit.dt
     n = 60
     t = np.arange(n + 1) * dt
     ca = unit.get("axial_invariant") * (1.0 + 0.05 * np.sin(2 * np.pi * t / 0.04))
-    omega = unit.get("bit_speed") * (1.0 + 0.1 * np.cos(2 * np.pi * t / 0.03))
+    ca_predicted = unit.get("axial_invariant") * (1.0 + 0.05 * np.sin(2 * np.pi * (t + dt) / 0.04))
+    omega1 = unit.get("bit_speed") * (1.0 + 0.1 * np.cos(2 * np.pi * t / 0.03))
+    omega2 = unit.get("bit_speed") * (1.0 + 0.1 * np.cos(2 * np.pi * (t + dt) / 0.03))
     za = unit.get("axial_impedance")
     inputs = tmp_path / "bit_in.csv"
-    _write_inputs(inputs, t, {"axial_invariant": ca, "axial_impedance": np.full_like(t, za), "bit_speed": omega})
+    _write_inputs(inputs, t, {"axial_invariant": ca, "axial_impedance": np.full_like(t, za),
+                              "axial_invariant_predicted": ca_predicted,
+                              "axial_impedance_predicted": np.full_like(t, za),
+                              "bit_speed_predictor": omega1, "bit_speed": omega2})
     data = _cli_simulate(models["Bit"], tmp_path, "--stop-time", repr(n * dt), "--input-file", str(inputs))
     params = unit.steady.model.params
     e = unit.steady.point["intrinsic_energy_Pa"]
@@ -156,12 +176,19 @@ def test_bit_fmu_equals_shared_bit_law(models, tmp_path):
     for k in range(n):
         ctx[L.K_CA], ctx[L.K_ZA] = ca[k], za
         on = bit_on_bottom(ctx, depth, hole, dt)
-        h, u, wob, tob, _s = bit_response(omega[k], False, on, ctx, e, params)
-        depth += dt * u
+        _h, u1, _wob, tob1, _s = bit_response(omega1[k], False, on, ctx, e, params)
+        depth1 = depth + dt * u1
+        ctx[L.K_CA] = ca_predicted[k]
+        on = bit_on_bottom(ctx, depth1, max(hole, depth1), dt)
+        _h, u2, wob, tob, _s = bit_response(omega2[k], False, on, ctx, e, params)
+        depth = 0.5 * (depth + depth1 + dt * u2)
         hole = max(hole, depth)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
+        assert abs(data["bit_torque_predictor"][row] - tob1) <= 1e-9 * abs(tob1)
+        assert abs(data["bit_velocity_predictor"][row] - u1) <= 1e-9 * abs(u1)
         assert abs(data["wob"][row] - wob) <= 1e-9 * abs(wob)
         assert abs(data["tob"][row] - tob) <= 1e-9 * abs(tob)
+        assert abs(data["bit_velocity"][row] - u2) <= 1e-9 * abs(u2)
         assert abs(data["bit_depth"][row] - depth) <= 1e-12 * depth
 
 
