@@ -96,12 +96,14 @@ def complete_model_description(xml_bytes, unit_class):
     # ModelStructure: outputs and initial unknowns (every output is computed at initialisation)
     structure = root.find("ModelStructure")
     outputs = [i + 1 for i, sv in enumerate(svs) if sv.get("causality") == "output"]
+    calculated = [i + 1 for i, sv in enumerate(svs) if sv.get("causality") == "calculatedParameter"]
     for child in list(structure):
         structure.remove(child)
     out_node = ET.SubElement(structure, "Outputs")
     init_node = ET.SubElement(structure, "InitialUnknowns")
     for i in outputs:
         ET.SubElement(out_node, "Unknown", {"index": str(i)})
+    for i in sorted(outputs + calculated):  # FMI 2.0 §3.2.2.8: outputs and calculated parameters
         ET.SubElement(init_node, "Unknown", {"index": str(i)})
     if not outputs:
         structure.remove(out_node)
@@ -181,7 +183,7 @@ def build(name, out_dir, front=True):
 
 def variable_tables():
     """Markdown tables of every FMU's variables, from the same tables the FMUs are built from."""
-    from drillsim.cosim.units import SCENARIO_PARAMETERS, UNITS as UNIT_CLASSES
+    from drillsim.cosim.units import CALCULATED_PARAMETERS, SCENARIO_PARAMETERS, UNITS as UNIT_CLASSES
 
     def table(variables):
         rows = ["| name | causality | unit | display | description |", "|---|---|---|---|---|"]
@@ -190,7 +192,7 @@ def variable_tables():
             rows.append(f"| `{v.name}` | {v.causality} | {unit} | {DISPLAY.get(v.unit, '')} | {v.description} |")
         return "\n".join(rows)
 
-    parts = ["### Parameters of every FMU\n", table(SCENARIO_PARAMETERS), ""]
+    parts = ["### Parameters of every FMU\n", table(SCENARIO_PARAMETERS + CALCULATED_PARAMETERS), ""]
     for name in FMU_NAMES:
         cls = UNIT_CLASSES[name]
         parts += [f"### {name}\n", cls.DESCRIPTION + "\n", table(cls.VARIABLES), ""]

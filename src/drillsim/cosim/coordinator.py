@@ -185,7 +185,14 @@ class Coordinator:
                 if var not in self.outputs[inst]:
                     self.outputs[inst].append(var)
             self.values = {name: inst.get_values(0.0, self.outputs[name]) for name, inst in self.instances.items()}
-            self.step_size = float(self.instances["string"].md.defaultExperiment.stepSize)
+            # the solver step for these parameters, as every unit computed it (one scenario, so
+            # one step: a disagreement means the SSP bound different parameters on them)
+            solver_steps = {name: inst.get_values(0.0, ["solver_step"])["solver_step"]
+                            for name, inst in self.instances.items()}
+            if len(set(solver_steps.values())) != 1:
+                raise CosimError("the FMUs disagree on the solver step: " + ", ".join(
+                    f"{n} {v!r} s" for n, v in solver_steps.items()))
+            self.step_size = solver_steps["string"]
         except BaseException:
             self.free()
             raise

@@ -40,7 +40,7 @@ class _SlaveMethods:
         # checked here with the same rules as Unit.get/Unit.set (which every other case takes)
         by_name = {v.name: v for v in self.unit_class.variables()}
         self._real_io = {vr: by_name[var.name] for vr, var in self.vars.items()
-                         if by_name[var.name].kind == "real" and by_name[var.name].causality != "parameter"}
+                         if by_name[var.name].kind == "real" and by_name[var.name].causality in ("input", "output")}
 
     def _fmi_variable(self, v):
         kind = _KINDS[v.kind]
@@ -49,6 +49,9 @@ class _SlaveMethods:
         if v.causality == "parameter":
             return kind(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                         initial=Fmi2Initial.exact, description=v.description, getter=getter, setter=setter)
+        if v.causality == "calculatedParameter":
+            return kind(v.name, causality=Fmi2Causality.calculatedParameter, variability=Fmi2Variability.fixed,
+                        initial=Fmi2Initial.calculated, description=v.description, getter=getter, setter=setter)
         if v.causality == "input":
             variability = Fmi2Variability.continuous if v.kind == "real" else Fmi2Variability.discrete
             return kind(v.name, causality=Fmi2Causality.input, variability=variability,

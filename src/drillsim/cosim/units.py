@@ -173,6 +173,13 @@ SCENARIO_PARAMETERS = (
     Var("numerics.courant", "parameter", "1", "Courant number K", minimum=0.0, maximum=1.0),
 )
 
+# Calculated by every unit from its parameters: what a master needs to pick a communication step.
+CALCULATED_PARAMETERS = (
+    Var("solver_step", "calculatedParameter", "s",
+        "Time step Δt of the shared solver for these parameters (a communication step must be a whole "
+        "multiple of it)", minimum=0.0),
+)
+
 _SCENARIO_DEFAULT = "paper"
 
 
@@ -194,7 +201,7 @@ class Unit:
     # -- variables
     @classmethod
     def variables(cls):
-        return SCENARIO_PARAMETERS + cls.VARIABLES
+        return SCENARIO_PARAMETERS + CALCULATED_PARAMETERS + cls.VARIABLES
 
     @classmethod
     def variable(cls, name):
@@ -214,14 +221,17 @@ class Unit:
                 return self.parameters[name]
             return self._scenario_value(name)
         self._ensure_started()
+        if v.causality == "calculatedParameter":
+            return self.dt
         return self.values[name]
 
     def set(self, name, value):
         v = self.variable(name)
         if self.terminated:
             raise UnitError(f"{name} = {value!r}: the unit is terminated")
-        if v.causality == "output":
-            raise UnitError(f"{name} is an output and cannot be set")
+        if v.causality in ("output", "calculatedParameter"):
+            raise UnitError(f"{name} is an output and cannot be set" if v.causality == "output"
+                            else f"{name} is calculated from the parameters and cannot be set")
         if v.kind == "real":
             value = float(value)
             if not math.isfinite(value):
