@@ -63,7 +63,7 @@ def fig9_study(system):
 def test_cosimulation_converges_with_the_communication_step(fig9_study):
     """The partners close their laws against the string's waves extrapolated to the end of the
     step (the default, with Gauss–Seidel): the error against the monolithic run falls with the
-    step at an order ≥ 0.9 (measured 1.26), on the median nRMS of the key outputs."""
+    step at an order ≥ 0.9 (measured 1.25), on the median nRMS of the key outputs."""
     _mono, _runs, results = fig9_study
     errors = [cmp.summary_error(r) for r in results]
     order = cmp.observed_order([r["step_s"] for r in results], errors)
@@ -73,8 +73,8 @@ def test_cosimulation_converges_with_the_communication_step(fig9_study):
 
 
 def test_cosimulation_stays_bounded_and_close(fig9_study):
-    """Fig. 9 over 2 s at the solver step, defaults: median nRMS of the key outputs below 6 %
-    (measured 4.3 %; 13.5 % with held inputs), every key output below 15 % (PDM Δp 10.6 %)."""
+    """Fig. 9 over 2 s at the solver step, defaults (Gauss–Seidel): median nRMS of the key
+    outputs below 6 % (measured 4.8 %), every key output below 15 % (PDM Δp 10.9 %)."""
     mono, runs, results = fig9_study
     best = results[0]["outputs"]
     print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
@@ -85,17 +85,59 @@ def test_cosimulation_stays_bounded_and_close(fig9_study):
         assert best[key]["nrms"] < 0.15, key
 
 
-def test_iterating_the_motor_bit_loop_halves_the_error(system):
-    """The iterative algorithm (motor–bit fixed point with rollback): Fig. 9, 2 s, solver step,
-    every key output within 6 % (measured ≤ 3.9 %, hook load; median 2.3 %)."""
-    sc = load_scenario("fig9")
-    _mono, _runs, results = cmp.compare("fig9", sc, ssd_path=system, t_end=2.0, steps=[1.0 / 600.0],
-                                        algorithm="iterative")
-    best = results[0]["outputs"]
-    print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
-    assert cmp.summary_error(results[0]) < 0.035
+def _step_by_step(system, name, n_steps, overrides=()):
+    """Monolithic and iterative co-simulated rows after every solver step."""
+    from drillsim.monolithic import Simulation
+    from drillsim.results import row_from_output
+
+    sim = Simulation(load_scenario(name, overrides=list(overrides)))
+    mono = np.array([row_from_output(sim.last_row)] + [row_from_output(r) for r in sim.advance(n_steps, out_every=1)])
+    rows = []
+    co.cosimulate(system, scenario=name, t_end=n_steps * sim.dt, algorithm="iterative", output_interval=sim.dt,
+                  parameters=cmp.fmu_parameters(overrides), on_rows=rows.extend)
+    return mono, np.array(rows)
+
+
+def test_iterative_step_is_the_monolithic_scheme(system):
+    """At the solver step the iterative algorithm solves the monolithic scheme's own equations:
+    both Heun stages of every partner see the string's waves of that stage (the string's predicted
+    state from a first pass), the motor–bit loop is converged in each. Fig. 9 step by step up to
+    just past the hardening front (1.1 s): every output equal to 1e-9 of its largest value
+    (measured ≤ 6.3e-11, ROP)."""
+    mono, rows = _step_by_step(system, "fig9", 660)
+    assert rows.shape == mono.shape
+    scale = np.abs(mono).max(axis=0) + 1e-300
+    worst = (np.abs(rows - mono) / scale).max(axis=0)
+    print(dict(zip(("t",) + tuple(cmp.KEY_OUTPUTS), worst)))
+    assert np.all(worst[1:] <= 1e-9)
+
+
+def test_iterative_step_stays_the_monolithic_scheme_at_courant_0_7(system):
+    """Past fig. 9's front the scheme at the default Courant number 0.9 amplifies round-off
+    (docs/validation.md); at 0.7 it does not, and the co-simulation stays on the monolithic run to
+    1e-8 nRMS over 5 s (measured ≤ 3.5e-10; ≤ 1.7e-8 over 20 s)."""
+    sc = load_scenario("fig9", overrides=["numerics.courant=0.7"])
+    _mono, _runs, results = cmp.compare("fig9", sc, ssd_path=system, t_end=5.0, steps=[None],
+                                        algorithm="iterative", overrides=["numerics.courant=0.7"])
+    out = results[0]["outputs"]
+    print({k: out[k]["nrms"] for k in cmp.KEY_OUTPUTS})
+    assert abs(results[0]["step_s"] - 1.0 / 800.0) < 1e-15
     for key in cmp.KEY_OUTPUTS:
-        assert best[key]["nrms"] < 0.06, key
+        assert out[key]["nrms"] <= 1e-8, key
+
+
+@pytest.mark.parametrize("name,t_end,limit", [("fig9", 20.0, 0.01), ("fig10", 20.0, 0.01), ("fig13", 10.0, 0.03)])
+def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
+    """The targets at communication step = solver step, iterative algorithm: fig. 9 and fig. 10
+    over 20 s within 1 % nRMS on every key output (measured ≤ 1.1e-3 and ≤ 1.0e-4: the round-off
+    floor of the scheme at Courant 0.9), fig. 13 over 10 s within 3 % (measured ≤ 1.4e-7)."""
+    sc = load_scenario(name)
+    _mono, runs, results = cmp.compare(name, sc, ssd_path=system, t_end=t_end, steps=[None], algorithm="iterative")
+    out = results[0]["outputs"]
+    print(name, {k: f"{out[k]['nrms']:.2e}" for k in cmp.KEY_OUTPUTS})
+    assert np.all(np.isfinite(runs[0]))
+    for key in cmp.KEY_OUTPUTS:
+        assert out[key]["nrms"] <= limit, key
 
 
 def test_extrapolating_the_waves_beats_holding_them(system):
