@@ -160,6 +160,11 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
         res["cosim_startup_s"] = summary["wall_time_s"] - summary["wall_time_stepping_s"]
         res["cosim_realtime_factor"] = span / summary["wall_time_stepping_s"]
         res["cosim_wall_ratio"] = summary["wall_time_stepping_s"] / mono
+        # the stage-exact algorithm (two passes, the motor–bit loop converged): what exactness costs
+        span_it = 1.0 if quick else 4.0
+        exact = cosimulate(str(ssd), scenario="fig9", t_end=span_it, algorithm="iterative")
+        mono_it, _c, _s = monolithic_run(sc, span_it)
+        res["cosim_iterative_wall_ratio"] = exact["wall_time_stepping_s"] / mono_it
         repeat = 1 if quick else 5
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as home:
             # a cold start: empty numba cache (and steady-state cache, which lives in it) and no
@@ -178,7 +183,7 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
         res["fmu_instantiate_warm_by_fmu_s"] = warm
         res["fmu_first_step_warm_s"] = first
     else:
-        for key in ("cosim_wall_s", "cosim_realtime_factor", "cosim_wall_ratio",
+        for key in ("cosim_wall_s", "cosim_realtime_factor", "cosim_wall_ratio", "cosim_iterative_wall_ratio",
                     "fmu_instantiate_cold_s", "fmu_instantiate_warm_s", "fmu_instantiate_warm_max_s"):
             res[key] = None
         res["note"] = f"{ssd} not found: build the FMUs (python build_fmu.py) to measure co-simulation"
@@ -197,7 +202,9 @@ def format_table(res):
         ("JIT start-up, cold cache", f(res["jit_cold_s"], ".2f"), "s"),
         ("JIT start-up, warm cache", f(res["jit_warm_s"], ".2f"), "s"),
         ("co-simulation real-time factor", f(res["cosim_realtime_factor"], ".2f"), ""),
-        ("co-simulated / monolithic wall", f(res["cosim_wall_ratio"], ".2f"), ""),
+        ("co-simulated / monolithic wall", f(res["cosim_wall_ratio"], ".2f"), "(default: Gauss–Seidel)"),
+        ("co-simulated / monolithic wall, iterative", f(res.get("cosim_iterative_wall_ratio"), ".2f"),
+         "(stage-exact)"),
         ("FMU instantiate + initialise, cold", f(res["fmu_instantiate_cold_s"], ".2f"), "s"),
         ("FMU instantiate + initialise, warm", f(res["fmu_instantiate_warm_s"], ".2f"),
          "s (StringHydraulics, median of fresh processes)"),
