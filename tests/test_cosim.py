@@ -63,7 +63,7 @@ def fig9_study(system):
 def test_cosimulation_converges_with_the_communication_step(fig9_study):
     """The partners close their laws against the string's waves extrapolated to the end of the
     step (the default, with Gauss–Seidel): the error against the monolithic run falls with the
-    step at an order ≥ 0.9 (measured 1.25), on the median nRMS of the key outputs."""
+    step at an order ≥ 0.9 (measured 1.41), on the median nRMS of the key outputs."""
     _mono, _runs, results = fig9_study
     errors = [cmp.summary_error(r) for r in results]
     order = cmp.observed_order([r["step_s"] for r in results], errors)
@@ -73,16 +73,16 @@ def test_cosimulation_converges_with_the_communication_step(fig9_study):
 
 
 def test_cosimulation_stays_bounded_and_close(fig9_study):
-    """Fig. 9 over 2 s at the solver step, defaults (Gauss–Seidel): median nRMS of the key
-    outputs below 6 % (measured 4.8 %), every key output below 15 % (PDM Δp 10.9 %)."""
+    """Fig. 9 over 2 s at the solver step, defaults (Gauss–Seidel, one pass): median nRMS of the
+    key outputs below 3 % (measured 2.0 %), every key output below 7 % (hook load 4.6 %)."""
     mono, runs, results = fig9_study
     best = results[0]["outputs"]
     print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
     assert np.all(np.isfinite(runs[0]))
-    assert cmp.summary_error(results[0]) < 0.06
-    assert best["rop_m_per_h"]["nrms"] < 0.005
+    assert cmp.summary_error(results[0]) < 0.03
+    assert best["rop_m_per_h"]["nrms"] < 0.002
     for key in cmp.KEY_OUTPUTS:
-        assert best[key]["nrms"] < 0.15, key
+        assert best[key]["nrms"] < 0.07, key
 
 
 def _step_by_step(system, name, n_steps, overrides=()):
@@ -141,8 +141,9 @@ def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
 
 
 def test_extrapolating_the_waves_beats_holding_them(system):
-    """Held string outputs lag the partners' laws by one step; extrapolated to the step's end
-    they do not: over the hardening at 1 s of Fig. 9 the WOB error drops by more than half."""
+    """The partners' corrector stage needs the string's waves at its predicted state: held (the
+    previous step's) they lag by one step; extrapolated to the step's end they do not. Over the
+    hardening at 1 s of Fig. 9 the WOB error drops by more than half (measured: to a fifth)."""
     sc = load_scenario("fig9")
     dt = 1.0 / 600.0
     err = {}

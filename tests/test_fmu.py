@@ -58,7 +58,10 @@ def test_model_description_is_complete(models, name):
             assert v.unit, f"{v.name} has no unit"
             assert v.unit in units
     outputs = [v for v in md.modelVariables if v.causality == "output"]
-    assert len(md.outputs) == len(outputs) and len(md.initialUnknowns) == len(outputs)
+    calculated = [v for v in md.modelVariables if v.causality == "calculatedParameter"]
+    assert [v.name for v in calculated] == ["solver_step"]
+    assert len(md.outputs) == len(outputs)
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs + calculated}
     assert {v.name for v in md.modelVariables} >= {"scenario", "bit.wob_initial", "mud.sound_speed"}
 
 

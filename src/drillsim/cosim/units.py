@@ -63,6 +63,8 @@ PORTS = {
     "bit_torque": dict(unit="N.m", description="TOB at the linearisation point (for the motor)"),
     "bit_torque_slope": dict(unit="N.m.s", description="dB_c/dΩ against the axial characteristic"),
     "bit_torque_speed": dict(unit="rad/s", description="Bit speed of the linearisation point"),
+    "bit_torque_invariant": dict(unit="N", description="Axial invariant of the linearisation point"),
+    "bit_torque_invariant_slope": dict(unit="m", description="dB_c/dC_a at fixed Ω: the TOB's change with the axial invariant"),
     "bit_tvd": dict(unit="m", description="True vertical depth of the bit"),
     "bit_velocity": dict(unit="m/s", description="Axial velocity of the bit u(L)"),
     "bit_velocity_invariant": dict(unit="N", description="Axial invariant the bit velocity was solved for"),
@@ -108,6 +110,7 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
              "bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density",
              "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+             "bit_torque_invariant", "bit_torque_invariant_slope",
              "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
     PORTS[_n + "_predicted"] = dict(PORTS[_n], description=PORTS[_n]["description"]
@@ -563,8 +566,9 @@ class PdmUnit(Unit):
     VARIABLES = (
         *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
-                 "bit_tvd", "bit_pipe_density"), "input", "_predicted"),
+                 "bit_tvd", "bit_pipe_density", "axial_invariant"), "input", "_predicted"),
         *_ports(("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+                 "bit_torque_invariant", "bit_torque_invariant_slope",
                  "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", "_predictor"),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
                 "output", "_predictor"),
@@ -577,7 +581,8 @@ class PdmUnit(Unit):
     _CTX = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
             ("annulus_impedance", L.K_ZO), ("torsional_invariant", L.K_CT),
             ("torsional_impedance", L.K_ZT), ("bit_bore_area", L.K_AREA_IN),
-            ("bit_annulus_area", L.K_AREA_OUT), ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN))
+            ("bit_annulus_area", L.K_AREA_OUT), ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN),
+            ("axial_invariant", L.K_CA))
     _LAWS = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow", "motor_density",
              "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant", "stator_speed_slope",
              "stator_speed_invariant")
@@ -618,7 +623,10 @@ class PdmUnit(Unit):
         bitlaw = np.zeros(L.N_BITLAW)
         bitlaw[L.BL_LINEAR] = 1.0
         bitlaw[L.BL_ON_BOTTOM] = 1.0 if v["bit_on_bottom" + bit_sfx] >= 0.5 else 0.0
-        bitlaw[L.BL_TOB0] = v["bit_torque" + bit_sfx]
+        # the bit's law moved to this stage's axial wave (exact at a converged exchange, and a
+        # one-step lag of second order instead of first in a single Gauss–Seidel pass)
+        bitlaw[L.BL_TOB0] = v["bit_torque" + bit_sfx] + v["bit_torque_invariant_slope" + bit_sfx] * (
+            ctx[L.K_CA] - v["bit_torque_invariant" + bit_sfx])
         bitlaw[L.BL_SLOPE] = v["bit_torque_slope" + bit_sfx]
         bitlaw[L.BL_OMEGA0] = v["bit_torque_speed" + bit_sfx]
         nozzle = np.zeros(L.N_NOZZLE)
@@ -669,15 +677,17 @@ class BitUnit(Unit):
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
-        *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_on_bottom", "bit_velocity",
-                 "bit_velocity_slope", "bit_velocity_invariant"), "output", "_predictor"),
+        *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
+                 "bit_torque_invariant_slope", "bit_on_bottom", "bit_velocity", "bit_velocity_slope",
+                 "bit_velocity_invariant"), "output", "_predictor"),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
         Var("hole_depth", "output", "m", "Measured depth of the hole bottom"),
         *_ports(("nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "output", "_predictor"),
     )
-    _LAWS = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_on_bottom", "bit_velocity",
+    _LAWS = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
+             "bit_torque_invariant_slope", "bit_on_bottom", "bit_velocity",
              "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop", "nozzle_slope",
              "nozzle_flow")
 
@@ -688,18 +698,22 @@ class BitUnit(Unit):
         loss with its slope at Q. Stuck, the reported TOB is the torque the rotor transmits."""
         h, u, wob, tob, dtob = bit_response(max(omega, 0.0) if stuck else omega, False, on_bottom, ctx, e, params)
         law_tob = tob
+        dtob_dc = 0.0
+        if on_bottom and -ctx[L.K_CA] > 0.0:
+            a1, _a2, b1, _b2 = cutting_coefficients(h, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA],
+                                                    params[L.P_WEAR], params[L.P_MUG])
+            w = max(omega, 0.0) / (2.0 * math.pi)
+            dtob_dc = -b1 / (a1 + ctx[L.K_ZA] * w)   # h = (−C_a − a2)/(a1 + ZΩ/2π)
         if not on_bottom:
             du = -1.0 / ctx[L.K_ZA]
         elif stuck:
             h, u, wob, tob, du = 0.0, 0.0, -ctx[L.K_CA], transmitted_torque, 0.0
         else:
-            a1, _a2, _b1, _b2 = cutting_coefficients(h, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA],
-                                                     params[L.P_WEAR], params[L.P_MUG])
-            w = max(omega, 0.0) / (2.0 * math.pi)
-            du = -w / (a1 + ctx[L.K_ZA] * w)
+            du = -w / (a1 + ctx[L.K_ZA] * w) if -ctx[L.K_CA] > 0.0 else 0.0
         nz = np.zeros(L.N_NOZZLE)
         dph, dph_dq = nozzle_law(q, rho, nz, params)
         return {"bit_torque": float(law_tob), "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
+                "bit_torque_invariant": float(ctx[L.K_CA]), "bit_torque_invariant_slope": float(dtob_dc),
                 "bit_on_bottom": 1.0 if on_bottom else 0.0, "nozzle_pressure_drop": float(dph),
                 "nozzle_slope": float(dph_dq), "nozzle_flow": float(q),
                 "wob": float(wob), "tob": float(tob), "bit_velocity": float(u),

@@ -1,0 +1,112 @@
+"""The partner units' pieces of the stage-exact coupling (docs/cosimulation.md): the laws they
+hand each other are the derivatives they claim to be, the torque the rotor transmits closes the
+rotor balance, a slave's fast input path keeps the rules of Unit.set, and each unit's step is
+the solver's Heun structure."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drillsim.cosim.units import UNITS, BitUnit, UnitError
+from drillsim.physics.bit import cutting_coefficients
+from drillsim.solver import layout as L
+from drillsim.solver.boundary import bit_response
+
+
+def _bit():
+    unit = UNITS["Bit"]()
+    unit.initialise()
+    return unit
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.3, 3.0])  # sharp branch, near and past wear-flat contact
+def test_bit_torque_sensitivity_to_the_axial_wave_is_its_derivative(scale):
+    """bit_torque_invariant_slope = ∂B_c/∂C_a at fixed Ω against a central difference of the
+    bit law itself (relative 1e-6)."""
+    unit = _bit()
+    params = unit.steady.model.params
+    e = unit.steady.point["intrinsic_energy_Pa"]
+    ctx = np.zeros(L.N_CONTEXT)
+    ctx[L.K_CA] = unit.get("axial_invariant") * scale
+    ctx[L.K_ZA] = unit.get("axial_impedance")
+    omega = unit.get("bit_speed")
+    out = BitUnit.linearisation(ctx, omega, True, False, e, 0.0, unit.get("motor_flow"),
+                                unit.get("motor_density"), params)
+    step = 1e-4 * abs(ctx[L.K_CA])
+    up, down = ctx.copy(), ctx.copy()
+    up[L.K_CA] += step
+    down[L.K_CA] -= step
+    fd = (bit_response(omega, False, True, up, e, params)[3]
+          - bit_response(omega, False, True, down, e, params)[3]) / (2 * step)
+    assert out["bit_torque_invariant"] == ctx[L.K_CA]
+    assert fd < 0.0  # a harder push (C_a more negative) cuts deeper
+    assert abs(out["bit_torque_invariant_slope"] - fd) <= 1e-6 * abs(fd)
+
+
+def test_stuck_bit_reports_the_transmitted_torque_and_offers_the_starting_law():
+    """Stuck: u = 0, WOB = −C_a, TOB = the torque the rotor transmits; the law the motor sees
+    is the cutting law at Ω → 0⁺ (the torque that would start the bit)."""
+    unit = _bit()
+    params = unit.steady.model.params
+    e = unit.steady.point["intrinsic_energy_Pa"]
+    ctx = np.zeros(L.N_CONTEXT)
+    ctx[L.K_CA] = unit.get("axial_invariant")
+    ctx[L.K_ZA] = unit.get("axial_impedance")
+    out = BitUnit.linearisation(ctx, 0.0, True, True, e, 1234.5, unit.get("motor_flow"),
+                                unit.get("motor_density"), params)
+    re, push = params[L.P_RB] * e, -ctx[L.K_CA]
+    h0 = push / (re * (params[L.P_ZETA] + params[L.P_KAPPA]))     # sharp branch, Ω = 0
+    if h0 >= params[L.P_WEAR] / params[L.P_KAPPA]:                # wear flats in contact
+        h0 = (push - re * params[L.P_WEAR]) / (re * params[L.P_ZETA])
+    _a1, _a2, b1, b2 = cutting_coefficients(h0, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA],
+                                            params[L.P_WEAR], params[L.P_MUG])
+    assert out["bit_velocity"] == 0.0 and out["rop"] == 0.0 and out["depth_of_cut"] == 0.0
+    assert out["wob"] == -ctx[L.K_CA]
+    assert out["tob"] == 1234.5
+    assert math.isclose(out["bit_torque"], b1 * h0 + b2, rel_tol=1e-12)
+
+
+def test_pdm_transmitted_torque_closes_the_rotor_balance():
+    """J_r (Ω − Ωⁿ)/h = B_m − B_transmitted in each stage: the corrector's from the predictor's
+    speed, the predictor's from the step's start."""
+    unit = UNITS["Pdm"]()
+    unit.initialise()
+    h = unit.dt
+    jr = unit.steady.model.params[L.P_JR]
+    unit.set("torsional_invariant", unit.get("torsional_invariant") + 400.0)
+    unit.set("torsional_invariant_predicted", unit.get("torsional_invariant_predicted") + 500.0)
+    start = unit.values["state.rotor_speed"]
+    unit.step(0.0, h)
+    v = unit.values
+    # the predictor's own motor torque is not an output: recover it from its balance
+    first = v["bit_speed_predictor"]
+    assert first != start
+    second_balance = v["motor_torque"] - v["transmitted_torque"]
+    assert math.isclose(second_balance, jr * (v["bit_speed"] - first) / h, rel_tol=1e-9, abs_tol=1e-9)
+    assert math.isclose(v["state.rotor_speed"], 0.5 * (start + v["bit_speed"]), rel_tol=1e-15)
+
+
+def test_drawworks_step_is_the_heun_step_of_the_drum():
+    """State to the mean of start and corrector; outputs the corrector's; the predictor's
+    velocity and admittance under _predictor."""
+    unit = UNITS["Drawworks"]()
+    unit.initialise()
+    h = unit.dt
+    u0, brake0 = unit.values["state.drum_velocity"], unit.get("brake_torque")
+    unit.set("top_axial_invariant_predicted", unit.get("top_axial_invariant") + 3e4)
+    unit.step(0.0, h)
+    v = unit.values
+    assert v["surface_velocity_predictor"] == pytest.approx(u0, rel=1e-12)  # same waves, same state
+    assert v["surface_velocity"] != v["surface_velocity_predictor"]  # the corrector saw other waves
+    assert v["state.drum_velocity"] == pytest.approx(0.5 * (u0 + v["surface_velocity"]), rel=1e-15)
+    assert v["brake_torque"] == pytest.approx(brake0, rel=1e-12)
+    assert v["hook_load"] == pytest.approx(v["top_axial_invariant_predicted"]
+                                           - v["top_axial_impedance_predicted"] * v["surface_velocity"], rel=1e-12)
+
+
+def test_calculated_solver_step_cannot_be_set():
+    unit = UNITS["StringHydraulics"]()
+    assert unit.get("solver_step") == pytest.approx(1.0 / 600.0, rel=1e-12)
+    with pytest.raises(UnitError, match="calculated"):
+        unit.set("solver_step", 0.01)
