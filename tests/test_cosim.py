@@ -195,3 +195,27 @@ def test_a_failing_fmu_stops_the_run_naming_it_and_frees_every_instance(system, 
     with pytest.raises(co.CosimError, match=r"bit: output wob = nan"):
         co.cosimulate(system, scenario="paper", t_end=0.2)
     assert created and all(not inst.instantiated for inst in created[0].instances.values())
+
+
+def test_fmus_that_disagree_on_the_solver_step_are_refused(system, monkeypatch):
+    """The communication step comes from the FMUs' calculated `solver_step`; an SSP that binds
+    a different Courant number on one of them is refused at set-up, naming the steps, and every
+    instance is freed."""
+    real = co.read_ssd
+    created = []
+    original_free = co.Coordinator.free
+
+    def one_differs(path):
+        components, connections, bound = real(path)
+        bound = {name: dict(values) for name, values in bound.items()}
+        bound["bit"]["numerics.courant"] = 0.7
+        return components, connections, bound
+
+    def spy_free(self):
+        created.append(self)
+        original_free(self)
+    monkeypatch.setattr(co, "read_ssd", one_differs)
+    monkeypatch.setattr(co.Coordinator, "free", spy_free)
+    with pytest.raises(co.CosimError, match=r"disagree on the solver step: .*bit 0\.00125 s"):
+        co.Coordinator(system, scenario="fig9")
+    assert created and all(not inst.instantiated for inst in created[0].instances.values())
