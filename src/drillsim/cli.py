@@ -164,9 +164,12 @@ def _algorithm_option(f):
     from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
 
     f = click.option("--extrapolation", type=click.Choice(EXTRAPOLATIONS), default="linear", show_default=True,
-                     help="Inputs from the string's waves: extrapolated to the end of the step, or held.")(f)
+                     help="The string's waves for the partners' corrector stage: its end-of-step waves "
+                          "extrapolated to the end of the step, or its previous predicted ones.")(f)
     return click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gauss-seidel", show_default=True,
-                        help="Master algorithm.")(f)
+                        help="Master algorithm: gauss-seidel (one pass), iterative (two passes with "
+                             "rollback, the motor–bit loop converged: the monolithic scheme at the "
+                             "solver step), jacobi.")(f)
 _models_option = click.option("--models", default="models", show_default=True,
                               type=click.Path(file_okay=False), help="Folder with the FMUs and DrillingSystem.ssd.")
 

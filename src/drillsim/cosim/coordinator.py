@@ -4,16 +4,21 @@ communication step and exchanges the boundary variables of the system's connecti
 
 Algorithms (docs/cosimulation.md):
 - "jacobi": every FMU steps with the outputs of the previous communication point;
-- "gauss-seidel": drawworks → pdm → bit → string, each with the freshest outputs;
-- "iterative": gauss-seidel with the stiff motor–bit loop iterated to a fixed point inside the
-  step, rolling motor and bit back through their FMU state between iterations.
+- "gauss-seidel": drawworks → pdm → bit → string, each once, with the freshest outputs;
+- "iterative": the step taken twice, all four FMUs rolled back through their FMU state between
+  the passes: the first learns the string's waves at its predicted state (its `_predicted`
+  outputs), the second repeats the step with them; in each pass the stiff motor–bit exchange is
+  iterated to a fixed point (bit and pdm rolled back between iterations). At the solver step
+  this solves the monolithic scheme's own equations.
 
-Extrapolation of the string's outputs (the wave invariants and impedances its partners solve
-their laws against): "linear" feeds each partner the value extrapolated to the end of the step it
-is about to take, v(t) + h (v(t) − v(t − h_prev)) / h_prev — the partners close their laws at
-t + h (backward Euler for rotor and drum), and the invariants, carried in by the string's waves,
-are smooth on the step's scale. "none" holds v(t). The motor–bit exchange is never extrapolated
-(it is stiff: extrapolating it is unstable at 4 solver steps); iterate it instead.
+Every crossing value exists once per Heun stage (fmus.md): the partners' predictor stage solves
+against the string's waves at the step's start, their corrector stage against its `_predicted`
+waves. With extrapolation "linear" those come from the string's end-of-step waves extrapolated
+to the end of the step about to be taken, v(t) + h (v(t) − v(t − h_prev)) / h_prev (U¹ is a
+forward-Euler prediction of the state at t + h); with "none" they are the string's own
+`_predicted` outputs of the previous step, as a master that only wires outputs to inputs gives.
+The motor–bit exchange is never extrapolated (it is stiff: extrapolating it is unstable at 4
+solver steps); iterate it instead.
 """
 
 import math
@@ -218,12 +223,9 @@ class Coordinator:
         self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
 
     def _motor_and_bit(self, t, h, fresh):
-        """The stiff motor–bit exchange: once (Gauss–Seidel order pdm → bit), or iterated to a
-        fixed point of both stages' bit speeds, rolling both back through their FMU state."""
-        if self.algorithm == "gauss-seidel":
-            self._step_one(t, h, "pdm", fresh)
-            self._step_one(t, h, "bit", fresh)
-            return
+        """The stiff motor–bit exchange iterated to a fixed point of both stages' bit speeds,
+        bit and pdm rolled back through their FMU state between iterations. The first bit step
+        takes the pdm's latest outputs as its guess (in a second pass, the first pass's)."""
         pdm, bit = self.instances["pdm"], self.instances["bit"]
         saved = (pdm.call(t, "getFMUstate"), bit.call(t, "getFMUstate"))
         try:

@@ -12,6 +12,10 @@ drum speed, mass flux through the motor, bit velocity, stator speed — from whi
 rebuilds the boundary forces against its own current waves in every stage. The motor sees the
 bit's torque and the nozzle's loss through linearisations (value and slope) the bit unit
 supplies, so the stiff rotor–bit loop is solved implicitly inside the motor unit.
+
+Each partner steps with the solver's two Heun stages, and every crossing value exists once per
+stage (PREDICTED, PREDICTOR below): given the string's waves at its predicted state, a step of
+the four units at the solver step is a step of the monolithic scheme.
 """
 
 import math
