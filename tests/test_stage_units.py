@@ -110,3 +110,49 @@ def test_calculated_solver_step_cannot_be_set():
     assert unit.get("solver_step") == pytest.approx(1.0 / 600.0, rel=1e-12)
     with pytest.raises(UnitError, match="calculated"):
         unit.set("solver_step", 0.01)
+
+
+def test_bit_offers_its_torque_law_at_the_next_steps_rock():
+    """Fig. 9's rock hardens ×1.5 at t = 1 s. After the step that ends there, bit_torque_next is
+    the same law at the new rock (bit_response at e(1 s)); bit_torque stays at the rock of the
+    step it was made in, stamped with that step's start."""
+    unit = UNITS["Bit"]()
+    unit.set("scenario", "fig9")
+    unit.initialise()
+    dt = unit.dt
+    params = unit.steady.model.params
+    e0 = unit._energy(0.0)
+    e1 = unit._energy(1.0)
+    assert e1 == pytest.approx(1.5 * e0)
+    t = 1.0 - dt
+    unit.step(t, dt)
+    v = unit.values
+    ctx = np.zeros(L.N_CONTEXT)
+    ctx[L.K_CA], ctx[L.K_ZA] = v["axial_invariant_predicted"], v["axial_impedance_predicted"]
+    assert v["bit_torque_time"] == t
+    assert v["bit_torque"] == pytest.approx(bit_response(v["bit_speed"], False, True, ctx, e0, params)[3], rel=1e-14)
+    assert v["bit_torque_next"] == pytest.approx(bit_response(v["bit_speed"], False, True, ctx, e1, params)[3], rel=1e-14)
+    assert v["bit_torque_next"] > 1.05 * v["bit_torque"]  # harder rock, same push: cuts shallower but costlier
+    unit.step(1.0, dt)
+    assert unit.values["bit_torque_next"] == unit.values["bit_torque"]  # no change of rock ahead
+
+
+def test_pdm_takes_the_next_rock_law_only_from_an_earlier_step():
+    """A law stamped with an earlier step is moved to the next step's rock (a Gauss–Seidel pass
+    that steps the motor first); a law of the current step (an iterated exchange) is taken as
+    it is, whatever bit_torque_next says."""
+    def stepped(stamp, next_torque):
+        unit = UNITS["Pdm"]()
+        unit.initialise()
+        dt = unit.dt
+        for sfx in ("", "_predictor"):
+            unit.set("bit_torque_time" + sfx, stamp * dt)
+            unit.set("bit_torque_next" + sfx, next_torque)
+        unit.step(10 * dt, dt)
+        return unit.values["bit_speed"]
+
+    pdm = UNITS["Pdm"]()
+    base = pdm.get("bit_torque")
+    assert stepped(10, 0.5 * base) == stepped(10, 2.0 * base)    # current step: bit_torque
+    assert stepped(9, 2.0 * base) < stepped(9, 0.5 * base)       # earlier step: the next-rock law
+    assert stepped(9, base) == stepped(10, 0.5 * base)           # ... and nothing else changes

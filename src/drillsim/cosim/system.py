@@ -22,7 +22,7 @@ _STRING_TO_PDM = ("pipe_invariant", "annulus_invariant", "pipe_impedance", "annu
                   "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
                   "bit_tvd", "bit_pipe_density", "axial_invariant")
 _BIT_TO_PDM = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-               "bit_torque_invariant", "bit_torque_invariant_slope",
+               "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
                "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 _PDM_TO_BIT = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
 

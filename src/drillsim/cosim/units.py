@@ -68,6 +68,9 @@ PORTS = {
     "bit_torque_slope": dict(unit="N.m.s", description="dB_c/dΩ against the axial characteristic"),
     "bit_torque_speed": dict(unit="rad/s", description="Bit speed of the linearisation point"),
     "bit_torque_invariant": dict(unit="N", description="Axial invariant of the linearisation point"),
+    "bit_torque_next": dict(unit="N.m", description="bit_torque at the rock energy of the step that follows "
+                            "(what a partner that steps before the bit next uses)"),
+    "bit_torque_time": dict(unit="s", description="Start of the step the bit's laws were made in"),
     "bit_torque_invariant_slope": dict(unit="m", description="dB_c/dC_a at fixed Ω: the TOB's change with the axial invariant"),
     "bit_tvd": dict(unit="m", description="True vertical depth of the bit"),
     "bit_velocity": dict(unit="m/s", description="Axial velocity of the bit u(L)"),
@@ -114,7 +117,7 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
              "bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density",
              "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-             "bit_torque_invariant", "bit_torque_invariant_slope",
+             "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
              "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
     PORTS[_n + "_predicted"] = dict(PORTS[_n], description=PORTS[_n]["description"]
@@ -572,7 +575,7 @@ class PdmUnit(Unit):
                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
                  "bit_tvd", "bit_pipe_density", "axial_invariant"), "input", "_predicted"),
         *_ports(("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-                 "bit_torque_invariant", "bit_torque_invariant_slope",
+                 "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
                  "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", "_predictor"),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
                 "output", "_predictor"),
@@ -605,6 +608,7 @@ class PdmUnit(Unit):
                                     p["intrinsic_energy_Pa"], p["tob_Nm"], p["motor_flow_rel"] * m.params[L.P_QNOM],
                                     ws.ctx_bottom[L.K_RHO_IN], m.params)
         self.values.update(bit)
+        self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
         self.values.update({
             "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"], "transmitted_torque": p["tob_Nm"],
             "stator_speed": p["stator_speed_rad_s"], "motor_mass_flow": p["mass_flow_kg_s"],
@@ -617,7 +621,7 @@ class PdmUnit(Unit):
             "state.rotor_speed": p["bit_speed_rad_s"],
         })
 
-    def _stage(self, ctx_sfx, bit_sfx, omega_old, bm_guess, h):
+    def _stage(self, ctx_sfx, bit_sfx, omega_old, bm_guess, t, h):
         """One backward-Euler stage of the rotor against the string's waves of input set ctx_sfx
         and the bit's laws of input set bit_sfx. Returns the stage's outputs."""
         params, v = self.steady.model.params, self.values
@@ -627,9 +631,12 @@ class PdmUnit(Unit):
         bitlaw = np.zeros(L.N_BITLAW)
         bitlaw[L.BL_LINEAR] = 1.0
         bitlaw[L.BL_ON_BOTTOM] = 1.0 if v["bit_on_bottom" + bit_sfx] >= 0.5 else 0.0
-        # the bit's law moved to this stage's axial wave (exact at a converged exchange, and a
-        # one-step lag of second order instead of first in a single Gauss–Seidel pass)
-        bitlaw[L.BL_TOB0] = v["bit_torque" + bit_sfx] + v["bit_torque_invariant_slope" + bit_sfx] * (
+        # the bit's law moved to this step's rock (if it was made in an earlier step) and to this
+        # stage's axial wave: exact at a converged exchange, and in a single Gauss–Seidel pass a
+        # one-step lag of second order instead of first
+        earlier = v["bit_torque_time" + bit_sfx] + 0.5 * h <= t
+        tob0 = v[("bit_torque_next" if earlier else "bit_torque") + bit_sfx]
+        bitlaw[L.BL_TOB0] = tob0 + v["bit_torque_invariant_slope" + bit_sfx] * (
             ctx[L.K_CA] - v["bit_torque_invariant" + bit_sfx])
         bitlaw[L.BL_SLOPE] = v["bit_torque_slope" + bit_sfx]
         bitlaw[L.BL_OMEGA0] = v["bit_torque_speed" + bit_sfx]
@@ -656,8 +663,8 @@ class PdmUnit(Unit):
         self.check_step(t, h)
         v = self.values
         omega0 = v["state.rotor_speed"]
-        first = self._stage("", "_predictor", omega0, v["motor_torque"], h)  # B_m guess: last corrector's
-        second = self._stage("_predicted", "", first["bit_speed"], first["motor_torque"], h)
+        first = self._stage("", "_predictor", omega0, v["motor_torque"], t, h)  # B_m guess: last corrector's
+        second = self._stage("_predicted", "", first["bit_speed"], first["motor_torque"], t, h)
         v.update({k + "_predictor": first[k] for k in self._LAWS})
         v.update(second)
         v["state.rotor_speed"] = 0.5 * (omega0 + second["bit_speed"])
@@ -682,8 +689,8 @@ class BitUnit(Unit):
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
         *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
-                 "bit_torque_invariant_slope", "bit_on_bottom", "bit_velocity", "bit_velocity_slope",
-                 "bit_velocity_invariant"), "output", "_predictor"),
+                 "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
+                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant"), "output", "_predictor"),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
@@ -691,7 +698,7 @@ class BitUnit(Unit):
         *_ports(("nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "output", "_predictor"),
     )
     _LAWS = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
-             "bit_torque_invariant_slope", "bit_on_bottom", "bit_velocity",
+             "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom", "bit_velocity",
              "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop", "nozzle_slope",
              "nozzle_flow")
 
@@ -716,7 +723,8 @@ class BitUnit(Unit):
             du = -w / (a1 + ctx[L.K_ZA] * w) if -ctx[L.K_CA] > 0.0 else 0.0
         nz = np.zeros(L.N_NOZZLE)
         dph, dph_dq = nozzle_law(q, rho, nz, params)
-        return {"bit_torque": float(law_tob), "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
+        return {"bit_torque": float(law_tob), "bit_torque_next": float(law_tob), "bit_torque_time": 0.0,
+                "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
                 "bit_torque_invariant": float(ctx[L.K_CA]), "bit_torque_invariant_slope": float(dtob_dc),
                 "bit_on_bottom": 1.0 if on_bottom else 0.0, "nozzle_pressure_drop": float(dph),
                 "nozzle_slope": float(dph_dq), "nozzle_flow": float(q),
@@ -741,6 +749,7 @@ class BitUnit(Unit):
         ctx = self._ctx()
         self.values.update(self.linearisation(ctx, p["bit_speed_rad_s"], p["wob_N"] > 0, False,
                                               p["intrinsic_energy_Pa"], p["tob_Nm"], q, rho, m.params))
+        self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
 
     def _ctx(self, sfx=""):
         ctx = np.zeros(L.N_CONTEXT)
@@ -766,19 +775,27 @@ class BitUnit(Unit):
                                  v["transmitted_torque" + motor_sfx], v["motor_flow" + motor_sfx],
                                  v["motor_density" + motor_sfx], self.steady.model.params)
         new = depth + h * out["bit_velocity"]
-        return out, new, max(hole, new)
+        law = (max(v["bit_speed" + motor_sfx], 0.0) if stuck else v["bit_speed" + motor_sfx], on_bottom, ctx)
+        return out, new, max(hole, new), law
 
     def step(self, t, h):
         self.check_step(t, h)
         v = self.values
         e = self._energy(t)
         depth0, hole0 = v["bit_depth"], v["hole_depth"]
-        first, depth1, hole1 = self._stage("", "_predictor", depth0, hole0, e, h)
-        second, depth2, _hole2 = self._stage("_predicted", "", depth1, hole1, e, h)
-        v.update({k + "_predictor": first[k] for k in self._LAWS})
-        v.update(second)
+        first, depth1, hole1, law1 = self._stage("", "_predictor", depth0, hole0, e, h)
+        second, depth2, _hole2, law2 = self._stage("_predicted", "", depth1, hole1, e, h)
         v["bit_depth"] = 0.5 * (depth0 + depth2)
         v["hole_depth"] = max(hole0, v["bit_depth"])
+        # the torque law again at the next step's rock, for a motor that steps before the bit
+        e_next = self._energy(t + h)
+        params = self.steady.model.params
+        for out, (omega, on_bottom, ctx) in ((first, law1), (second, law2)):
+            out["bit_torque_time"] = t
+            if e_next != e:
+                out["bit_torque_next"] = float(bit_response(omega, False, on_bottom, ctx, e_next, params)[3])
+        v.update({k + "_predictor": first[k] for k in self._LAWS})
+        v.update(second)
 
 
 # ----------------------------------------------------------------------------- system
