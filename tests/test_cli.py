@@ -33,21 +33,27 @@ def test_run_writes_results_summary_and_plot(tmp_path):
 
 
 def test_interrupted_run_keeps_its_rows(tmp_path):
+    """Ctrl-C during a long run: exit 130, a one-line message, and the rows computed so far.
+    The run is far longer than the wait (600 s simulated) so that it is still running when the
+    signal comes, and its output goes to files, not pipes nobody reads while it runs."""
     out = tmp_path / "long"
-    proc = subprocess.Popen([DRILLSIM, "run", "fig9", "--t-end", "60", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    csv = out / "results.csv"
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        if csv.exists() and len(csv.read_text().splitlines()) > 150:
-            break
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    _stdout, stderr = proc.communicate(timeout=120)
+    with open(tmp_path / "stdout.txt", "w") as so, open(tmp_path / "stderr.txt", "w") as se:
+        proc = subprocess.Popen([DRILLSIM, "run", "fig9", "--t-end", "600", "--out", str(out)],
+                                stdout=so, stderr=se, text=True)
+        csv = out / "results.csv"
+        deadline = time.time() + 300
+        while time.time() < deadline and proc.poll() is None:
+            if csv.exists() and len(csv.read_text().splitlines()) > 150:
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, f"the run ended before it was interrupted: {(tmp_path / 'stderr.txt').read_text()}"
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+    stderr = (tmp_path / "stderr.txt").read_text()
     assert proc.returncode == 130, stderr
     assert "interrupted" in stderr
     data = read_results(csv)
-    assert 150 <= len(data["time_s"]) < 6001
+    assert 150 <= len(data["time_s"]) < 60001
     assert np.all(np.diff(data["time_s"]) > 0)
 
 
