@@ -4,8 +4,11 @@ table, forwards get/set/do_step to the unit, logs refused values with fmi2Error 
 variable and value, and saves the full solver state for get/set/serialize FMU state. The FMU
 scripts in fmu_src/ only name their unit."""
 
+import base64
+import json
 import math
 
+import numpy as np
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
@@ -191,9 +194,12 @@ class _SlaveMethods:
     def terminate(self):
         self.unit.terminate()
 
+    # FMU state: a copy of everything that evolves (the unit's snapshot: plain array copies), so
+    # that a master rolling steps back pays no encoding; only serialisation encodes it (JSON,
+    # float64 buffers in base64)
     def _get_fmu_state(self):
         return {"parameters": dict(self.unit.parameters), "overrides": dict(self.unit.overrides),
-                "initialised": self.unit.initialised, "unit": self.unit.get_state()}
+                "initialised": self.unit.initialised, "snapshot": self.unit.snapshot()}
 
     def _set_fmu_state(self, state):
         if state["parameters"] != self.unit.parameters or state["overrides"] != self.unit.overrides:
@@ -201,7 +207,33 @@ class _SlaveMethods:
             self.unit.overrides = dict(state["overrides"])
             self.unit._configure()
         self.unit.initialised = bool(state["initialised"])
-        self.unit.set_state(state["unit"])
+        self.unit._ensure_started()
+        self.unit.restore(state["snapshot"])  # copies in: the same state can be set again
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        doc = {k: state[k] for k in ("parameters", "overrides", "initialised")}
+        snap = state["snapshot"]
+        if isinstance(snap, tuple):  # a unit with a solver: (values, (step index, arrays))
+            values, (step_index, arrays) = snap
+            doc["solver"] = {"step_index": step_index, "arrays": [
+                [list(a.shape), base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")]
+                for a in arrays]}
+        else:
+            values = snap
+        doc["values"] = values
+        return json.dumps(doc).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(blob):
+        doc = json.loads(blob.decode("utf-8"))
+        snap = doc["values"]
+        if "solver" in doc:
+            arrays = [np.frombuffer(base64.b64decode(data), dtype=np.float64).reshape(shape).copy()
+                      for shape, data in doc["solver"]["arrays"]]
+            snap = (snap, (doc["solver"]["step_index"], arrays))
+        return {"parameters": doc["parameters"], "overrides": doc["overrides"],
+                "initialised": doc["initialised"], "snapshot": snap}
 
 
 def unit_slave(unit):
