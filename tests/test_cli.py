@@ -35,11 +35,14 @@ def test_run_writes_results_summary_and_plot(tmp_path):
 def test_interrupted_run_keeps_its_rows(tmp_path):
     """Ctrl-C during a long run: exit 130, a one-line message, and the rows computed so far.
     The run is far longer than the wait (600 s simulated) so that it is still running when the
-    signal comes, and its output goes to files, not pipes nobody reads while it runs."""
+    signal comes, and its output goes to files, not pipes nobody reads while it runs. The child
+    gets SIGINT's default disposition, as under a terminal: a test run started in the background
+    of a non-interactive shell inherits SIGINT ignored, and Python then installs no handler."""
     out = tmp_path / "long"
     with open(tmp_path / "stdout.txt", "w") as so, open(tmp_path / "stderr.txt", "w") as se:
         proc = subprocess.Popen([DRILLSIM, "run", "fig9", "--t-end", "600", "--out", str(out)],
-                                stdout=so, stderr=se, text=True)
+                                stdout=so, stderr=se, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         csv = out / "results.csv"
         deadline = time.time() + 300
         while time.time() < deadline and proc.poll() is None:
