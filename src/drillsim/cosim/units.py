@@ -465,8 +465,9 @@ class StringHydraulicsUnit(_SolverUnit):
         if predicted:  # the last corrector stage left the contexts of its predicted state U¹ here
             self.values["top_axial_invariant_predicted"] = float(ws.ctx_top[L.K_CA])
             self.values["top_axial_impedance_predicted"] = float(ws.ctx_top[L.K_ZA])
-            for name, k in self._BOTTOM[:-1]:
-                self.values[name + "_predicted"] = float(ws.ctx_bottom[k])
+            for name, k in self._BOTTOM:
+                if name in PREDICTED:
+                    self.values[name + "_predicted"] = float(ws.ctx_bottom[k])
         end_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.ctx_top, ws.ctx_bottom)
         self.values["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
         self.values["top_axial_impedance"] = float(ws.ctx_top[L.K_ZA])
