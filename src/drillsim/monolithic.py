@@ -17,6 +17,16 @@ from drillsim.steady import SteadyState, steady_state
 N_OUT = 1 + L.N_DIAG + L.N_BSTATE
 
 
+def encode_float64(a):
+    """An array's float64 buffer as base64 text (solver state in a JSON document)."""
+    return base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")
+
+
+def decode_float64(text, shape):
+    """encode_float64's text back into a new array of `shape`."""
+    return np.frombuffer(base64.b64decode(text), dtype=np.float64).reshape(shape).copy()
+
+
 class SolverDiverged(RuntimeError):
     """The state became non-finite."""
 
@@ -118,14 +128,13 @@ class Simulation:
     def get_state(self):
         """Everything that evolves, as JSON-able data (float64 buffers in base64): what an FMU
         saves for get/set/serialize state."""
-        state = {k: base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")
-                 for k, a in self._evolving().items()}
+        state = {k: encode_float64(a) for k, a in self._evolving().items()}
         state["step_index"] = self.step_index
         return state
 
     def set_state(self, state):
         for k, a in self._evolving().items():
-            a[...] = np.frombuffer(base64.b64decode(state[k]), dtype=np.float64).reshape(a.shape)
+            a[...] = decode_float64(state[k], a.shape)
         self.step_index = int(state["step_index"])
 
     def snapshot(self):

@@ -184,6 +184,11 @@ class Coordinator:
             self.inputs = {name: [] for name in self.instances}
             for a, av, b, bv in self.connections:
                 self.inputs[b].append((a, av, bv))
+            # the string's `_predicted` inputs of each instance and the end-of-step wave each
+            # extrapolates ("linear")
+            self.predicted = {name: [(bv, av[:-len(PREDICTED)]) for a, av, bv in ins
+                                     if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED)]
+                              for name, ins in self.inputs.items()}
             self.outputs = {name: sorted({av for a, av, b, bv in self.connections if a == name})
                             for name in self.instances}
             for name, (inst, var, _scale) in RESULT_SOURCES.items():
@@ -211,10 +216,8 @@ class Coordinator:
         if not fresh and self.extrapolation == "linear" and self._string_before is not None:
             before, h_before = self._string_before
             now = self.values[EXTRAPOLATED_SOURCE]
-            for a, av, bv in self.inputs[name]:
-                if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED):
-                    base = av[:-len(PREDICTED)]
-                    vals[bv] = now[base] + (now[base] - before[base]) * (h / h_before)
+            for bv, base in self.predicted[name]:
+                vals[bv] = now[base] + (now[base] - before[base]) * (h / h_before)
         self.instances[name].set_values(t, vals)
 
     def _step_one(self, t, h, name, fresh=False):

@@ -4,15 +4,13 @@ table, forwards get/set/do_step to the unit, logs refused values with fmi2Error 
 variable and value, and saves the full solver state for get/set/serialize FMU state. The FMU
 scripts in fmu_src/ only name their unit."""
 
-import base64
 import json
-import math
 
-import numpy as np
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from drillsim.cosim.units import UnitError
+from drillsim.monolithic import decode_float64, encode_float64
 
 _KINDS = {"real": Real, "bool": Boolean, "string": String}
 
@@ -173,9 +171,7 @@ class _SlaveMethods:
         for vr, value in zip(vrs, values):
             v = io.get(vr)
             value = float(value)
-            if (v is None or v.causality != "input" or not math.isfinite(value)
-                    or (v.minimum is not None and value < v.minimum)
-                    or (v.maximum is not None and value > v.maximum)):
+            if v is None or v.causality != "input" or v.refusal(value):
                 self._set_values([vr], [value], Real)  # refused or not an input: the full rules
                 continue
             store[v.name] = value
@@ -216,9 +212,8 @@ class _SlaveMethods:
         snap = state["snapshot"]
         if isinstance(snap, tuple):  # a unit with a solver: (values, (step index, arrays))
             values, (step_index, arrays) = snap
-            doc["solver"] = {"step_index": step_index, "arrays": [
-                [list(a.shape), base64.b64encode(np.ascontiguousarray(a, dtype=np.float64).tobytes()).decode("ascii")]
-                for a in arrays]}
+            doc["solver"] = {"step_index": step_index,
+                             "arrays": [[list(a.shape), encode_float64(a)] for a in arrays]}
         else:
             values = snap
         doc["values"] = values
@@ -229,8 +224,7 @@ class _SlaveMethods:
         doc = json.loads(blob.decode("utf-8"))
         snap = doc["values"]
         if "solver" in doc:
-            arrays = [np.frombuffer(base64.b64decode(data), dtype=np.float64).reshape(shape).copy()
-                      for shape, data in doc["solver"]["arrays"]]
+            arrays = [decode_float64(data, shape) for shape, data in doc["solver"]["arrays"]]
             snap = (snap, (doc["solver"]["step_index"], arrays))
         return {"parameters": doc["parameters"], "overrides": doc["overrides"],
                 "initialised": doc["initialised"], "snapshot": snap}

@@ -51,6 +51,16 @@ class Var:
     minimum: float | None = None
     maximum: float | None = None
 
+    def refusal(self, value):
+        """Why a real value cannot be taken (None if it can): not finite, or out of bounds."""
+        if not math.isfinite(value):
+            return f"{self.name} = {value!r}: not a finite number"
+        if self.minimum is not None and value < self.minimum:
+            return f"{self.name} = {value!r}: below its minimum {self.minimum}"
+        if self.maximum is not None and value > self.maximum:
+            return f"{self.name} = {value!r}: above its maximum {self.maximum}"
+        return None
+
 
 # Every variable that crosses between units, declared once: the same name, unit and meaning
 # on both ends of a connection (docs/fmus.md).
@@ -244,12 +254,9 @@ class Unit:
                             else f"{name} is calculated from the parameters and cannot be set")
         if v.kind == "real":
             value = float(value)
-            if not math.isfinite(value):
-                raise UnitError(f"{name} = {value!r}: not a finite number")
-            if v.minimum is not None and value < v.minimum:
-                raise UnitError(f"{name} = {value!r}: below its minimum {v.minimum}")
-            if v.maximum is not None and value > v.maximum:
-                raise UnitError(f"{name} = {value!r}: above its maximum {v.maximum}")
+            why = v.refusal(value)
+            if why:
+                raise UnitError(why)
         if v.causality == "parameter":
             if self.initialised:
                 raise UnitError(f"{name} = {value!r}: parameters are fixed after initialisation")
