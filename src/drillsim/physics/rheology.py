@@ -181,7 +181,9 @@ def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index
     v = abs(velocity)
     if v == 0.0:
         return 0.0
-    tau_w = yield_term + consistency * (shear_factor * v) ** flow_index
+    # x^n as exp(n ln x): the two powers of every call were a third of its cost (pow ≈ 15–20 ns,
+    # exp and log ≈ 5 each); the results differ from pow's by a few ulps
+    tau_w = yield_term + consistency * math.exp(flow_index * math.log(shear_factor * v))
     re = 8.0 * density * v * v / tau_w
     if re < 1.0:
         # same quantity as 2 f rho V^2/D, but no 16/Re -> inf times V^2 -> 0
@@ -189,7 +191,8 @@ def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index
         y = a * re ** (1.0 - b) / 16.0  # f_tu Re/16
         mag = 4.0 * tau_w / hydraulic_diameter * _pnorm12(_inv_pnorm8(x, y), 1.0)
     else:
-        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a / re ** b), 16.0 / re)
+        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a * math.exp(-b * math.log(re))),
+                     16.0 / re)
         mag = 2.0 * f * density * v * v / hydraulic_diameter
     if velocity < 0.0:
         return -mag

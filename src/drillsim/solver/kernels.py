@@ -33,8 +33,11 @@ from drillsim.solver.layout import (
 
 # auxiliary per-cell quantities produced by cell_quantities
 (A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
- A_ZI, A_ZO, A_TE, A_PIL, A_PIR, A_POL, A_POR) = range(19)
-N_AUX = 19  # A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces
+ A_ZI, A_ZO, A_TE, A_PIL, A_PIR, A_POL, A_POR, A_PIL_STAR, A_PIR_STAR, A_POL_STAR,
+ A_POR_STAR) = range(23)
+# A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces;
+# A_PIL_STAR … A_POR_STAR: the same from the interface solutions (each with its own cell's mass)
+N_AUX = 23
 
 
 @jit
@@ -310,7 +313,8 @@ def pressure_part(j, p_in, p_out, cells, params):
 @jit
 def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, face_bottom, flux):
     """Interface values flux (8, n + 1) in the Q_* layout: Riemann solutions inside, the
-    closures' values at the two ends.
+    closures' values at the two ends; and each cell's fluid pressures at its two faces from
+    those values (aux A_PIL_STAR … A_POR_STAR, for cell_rates).
 
     The pressure part of T_e is not an axial wave: before the axial Riemann problem each side's
     T_e face value trades its reconstructed pressures for the fluid's interface pressures, so
@@ -348,14 +352,23 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
         flux[Q_U, f] = u
         flux[Q_B, f] = b
         flux[Q_W, f] = w
+        aux[A_PIR_STAR, l] = pil
+        aux[A_POR_STAR, l] = pol
+        aux[A_PIL_STAR, r] = pir
+        aux[A_POL_STAR, r] = por
+    # the two end faces carry the closures' values
+    aux[A_PIL_STAR, 0] = face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], U[M_I, 0], faces[F_Y, 0], params)
+    aux[A_POL_STAR, 0] = face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], U[M_O, 0], faces[F_Y, 0], params)
+    aux[A_PIR_STAR, n - 1] = face_pressure(flux[Q_RI, n], flux[Q_WI, n], U[M_I, n - 1], faces[F_Y, n], params)
+    aux[A_POR_STAR, n - 1] = face_pressure(flux[Q_RO, n], flux[Q_WO, n], U[M_O, n - 1], faces[F_Y, n], params)
 
 
 @jit
 def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
     """dU/dt of every cell from the interface values and the cell loads. The string's pressure
     gradient is taken from the fluid's interface solution (each side's velocity head with its
-    own cell's mass), replacing the reconstructed one inside the load; at a steady state the two
-    coincide."""
+    own cell's mass, as interface_fluxes left it in aux), replacing the reconstructed one inside
+    the load; at a steady state the two coincide."""
     n = dudt.shape[1]
     for j in range(n):
         ds = cells[C_DS, j]
@@ -363,12 +376,8 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
         dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) / ds
         dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) / ds + aux[A_PHIO, j]
         dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) / ds
-        pil = face_pressure(flux[Q_RI, j], flux[Q_WI, j], U[M_I, j], faces[F_Y, j], params)
-        pir = face_pressure(flux[Q_RI, j + 1], flux[Q_WI, j + 1], U[M_I, j], faces[F_Y, j + 1], params)
-        pol = face_pressure(flux[Q_RO, j], flux[Q_WO, j], U[M_O, j], faces[F_Y, j], params)
-        por = face_pressure(flux[Q_RO, j + 1], flux[Q_WO, j + 1], U[M_O, j], faces[F_Y, j + 1], params)
-        dps_in = (pir - pil) - (aux[A_PIR, j] - aux[A_PIL, j])
-        dps_out = (por - pol) - (aux[A_POR, j] - aux[A_POL, j])
+        dps_in = (aux[A_PIR_STAR, j] - aux[A_PIL_STAR, j]) - (aux[A_PIR, j] - aux[A_PIL, j])
+        dps_out = (aux[A_POR_STAR, j] - aux[A_POL_STAR, j]) - (aux[A_POR, j] - aux[A_POL, j])
         # slope[Q_T] = −m0 ψ (with the reconstructed ∂P/∂s) and slope[Q_B] = b are the loads
         load = -slope[Q_T, j] + (cells[C_API, j] * dps_in - cells[C_APO, j] * dps_out) / ds
         dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) / ds + load) / cells[C_M0, j]

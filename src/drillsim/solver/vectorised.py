@@ -39,8 +39,8 @@ import numpy as np
 from drillsim.physics import rheology as _R
 from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure, top_context
 from drillsim.solver.kernels import (
-    A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIR, A_PO, A_POL, A_POR, A_PSI,
-    A_PSO, A_RHOI, A_RHOO, A_TE, A_ZI, A_ZO, N_AUX,
+    A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIL_STAR, A_PIR, A_PIR_STAR, A_PO,
+    A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE, A_ZI, A_ZO, N_AUX,
 )
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
@@ -169,20 +169,22 @@ def _inv_pnorm8(a, b):
 
 def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index, d_hyd, a, b, re_c):
     """rheology.hb_loss over arrays (both branches of Re_G < 1 evaluated, one kept)."""
-    v = np.abs(velocity)
+    # at v = 0 the kernel returns 0 before any logarithm; here those cells compute with v = 1
+    # (their result is replaced by 0 below) so that no logarithm of 0 is taken
+    v = np.where(velocity == 0.0, 1.0, np.abs(velocity))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        tau_w = yield_term + consistency * _pow(shear_factor * v, flow_index)
+        tau_w = yield_term + consistency * _exp(flow_index * _log(shear_factor * v))
         re = 8.0 * density * v * v / tau_w
         # Re_G < 1
         x = (re / re_c) ** 2
         y = a * _pow(re, 1.0 - b) / 16.0
         mag_low = 4.0 * tau_w / d_hyd * _pnorm12(_inv_pnorm8(x, y), 1.0)
         # Re_G >= 1
-        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a / _pow(re, b)), 16.0 / re)
+        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a * _exp(-b * _log(re))), 16.0 / re)
         mag_high = 2.0 * f * density * v * v / d_hyd
     mag = np.where(re < 1.0, mag_low, mag_high)
     mag = np.where(velocity < 0.0, -mag, mag)
-    return np.where(v == 0.0, 0.0, mag)
+    return np.where(velocity == 0.0, 0.0, mag)
 
 
 def _limited_slope(a, b, limiter):
@@ -322,7 +324,8 @@ def _string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
 
 
 def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bottom):
-    """kernels.interface_fluxes: the (8, n + 1) interface values, Riemann solutions inside."""
+    """kernels.interface_fluxes: the (8, n + 1) interface values, Riemann solutions inside;
+    the cells' face pressures from them into aux (A_PIL_STAR … A_POR_STAR), in place."""
     n = q_left.shape[1]
     flux = np.empty((N_RECON, n + 1))
     flux[:, 0] = face_top
@@ -350,6 +353,15 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bo
     flux[Q_U, 1:n] = u
     flux[Q_B, 1:n] = b
     flux[Q_W, 1:n] = w
+    # each cell's fluid pressures at its faces from the interface values, for cell_rates
+    aux[A_PIR_STAR, :-1] = pil
+    aux[A_POR_STAR, :-1] = pol
+    aux[A_PIL_STAR, 1:] = pir
+    aux[A_POL_STAR, 1:] = por
+    aux[A_PIL_STAR, 0] = _face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], U[M_I, 0], faces[F_Y, 0], p)
+    aux[A_POL_STAR, 0] = _face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], U[M_O, 0], faces[F_Y, 0], p)
+    aux[A_PIR_STAR, n - 1] = _face_pressure(flux[Q_RI, n], flux[Q_WI, n], U[M_I, n - 1], faces[F_Y, n], p)
+    aux[A_POR_STAR, n - 1] = _face_pressure(flux[Q_RO, n], flux[Q_WO, n], U[M_O, n - 1], faces[F_Y, n], p)
     return flux
 
 
@@ -362,13 +374,8 @@ def cell_rates(U, flux, slope, aux, cells, faces, p):
     dudt[M_I] = -dflux[Q_WI]
     dudt[V_O] = -dflux[Q_RO] + aux[A_PHIO]
     dudt[M_O] = -dflux[Q_WO]
-    y_left, y_right = faces[F_Y, :-1], faces[F_Y, 1:]
-    pil = _face_pressure(flux[Q_RI, :-1], flux[Q_WI, :-1], U[M_I], y_left, p)
-    pir = _face_pressure(flux[Q_RI, 1:], flux[Q_WI, 1:], U[M_I], y_right, p)
-    pol = _face_pressure(flux[Q_RO, :-1], flux[Q_WO, :-1], U[M_O], y_left, p)
-    por = _face_pressure(flux[Q_RO, 1:], flux[Q_WO, 1:], U[M_O], y_right, p)
-    dps_in = (pir - pil) - (aux[A_PIR] - aux[A_PIL])
-    dps_out = (por - pol) - (aux[A_POR] - aux[A_POL])
+    dps_in = (aux[A_PIR_STAR] - aux[A_PIL_STAR]) - (aux[A_PIR] - aux[A_PIL])
+    dps_out = (aux[A_POR_STAR] - aux[A_POL_STAR]) - (aux[A_POR] - aux[A_POL])
     load = -slope[Q_T] + (cells[C_API] * dps_in - cells[C_APO] * dps_out) / ds
     dudt[U_AX] = (dflux[Q_T] + load) / cells[C_M0]
     dudt[EPS] = dflux[Q_U]
