@@ -273,9 +273,12 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     for res in results:
         click.echo(f"step {res['step_s']:.6g} s ({algorithm}): monolithic {res['wall_monolithic_s']:.2f} s, "
                    f"co-simulated {res['wall_cosim_s']:.2f} s wall")
+        floor = res.get("roundoff_floor", {})
         for name, d in res["outputs"].items():
             nrms = "—" if d["nrms"] is None else f"{d['nrms']:.4f}"
-            click.echo(f"  {name:<26} nRMS {nrms:>8}   max |Δ| {d['max_abs']:.4g}")
+            f = floor.get(name, {}).get("nrms")
+            ref = "" if f is None else f"   (monolithic round-off {f:.4f})"
+            click.echo(f"  {name:<26} nRMS {nrms:>8}   max |Δ| {d['max_abs']:.4g}{ref}")
     if len(results) > 1:
         click.echo(f"observed order {doc['observed_order']:.3f} ({doc['order_error_measure']})")
 

@@ -5,6 +5,13 @@ nRMS of an output = RMS(co-simulated − monolithic) / RMS(monolithic − its in
 the output rows of the run (every 0.01 s); max_abs = the largest |co-simulated − monolithic|, in
 the column's drilling unit. A column whose monolithic signal never leaves its initial value has
 nRMS null.
+
+The monolithic run's own round-off floor: the same run started from its steady state with every
+state value multiplied by (1 + 1e-14 ζ), ζ standard normal (two seeds, the larger difference per
+output kept). A co-simulation that is the monolithic scheme differs from it by round-off, and
+where the run enters stick-slip round-off grows by orders of magnitude within seconds (Fig. 9
+after ≈ 16 s, docs/cosimulation.md), so that floor — not zero — is what its nRMS is measured
+against.
 """
 
 import math
@@ -65,11 +72,40 @@ def fmu_parameters(overrides):
     return params
 
 
+ROUNDOFF_RELATIVE = 1e-14
+ROUNDOFF_SEEDS = (1, 2)
+
+
+def roundoff_floor(sc, t_end, mono, *, relative=ROUNDOFF_RELATIVE, seeds=ROUNDOFF_SEEDS):
+    """{column: {"nrms", "max_abs"}}: how far the monolithic run moves from `mono` when its
+    initial state is perturbed by `relative` round-off (the largest over `seeds`)."""
+    floor = None
+    for seed in seeds:
+        sim = Simulation(sc)
+        noise = np.random.default_rng(seed).standard_normal(sim.U.shape)
+        sim.U *= 1.0 + relative * noise
+        first = row_from_output(sim.last_row)
+        out = sim.advance(int(round(t_end / sim.dt)))
+        d = differences(mono, np.array([first] + [row_from_output(r) for r in out]))
+        if floor is None:
+            floor = d
+            continue
+        for name, v in d.items():
+            f = floor[name]
+            f["max_abs"] = max(f["max_abs"], v["max_abs"])
+            if v["nrms"] is not None and (f["nrms"] is None or v["nrms"] > f["nrms"]):
+                f["nrms"] = v["nrms"]
+    return floor
+
+
 def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", extrapolation="linear",
-            overrides=()):
+            overrides=(), roundoff=True):
     """Run scenario sc (loaded from `scenario` with `overrides`) monolithic once and co-simulated
-    once per communication step. Returns (mono rows, [cosim rows per step], [result per step])."""
+    once per communication step. Returns (mono rows, [cosim rows per step], [result per step]);
+    with roundoff, every result also carries the monolithic run's round-off floor
+    ("roundoff_floor", the same for every step)."""
     mono, wall_mono, _dt = monolithic_rows(sc, t_end)
+    floor = roundoff_floor(sc, t_end, mono) if roundoff else None
     runs, results = [], []
     for h in steps:
         rows = []
@@ -82,6 +118,8 @@ def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", e
                         "wall_cosim_s": summary["wall_time_s"], "algorithm": algorithm,
                         "extrapolation": extrapolation,
                         "outputs": differences(mono, rows)})
+        if floor is not None:
+            results[-1]["roundoff_floor"] = floor
     return mono, runs, results
 
 
