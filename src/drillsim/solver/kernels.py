@@ -78,18 +78,31 @@ def densities_from_masses(j, m_in, m_out, strain, rho_in, rho_out, cells, params
     The areas are affine in the pressures, so from the previous step's densities the iteration
     converges to round-off in two or three passes.
     """
-    c2 = params[P_C] * params[P_C]
+    return _densities_newton(m_in, m_out, strain, rho_in, rho_out, cells[C_AI0, j], cells[C_AIPI, j],
+                             cells[C_AIPO, j], cells[C_AIEPS, j], cells[C_AO0, j], cells[C_AOPI, j],
+                             cells[C_AOPO, j], cells[C_AOEPS, j], params[P_C], params[P_RHO0],
+                             params[P_P0])
+
+
+@jit
+def _densities_newton(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aieps, ao0, aopi, aopo,
+                      aoeps, c, rho0, p0):
+    """densities_from_masses on plain numbers: the area coefficients of the cell (bore_area,
+    annulus_area) and the equation of state (pressure_from_density). The cell loop calls this
+    form: a law taking the `cells` and `params` arrays and looping inside costs two atomic
+    reference-count operations per array and call, which were 15 % of a step."""
+    c2 = c * c
     for _ in range(8):
-        p_in = pressure_from_density(rho_in, params)
-        p_out = pressure_from_density(rho_out, params)
-        a_in = bore_area(j, p_in, p_out, strain, cells)
-        a_out = annulus_area(j, p_in, p_out, strain, cells)
+        p_in = c * c * (rho_in - rho0) + p0
+        p_out = c * c * (rho_out - rho0) + p0
+        a_in = ai0 + aipi * p_in + aipo * p_out + aieps * strain
+        a_out = ao0 + aopi * p_in + aopo * p_out + aoeps * strain
         f1 = rho_in * a_in - m_in
         f2 = rho_out * a_out - m_out
-        j11 = a_in + rho_in * cells[C_AIPI, j] * c2
-        j12 = rho_in * cells[C_AIPO, j] * c2
-        j21 = rho_out * cells[C_AOPI, j] * c2
-        j22 = a_out + rho_out * cells[C_AOPO, j] * c2
+        j11 = a_in + rho_in * aipi * c2
+        j12 = rho_in * aipo * c2
+        j21 = rho_out * aopi * c2
+        j22 = a_out + rho_out * aopo * c2
         det = j11 * j22 - j12 * j21
         d_in = (f1 * j22 - f2 * j12) / det
         d_out = (j11 * f2 - j21 * f1) / det
@@ -226,9 +239,21 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     rho (2, n) holds the densities; it is the Newton guess on entry and the solution on exit.
     """
     n = U.shape[1]
+    # the laws called once per cell take plain numbers (see _densities_newton)
+    c = params[P_C]
+    rho0 = params[P_RHO0]
+    p0 = params[P_P0]
+    consistency = params[P_K]
+    flow_index = params[P_N]
+    hb_a = params[P_HB_A]
+    hb_b = params[P_HB_B]
+    hb_rec = params[P_HB_REC]
     # fluid: densities, pressures, R, W, losses
     for j in range(n):
-        rho_in, rho_out = densities_from_masses(j, U[M_I, j], U[M_O, j], U[EPS, j], rho[0, j], rho[1, j], cells, params)
+        rho_in, rho_out = _densities_newton(
+            U[M_I, j], U[M_O, j], U[EPS, j], rho[0, j], rho[1, j], cells[C_AI0, j], cells[C_AIPI, j],
+            cells[C_AIPO, j], cells[C_AIEPS, j], cells[C_AO0, j], cells[C_AOPI, j], cells[C_AOPO, j],
+            cells[C_AOEPS, j], c, rho0, p0)
         rho[0, j] = rho_in
         rho[1, j] = rho_out
         v_in = U[V_I, j]
@@ -239,7 +264,10 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         p_out = pressure_from_density(rho_out, params)
         aux[A_PI, j] = p_in
         aux[A_PO, j] = p_out
-        loss_in, loss_out = fluid_losses(j, v_in, v_out, rho_in, rho_out, cells, params)
+        loss_in = hb_loss(v_in, rho_in, cells[C_HBI_YIELD, j], cells[C_HBI_SHEAR, j], consistency,
+                          flow_index, cells[C_HBI_DHYD, j], hb_a, hb_b, hb_rec)
+        loss_out = hb_loss(v_out, rho_out, cells[C_HBO_YIELD, j], cells[C_HBO_SHEAR, j], consistency,
+                           flow_index, cells[C_HBO_DHYD, j], hb_a, hb_b, hb_rec)
         aux[A_LOSSI, j] = loss_in
         aux[A_LOSSO, j] = loss_out
         aux[A_PHII, j] = -loss_in / rho_in
