@@ -201,11 +201,13 @@ def test_a_failing_fmu_stops_the_run_naming_it_and_frees_every_instance(system, 
 
     def poisoned(self, t, function, *args):
         result = original_call(self, t, function, *args)
-        if self.name == "bit" and function == "getReal":
+        if self.name == "bit" and function == "fmi2GetReal":
             calls["n"] += 1
             if calls["n"] > 20:  # the bit FMU starts answering NaN for its WOB
-                wob = self.vr["wob"]
-                result = [math.nan if vr == wob else x for vr, x in zip(args[0], result)]
+                _component, vrs, n, values = args
+                for i in range(n):
+                    if vrs[i] == self.vr["wob"]:
+                        values[i] = math.nan
         return result
     monkeypatch.setattr(co.Instance, "call", poisoned)
     with pytest.raises(co.CosimError, match=r"bit: output wob = nan"):

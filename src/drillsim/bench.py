@@ -153,6 +153,10 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
     if ssd.exists():
         from drillsim.cosim.coordinator import cosimulate
         span = 2.0 if quick else cosim_t_end
+        # warm-up, as for the monolithic run: kernels the FMUs first call while stepping (their
+        # numba cache is cold right after build_fmu.py) are loaded or compiled here, not timed
+        cosimulate(str(ssd), scenario="fig9", t_end=0.1)
+        cosimulate(str(ssd), scenario="fig9", t_end=0.05, algorithm="iterative")
         summary = cosimulate(str(ssd), scenario="fig9", t_end=span)
         mono, _c, _s = monolithic_run(sc, span)
         # stepping only: instantiation is measured on its own below

@@ -275,9 +275,9 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
                    f"co-simulated {res['wall_cosim_s']:.2f} s wall")
         floor = res.get("roundoff_floor", {})
         for name, d in res["outputs"].items():
-            nrms = "—" if d["nrms"] is None else f"{d['nrms']:.4f}"
+            nrms = "—" if d["nrms"] is None else f"{d['nrms']:.2e}"
             f = floor.get(name, {}).get("nrms")
-            ref = "" if f is None else f"   (monolithic round-off {f:.4f})"
+            ref = "" if f is None else f"   (monolithic round-off {f:.2e})"
             click.echo(f"  {name:<26} nRMS {nrms:>8}   max |Δ| {d['max_abs']:.4g}{ref}")
     if len(results) > 1:
         click.echo(f"observed order {doc['observed_order']:.3f} ({doc['order_error_measure']})")

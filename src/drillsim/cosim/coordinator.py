@@ -30,7 +30,8 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Real
+from fmpy.fmi2 import fmi2ValueReference
 from fmpy import calloc, free
 
 from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
@@ -72,6 +73,7 @@ class Instance:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.types = {v.name: v.type for v in self.md.modelVariables}
         self.messages = []
+        self._buffers = {}
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip_dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self._callbacks = fmi2CallbackFunctions()
@@ -99,14 +101,38 @@ class Instance:
             raise CosimError(f"{self.name}: fmi2Instantiate failed: {err}") from None
         self.instantiated = True
 
-    def set_values(self, t, values):
-        reals = [(self.vr[k], float(v)) for k, v in values.items() if self.types[k] == "Real"]
-        for k, v in values.items():
-            if not math.isfinite(float(v)):
-                raise CosimError(f"{self.name}: input {k} = {v!r} is not finite at t = {t:.6g} s")
-        if reals:
-            self.call(t, "setReal", [r[0] for r in reals], [r[1] for r in reals])
+    def _buffer(self, names):
+        """(value references, values, count) as ctypes arrays for this tuple of Real variables,
+        made once: fmpy's setReal/getReal build both arrays on every call, and the stepping
+        loop sets and gets the same variables every step."""
+        entry = self._buffers.get(names)
+        if entry is None:
+            for k in names:
+                if self.types.get(k) != "Real":
+                    raise CosimError(f"{self.name}: {k!r} is not a Real variable")
+            n = len(names)
+            entry = ((fmi2ValueReference * n)(*[self.vr[k] for k in names]), (fmi2Real * n)(), n)
+            self._buffers[names] = entry
+        return entry
 
+    def _refuse_nonfinite(self, t, what, names, values):
+        for k, v in zip(names, values):
+            if not math.isfinite(v):
+                raise CosimError(f"{self.name}: {what} {k} = {v!r} is not finite at t = {t:.6g} s")
+
+    def set_values(self, t, values):
+        """Set Real variables {name: value} through fmi2SetReal; a non-finite value is refused
+        before anything is set."""
+        names = tuple(values)
+        floats = [float(v) for v in values.values()]
+        total = sum(floats)
+        if total - total != 0.0:  # inf or nan somewhere (or an overflowing sum): find it
+            self._refuse_nonfinite(t, "input", names, floats)
+        if not names:
+            return
+        vr, buf, n = self._buffer(names)
+        buf[:] = floats
+        self.call(t, "fmi2SetReal", self.fmu.component, vr, n, buf)
     def set_parameter(self, t, name, value):
         if name not in self.vr:
             raise CosimError(f"{self.name}: has no parameter {name!r}")
@@ -119,10 +145,14 @@ class Instance:
             self.call(t, "setReal", [self.vr[name]], [float(value)])
 
     def get_values(self, t, names):
-        got = self.call(t, "getReal", [self.vr[n] for n in names])
-        for n, v in zip(names, got):
-            if not math.isfinite(v):
-                raise CosimError(f"{self.name}: output {n} = {v!r} is not finite at t = {t:.6g} s")
+        """{name: value} of Real variables through fmi2GetReal; a non-finite output is refused."""
+        names = tuple(names)
+        vr, buf, n = self._buffer(names)
+        self.call(t, "fmi2GetReal", self.fmu.component, vr, n, buf)
+        got = buf[:]
+        total = sum(got)
+        if total - total != 0.0:
+            self._refuse_nonfinite(t, "output", names, got)
         return dict(zip(names, got))
 
     def refused(self):

@@ -1,0 +1,173 @@
+"""Where one solver stage spends its time: the compiled kernels timed one by one on a real state.
+
+    python scripts/profile_solver.py                 # fig9 at t = 48 s (stick-slip), a table
+    python scripts/profile_solver.py --t 3 --json
+
+Runs `scenario` (default fig9) from its steady state to `--t` simulated seconds, then times, in
+loops of `--calls` calls (fastest of `--repeat` loops), on that state:
+
+* the stage's parts: `kernels.reconstruct`, `kernels.interface_fluxes`, `kernels.cell_rates`,
+  and one whole Heun step (`stepper.step`, two stages, both closures and the update);
+* inside the reconstruction, per cell: the density Newton, the two Herschel–Bulkley losses, the
+  two momentum fluxes (logarithms), the four face pressures (exponentials), the axial and torque
+  loads, and the limited slopes and faces of the eight fields — each in a compiled loop of its
+  own over the cells, calling the same laws with the same arguments as the reconstruction.
+
+Numbers are wall nanoseconds per cell (µs for the whole kernels) on one core; the machine's
+noise shows as the spread between runs, so compare rows of one run. docs/performance.md has a
+run and the sampling profiles (perf, py-spy) beside it.
+"""
+
+import argparse
+import json
+import time
+
+import numba
+import numpy as np
+
+from drillsim.monolithic import Simulation
+from drillsim.physics.rheology import hb_loss
+from drillsim.scenario import load_scenario
+from drillsim.solver import kernels as K
+from drillsim.solver import layout as L
+from drillsim.solver.stepper import step
+
+_jit = numba.njit(error_model="numpy")
+
+
+@_jit
+def _newton(U, rho, cells, params, out):
+    for j in range(U.shape[1]):
+        a, b = K.densities_from_masses(j, U[L.M_I, j], U[L.M_O, j], U[L.EPS, j], rho[0, j],
+                                       rho[1, j], cells, params)
+        out[0, j] = a
+        out[1, j] = b
+
+
+@_jit
+def _losses(U, rho, cells, params, out):
+    k, n, a, b, rec = params[L.P_K], params[L.P_N], params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC]
+    for j in range(U.shape[1]):
+        out[0, j] = hb_loss(U[L.V_I, j], rho[0, j], cells[L.C_HBI_YIELD, j], cells[L.C_HBI_SHEAR, j],
+                            k, n, cells[L.C_HBI_DHYD, j], a, b, rec)
+        out[1, j] = hb_loss(U[L.V_O, j], rho[1, j], cells[L.C_HBO_YIELD, j], cells[L.C_HBO_SHEAR, j],
+                            k, n, cells[L.C_HBO_DHYD, j], a, b, rec)
+
+
+@_jit
+def _momentum_fluxes(U, rho, cells, params, out):
+    for j in range(U.shape[1]):
+        out[0, j] = K.momentum_flux(U[L.V_I, j], rho[0, j], cells[L.C_Y, j], params)
+        out[1, j] = K.momentum_flux(U[L.V_O, j], rho[1, j], cells[L.C_Y, j], params)
+
+
+@_jit
+def _face_pressures(U, q_left, q_right, faces, params, out):
+    for j in range(U.shape[1]):
+        out[0, j] = K.face_pressure(q_left[L.Q_RI, j], q_left[L.Q_WI, j], U[L.M_I, j], faces[L.F_Y, j], params)
+        out[1, j] = K.face_pressure(q_right[L.Q_RI, j], q_right[L.Q_WI, j], U[L.M_I, j], faces[L.F_Y, j + 1], params)
+        out[2, j] = K.face_pressure(q_left[L.Q_RO, j], q_left[L.Q_WO, j], U[L.M_O, j], faces[L.F_Y, j], params)
+        out[3, j] = K.face_pressure(q_right[L.Q_RO, j], q_right[L.Q_WO, j], U[L.M_O, j], faces[L.F_Y, j + 1], params)
+
+
+@_jit
+def _loads(U, rho, aux, cells, params, out):
+    for j in range(U.shape[1]):
+        tension = K.effective_tension(j, U[L.EPS, j], aux[K.A_PI, j], aux[K.A_PO, j], cells, params)
+        load, fc = K.axial_load_density(j, tension, aux[K.A_PSI, j], aux[K.A_PSO, j], aux[K.A_LOSSI, j],
+                                        aux[K.A_LOSSO, j], U[L.U_AX, j], U[L.OMEGA, j], rho[0, j],
+                                        rho[1, j], cells, params)
+        out[0, j] = load
+        out[1, j] = fc
+        out[2, j] = K.torque_load_density(j, tension, U[L.U_AX, j], U[L.OMEGA, j], rho[0, j], rho[1, j],
+                                          cells, params)
+
+
+@_jit
+def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right):
+    for row in range(q.shape[0]):
+        K._deviation_slopes(q, slope, cells, params, sigma, row)
+        K._faces_of(q, slope, sigma, cells, row, q_left, q_right)
+
+
+def _best(fun, args, calls, repeat):
+    fun(*args)
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fun(*args)
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best
+
+
+def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
+    """{"cells", "t_s", "kernels_us": {...}, "reconstruction_ns_per_cell": {...}}."""
+    sim = Simulation(load_scenario(scenario))
+    sim.advance(max(1, int(round(t / sim.dt))))
+    m, ws = sim.model, sim.ws
+    n = m.n_cells
+    U, rho = sim.U.copy(), sim.rho.copy()
+    bstate = sim.bstate.copy()
+    recon = (U, rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right)
+    K.reconstruct(*recon)
+    out = np.zeros((4, n))
+    parts = {
+        "reconstruct": _best(K.reconstruct, recon, calls, repeat),
+        "interface_fluxes": _best(K.interface_fluxes, (U, ws.q_left, ws.q_right, ws.aux, m.cells, m.faces,
+                                                       m.params, ws.face_top, ws.face_bottom, ws.flux),
+                                  calls, repeat),
+        "cell_rates": _best(K.cell_rates, (U, ws.flux, ws.slope, ws.aux, m.cells, m.faces, m.params, ws.dudt),
+                            calls, repeat),
+    }
+
+    def one_step():
+        # from the same state every time: the step is in place
+        U[:] = sim.U
+        bstate[:] = sim.bstate
+        step(U, rho, bstate, ws.inputs, m.dt, sim.mode, ws.bvel, m.cells, m.faces, m.params,
+             *ws.arrays()[:9], ws.face_top, ws.face_bottom, ws.b1, ws.b2, ws.diag, ws.totals,
+             ws.ctx_top, ws.ctx_bottom, ws.bitlaw, ws.nozzle)
+
+    parts["step (two stages, closures, update)"] = _best(one_step, (), max(1, calls // 2), repeat)
+    U[:] = sim.U
+    K.reconstruct(*recon)
+    sigma, q_left, q_right = ws.sigma.copy(), ws.q_left.copy(), ws.q_right.copy()
+    laws = {
+        "density Newton": _best(_newton, (U, rho.copy(), m.cells, m.params, out), calls, repeat),
+        "friction, pipe + annulus (hb_loss x 2)": _best(_losses, (U, rho, m.cells, m.params, out), calls, repeat),
+        "momentum fluxes (log x 2)": _best(_momentum_fluxes, (U, rho, m.cells, m.params, out), calls, repeat),
+        "face pressures (exp x 4)": _best(_face_pressures, (U, ws.q_left, ws.q_right, m.faces, m.params, out),
+                                          calls, repeat),
+        "axial and torque loads": _best(_loads, (U, rho, ws.aux, m.cells, m.params, out), calls, repeat),
+        "slopes and faces, 8 fields": _best(_slopes_and_faces, (ws.q, ws.slope, m.cells, m.params, sigma,
+                                                                q_left, q_right), calls, repeat),
+    }
+    return {"scenario": scenario, "cells": n, "t_s": sim.time,
+            "kernels_us": {k: v * 1e6 for k, v in parts.items()},
+            "reconstruction_ns_per_cell": {k: v * 1e9 / n for k, v in laws.items()},
+            "reconstruct_ns_per_cell": parts["reconstruct"] * 1e9 / n}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="fig9")
+    ap.add_argument("--t", type=float, default=48.0, help="simulated seconds before profiling (default 48)")
+    ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    res = profile(args.scenario, args.t, args.calls, args.repeat)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return
+    print(f"{res['scenario']} at t = {res['t_s']:.2f} s, {res['cells']} cells")
+    for k, v in res["kernels_us"].items():
+        print(f"  {k:<42} {v:8.1f} µs")
+    print(f"  reconstruction per cell: {res['reconstruct_ns_per_cell']:.0f} ns, of which")
+    for k, v in res["reconstruction_ns_per_cell"].items():
+        print(f"    {k:<40} {v:8.1f} ns")
+
+
+if __name__ == "__main__":
+    main()
