@@ -613,3 +613,20 @@ def test_long_run_short_span_bounded_and_memory_flat(tmp_path):
     assert math.isfinite(d["mean_wob_first_kN"]) and math.isfinite(d["mean_wob_last_kN"])
     rows = np.genfromtxt(tmp_path / "results.csv", delimiter=",", names=True)
     assert len(rows) == 6001 and np.all(np.isfinite(rows["wob_kN"]))
+
+
+def test_profile_script_reports_every_part_of_a_stage():
+    """scripts/profile_solver.py (docs/performance.md) runs on a real state and reports every
+    kernel and every law of the reconstruction, each a finite positive time; the numbers
+    themselves are measurements, not asserted."""
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "profile_solver.py"), "--t", "0.05",
+                           "--calls", "3", "--repeat", "1", "--json"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(proc.stdout)
+    assert res["scenario"] == "fig9" and res["cells"] == 211 and abs(res["t_s"] - 0.05) < 1e-9
+    assert set(res["kernels_us"]) == {"reconstruct", "interface_fluxes", "cell_rates",
+                                      "step (two stages, closures, update)"}
+    assert len(res["reconstruction_ns_per_cell"]) == 6
+    for value in [*res["kernels_us"].values(), *res["reconstruction_ns_per_cell"].values()]:
+        assert math.isfinite(value) and value > 0.0
