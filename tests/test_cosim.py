@@ -64,7 +64,7 @@ def fig9_study(system):
 def test_cosimulation_converges_with_the_communication_step(fig9_study):
     """The partners close their laws against the string's waves extrapolated to the end of the
     step (the default, with Gauss–Seidel): the error against the monolithic run falls with the
-    step at an order ≥ 0.9 (measured 2.3), on the median nRMS of the key outputs."""
+    step at an order ≥ 0.9 (measured 2.4), on the median nRMS of the key outputs."""
     _mono, _runs, results = fig9_study
     errors = [cmp.summary_error(r) for r in results]
     order = cmp.observed_order([r["step_s"] for r in results], errors)
@@ -75,7 +75,7 @@ def test_cosimulation_converges_with_the_communication_step(fig9_study):
 
 def test_cosimulation_stays_bounded_and_close(fig9_study):
     """Fig. 9 over 2 s at the solver step, defaults (Gauss–Seidel, one pass): median nRMS of the
-    key outputs below 1.2 % (measured 0.60 %), every key output below 2 % (hook load 0.90 %)."""
+    key outputs below 1.2 % (measured 0.55 %), every key output below 2 % (WOB, TOB 0.79 %)."""
     mono, runs, results = fig9_study
     best = results[0]["outputs"]
     print({k: round(v["nrms"], 4) for k, v in best.items() if v["nrms"] is not None})
