@@ -62,12 +62,15 @@ def _momentum_fluxes(U, rho, cells, params, out):
 
 
 @_jit
-def _face_pressures(U, q_left, q_right, faces, params, out):
-    for j in range(U.shape[1]):
-        out[0, j] = K.face_pressure(q_left[L.Q_RI, j], q_left[L.Q_WI, j], U[L.M_I, j], faces[L.F_Y, j], params)
-        out[1, j] = K.face_pressure(q_right[L.Q_RI, j], q_right[L.Q_WI, j], U[L.M_I, j], faces[L.F_Y, j + 1], params)
-        out[2, j] = K.face_pressure(q_left[L.Q_RO, j], q_left[L.Q_WO, j], U[L.M_O, j], faces[L.F_Y, j], params)
-        out[3, j] = K.face_pressure(q_right[L.Q_RO, j], q_right[L.Q_WO, j], U[L.M_O, j], faces[L.F_Y, j + 1], params)
+def _face_pressures(aux, q_left, q_right, faces, params, out):
+    inv_c2 = 1.0 / (params[L.P_C] * params[L.P_C])
+    for j in range(aux.shape[1]):
+        inv_mi, inv_mo = aux[K.A_INV_MI, j], aux[K.A_INV_MO, j]
+        y_l, y_r = faces[L.F_Y, j], faces[L.F_Y, j + 1]
+        out[0, j] = K.face_pressure(q_left[L.Q_RI, j], q_left[L.Q_WI, j], inv_mi, y_l, params, inv_c2)
+        out[1, j] = K.face_pressure(q_right[L.Q_RI, j], q_right[L.Q_WI, j], inv_mi, y_r, params, inv_c2)
+        out[2, j] = K.face_pressure(q_left[L.Q_RO, j], q_left[L.Q_WO, j], inv_mo, y_l, params, inv_c2)
+        out[3, j] = K.face_pressure(q_right[L.Q_RO, j], q_right[L.Q_WO, j], inv_mo, y_r, params, inv_c2)
 
 
 @_jit
@@ -137,7 +140,7 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
         "density Newton": _best(_newton, (U, rho.copy(), m.cells, m.params, out), calls, repeat),
         "friction, pipe + annulus (hb_loss x 2)": _best(_losses, (U, rho, m.cells, m.params, out), calls, repeat),
         "momentum fluxes (log x 2)": _best(_momentum_fluxes, (U, rho, m.cells, m.params, out), calls, repeat),
-        "face pressures (exp x 4)": _best(_face_pressures, (U, ws.q_left, ws.q_right, m.faces, m.params, out),
+        "face pressures (exp x 4)": _best(_face_pressures, (ws.aux, ws.q_left, ws.q_right, m.faces, m.params, out),
                                           calls, repeat),
         "axial and torque loads": _best(_loads, (U, rho, ws.aux, m.cells, m.params, out), calls, repeat),
         "slopes and faces, 8 fields": _best(_slopes_and_faces, (ws.q, ws.slope, m.cells, m.params, sigma,

@@ -34,10 +34,11 @@ from drillsim.solver.layout import (
 # auxiliary per-cell quantities produced by cell_quantities
 (A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
  A_ZI, A_ZO, A_TE, A_PIL, A_PIR, A_POL, A_POR, A_PIL_STAR, A_PIR_STAR, A_POL_STAR,
- A_POR_STAR) = range(23)
+ A_POR_STAR, A_INV_MI, A_INV_MO) = range(25)
 # A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces;
-# A_PIL_STAR … A_POR_STAR: the same from the interface solutions (each with its own cell's mass)
-N_AUX = 23
+# A_PIL_STAR … A_POR_STAR: the same from the interface solutions (each with its own cell's mass);
+# A_INV_MI, A_INV_MO: 1/m of the cell, for the face velocities W/m
+N_AUX = 25
 
 
 @jit
@@ -178,10 +179,15 @@ def torque_load_density(j, tension, u, omega, rho_in, rho_out, cells, params):
 
 
 @jit
-def face_pressure(r_face, w_face, m_cell, depth, params):
-    """Pressure at a face from its reconstructed R and W (velocity W/m with the cell's m)."""
-    v = w_face / m_cell
-    return pressure_from_density(density_from_momentum_flux(r_face, v, depth, params), params)
+def face_pressure(r_face, w_face, inv_mass, depth, params, inv_c2):
+    """Pressure at a face from its reconstructed R and W: P(ρ(R, v, y)) with v = W/m, eqs. 3, 6.
+
+    Takes the cell's 1/m and 1/c² rather than dividing by them: a stage computes eight face
+    pressures per cell, and divisions were a fifth of its arithmetic."""
+    v = w_face * inv_mass
+    c = params[P_C]
+    rho = params[P_RHO0] * math.exp((r_face + params[P_G] * depth - 0.5 * v * v) * inv_c2)
+    return c * c * (rho - params[P_RHO0]) + params[P_P0]
 
 
 @jit
@@ -248,6 +254,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     hb_a = params[P_HB_A]
     hb_b = params[P_HB_B]
     hb_rec = params[P_HB_REC]
+    inv_c2 = 1.0 / (c * c)
     # fluid: densities, pressures, R, W, losses
     for j in range(n):
         rho_in, rho_out = _densities_newton(
@@ -272,8 +279,12 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         aux[A_LOSSO, j] = loss_out
         aux[A_PHII, j] = -loss_in / rho_in
         aux[A_PHIO, j] = -loss_out / rho_out
-        aux[A_ZI, j] = cells[C_CI, j] / U[M_I, j]
-        aux[A_ZO, j] = cells[C_CO, j] / U[M_O, j]
+        inv_mi = 1.0 / U[M_I, j]
+        inv_mo = 1.0 / U[M_O, j]
+        aux[A_INV_MI, j] = inv_mi
+        aux[A_INV_MO, j] = inv_mo
+        aux[A_ZI, j] = cells[C_CI, j] * inv_mi
+        aux[A_ZO, j] = cells[C_CO, j] * inv_mo
         q[Q_RI, j] = momentum_flux(v_in, rho_in, cells[C_Y, j], params)
         q[Q_WI, j] = U[M_I, j] * v_in
         q[Q_RO, j] = momentum_flux(v_out, rho_out, cells[C_Y, j], params)
@@ -287,13 +298,17 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         _faces_of(q, slope, sigma, cells, row, q_left, q_right)
     # string: pressure gradients from the fluid faces, then loads
     for j in range(n):
-        ds = cells[C_DS, j]
-        aux[A_PIL, j] = face_pressure(q_left[Q_RI, j], q_left[Q_WI, j], U[M_I, j], faces[F_Y, j], params)
-        aux[A_PIR, j] = face_pressure(q_right[Q_RI, j], q_right[Q_WI, j], U[M_I, j], faces[F_Y, j + 1], params)
-        aux[A_POL, j] = face_pressure(q_left[Q_RO, j], q_left[Q_WO, j], U[M_O, j], faces[F_Y, j], params)
-        aux[A_POR, j] = face_pressure(q_right[Q_RO, j], q_right[Q_WO, j], U[M_O, j], faces[F_Y, j + 1], params)
-        ps_in = (aux[A_PIR, j] - aux[A_PIL, j]) / ds
-        ps_out = (aux[A_POR, j] - aux[A_POL, j]) / ds
+        inv_ds = 1.0 / cells[C_DS, j]
+        inv_mi = aux[A_INV_MI, j]
+        inv_mo = aux[A_INV_MO, j]
+        y_l = faces[F_Y, j]
+        y_r = faces[F_Y, j + 1]
+        aux[A_PIL, j] = face_pressure(q_left[Q_RI, j], q_left[Q_WI, j], inv_mi, y_l, params, inv_c2)
+        aux[A_PIR, j] = face_pressure(q_right[Q_RI, j], q_right[Q_WI, j], inv_mi, y_r, params, inv_c2)
+        aux[A_POL, j] = face_pressure(q_left[Q_RO, j], q_left[Q_WO, j], inv_mo, y_l, params, inv_c2)
+        aux[A_POR, j] = face_pressure(q_right[Q_RO, j], q_right[Q_WO, j], inv_mo, y_r, params, inv_c2)
+        ps_in = (aux[A_PIR, j] - aux[A_PIL, j]) * inv_ds
+        ps_out = (aux[A_POR, j] - aux[A_POL, j]) * inv_ds
         aux[A_PSI, j] = ps_in
         aux[A_PSO, j] = ps_out
         tension = effective_tension(j, U[EPS, j], aux[A_PI, j], aux[A_PO, j], cells, params)
@@ -350,6 +365,7 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
     the fluid's own interface solution has it (cell_rates takes ∂P/∂s from the same values).
     """
     n = q_left.shape[1]
+    inv_c2 = 1.0 / (params[P_C] * params[P_C])
     for k in range(8):
         flux[k, 0] = face_top[k]
         flux[k, n] = face_bottom[k]
@@ -361,10 +377,10 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
         ro, wo = fluid_riemann(q_right[Q_RO, l], q_right[Q_WO, l], aux[A_ZO, l],
                                q_left[Q_RO, r], q_left[Q_WO, r], aux[A_ZO, r])
         y = faces[F_Y, f]
-        pil = face_pressure(ri, wi, U[M_I, l], y, params)
-        pol = face_pressure(ro, wo, U[M_O, l], y, params)
-        pir = face_pressure(ri, wi, U[M_I, r], y, params)
-        por = face_pressure(ro, wo, U[M_O, r], y, params)
+        pil = face_pressure(ri, wi, aux[A_INV_MI, l], y, params, inv_c2)
+        pol = face_pressure(ro, wo, aux[A_INV_MO, l], y, params, inv_c2)
+        pir = face_pressure(ri, wi, aux[A_INV_MI, r], y, params, inv_c2)
+        por = face_pressure(ro, wo, aux[A_INV_MO, r], y, params, inv_c2)
         t_l = q_right[Q_T, l] + pressure_part(l, pil, pol, cells, params) - pressure_part(
             l, aux[A_PIR, l], aux[A_POR, l], cells, params)
         t_r = q_left[Q_T, r] + pressure_part(r, pir, por, cells, params) - pressure_part(
@@ -385,10 +401,14 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
         aux[A_PIL_STAR, r] = pir
         aux[A_POL_STAR, r] = por
     # the two end faces carry the closures' values
-    aux[A_PIL_STAR, 0] = face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], U[M_I, 0], faces[F_Y, 0], params)
-    aux[A_POL_STAR, 0] = face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], U[M_O, 0], faces[F_Y, 0], params)
-    aux[A_PIR_STAR, n - 1] = face_pressure(flux[Q_RI, n], flux[Q_WI, n], U[M_I, n - 1], faces[F_Y, n], params)
-    aux[A_POR_STAR, n - 1] = face_pressure(flux[Q_RO, n], flux[Q_WO, n], U[M_O, n - 1], faces[F_Y, n], params)
+    aux[A_PIL_STAR, 0] = face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], aux[A_INV_MI, 0], faces[F_Y, 0],
+                                       params, inv_c2)
+    aux[A_POL_STAR, 0] = face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], aux[A_INV_MO, 0], faces[F_Y, 0],
+                                       params, inv_c2)
+    aux[A_PIR_STAR, n - 1] = face_pressure(flux[Q_RI, n], flux[Q_WI, n], aux[A_INV_MI, n - 1],
+                                           faces[F_Y, n], params, inv_c2)
+    aux[A_POR_STAR, n - 1] = face_pressure(flux[Q_RO, n], flux[Q_WO, n], aux[A_INV_MO, n - 1],
+                                           faces[F_Y, n], params, inv_c2)
 
 
 @jit
@@ -399,16 +419,16 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
     the load; at a steady state the two coincide."""
     n = dudt.shape[1]
     for j in range(n):
-        ds = cells[C_DS, j]
-        dudt[V_I, j] = -(flux[Q_RI, j + 1] - flux[Q_RI, j]) / ds + aux[A_PHII, j]
-        dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) / ds
-        dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) / ds + aux[A_PHIO, j]
-        dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) / ds
+        inv_ds = 1.0 / cells[C_DS, j]
+        dudt[V_I, j] = -(flux[Q_RI, j + 1] - flux[Q_RI, j]) * inv_ds + aux[A_PHII, j]
+        dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) * inv_ds
+        dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) * inv_ds + aux[A_PHIO, j]
+        dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) * inv_ds
         dps_in = (aux[A_PIR_STAR, j] - aux[A_PIL_STAR, j]) - (aux[A_PIR, j] - aux[A_PIL, j])
         dps_out = (aux[A_POR_STAR, j] - aux[A_POL_STAR, j]) - (aux[A_POR, j] - aux[A_POL, j])
         # slope[Q_T] = −m0 ψ (with the reconstructed ∂P/∂s) and slope[Q_B] = b are the loads
-        load = -slope[Q_T, j] + (cells[C_API, j] * dps_in - cells[C_APO, j] * dps_out) / ds
-        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) / ds + load) / cells[C_M0, j]
-        dudt[EPS, j] = (flux[Q_U, j + 1] - flux[Q_U, j]) / ds
-        dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) / ds - slope[Q_B, j]) / cells[C_RIP, j]
-        dudt[THETA, j] = (flux[Q_W, j + 1] - flux[Q_W, j]) / ds
+        load = -slope[Q_T, j] + (cells[C_API, j] * dps_in - cells[C_APO, j] * dps_out) * inv_ds
+        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) * inv_ds + load) / cells[C_M0, j]
+        dudt[EPS, j] = (flux[Q_U, j + 1] - flux[Q_U, j]) * inv_ds
+        dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) * inv_ds - slope[Q_B, j]) / cells[C_RIP, j]
+        dudt[THETA, j] = (flux[Q_W, j + 1] - flux[Q_W, j]) * inv_ds

@@ -40,7 +40,8 @@ from drillsim.physics import rheology as _R
 from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure, top_context
 from drillsim.solver.kernels import (
     A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIL_STAR, A_PIR, A_PIR_STAR, A_PO,
-    A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE, A_ZI, A_ZO, N_AUX,
+    A_INV_MI, A_INV_MO, A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE,
+    A_ZI, A_ZO, N_AUX,
 )
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
@@ -94,11 +95,11 @@ def _pressure(rho, p):
     return c * c * (rho - p[P_RHO0]) + p[P_P0]
 
 
-def _face_pressure(r_face, w_face, m_cell, depth, p):
-    """kernels.face_pressure over arrays: P(ρ(R, v = W/m, y))."""
+def _face_pressure(r_face, w_face, inv_mass, depth, p):
+    """kernels.face_pressure over arrays: P(ρ(R, v = W/m, y)), with the cells' 1/m."""
     c = p[P_C]
-    v = w_face / m_cell
-    rho = p[P_RHO0] * _exp((r_face + p[P_G] * depth - 0.5 * v * v) / (c * c))
+    v = w_face * inv_mass
+    rho = p[P_RHO0] * _exp((r_face + p[P_G] * depth - 0.5 * v * v) * (1.0 / (c * c)))
     return _pressure(rho, p)
 
 
@@ -263,8 +264,11 @@ def reconstruct(U, rho, cells, faces, p):
     aux[A_LOSSO] = loss_out
     aux[A_PHII] = -loss_in / rho_in
     aux[A_PHIO] = -loss_out / rho_out
-    aux[A_ZI] = cells[C_CI] / m_in
-    aux[A_ZO] = cells[C_CO] / m_out
+    inv_mi, inv_mo = 1.0 / m_in, 1.0 / m_out
+    aux[A_INV_MI] = inv_mi
+    aux[A_INV_MO] = inv_mo
+    aux[A_ZI] = cells[C_CI] * inv_mi
+    aux[A_ZO] = cells[C_CO] * inv_mo
     q[Q_RI] = _momentum_flux(v_in, rho_in, cells[C_Y], p)
     q[Q_WI] = m_in * v_in
     q[Q_RO] = _momentum_flux(v_out, rho_out, cells[C_Y], p)
@@ -278,12 +282,13 @@ def reconstruct(U, rho, cells, faces, p):
     q_right = q + half
     # string: pressure gradients from the fluid faces, then the loads
     y_left, y_right = faces[F_Y, :-1], faces[F_Y, 1:]
-    aux[A_PIL] = _face_pressure(q_left[Q_RI], q_left[Q_WI], m_in, y_left, p)
-    aux[A_PIR] = _face_pressure(q_right[Q_RI], q_right[Q_WI], m_in, y_right, p)
-    aux[A_POL] = _face_pressure(q_left[Q_RO], q_left[Q_WO], m_out, y_left, p)
-    aux[A_POR] = _face_pressure(q_right[Q_RO], q_right[Q_WO], m_out, y_right, p)
-    ps_in = (aux[A_PIR] - aux[A_PIL]) / ds
-    ps_out = (aux[A_POR] - aux[A_POL]) / ds
+    aux[A_PIL] = _face_pressure(q_left[Q_RI], q_left[Q_WI], inv_mi, y_left, p)
+    aux[A_PIR] = _face_pressure(q_right[Q_RI], q_right[Q_WI], inv_mi, y_right, p)
+    aux[A_POL] = _face_pressure(q_left[Q_RO], q_left[Q_WO], inv_mo, y_left, p)
+    aux[A_POR] = _face_pressure(q_right[Q_RO], q_right[Q_WO], inv_mo, y_right, p)
+    inv_ds = 1.0 / ds
+    ps_in = (aux[A_PIR] - aux[A_PIL]) * inv_ds
+    ps_out = (aux[A_POR] - aux[A_POL]) * inv_ds
     aux[A_PSI] = ps_in
     aux[A_PSO] = ps_out
     tension = cells[C_EA] * U[EPS] + _pressure_part(aux[A_PI], aux[A_PO], cells, p)
@@ -337,10 +342,10 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bo
     ri, wi = _fluid_riemann(ql[Q_RI], ql[Q_WI], al[A_ZI], qr[Q_RI], qr[Q_WI], ar[A_ZI])
     ro, wo = _fluid_riemann(ql[Q_RO], ql[Q_WO], al[A_ZO], qr[Q_RO], qr[Q_WO], ar[A_ZO])
     y = faces[F_Y, 1:n]
-    pil = _face_pressure(ri, wi, U[M_I, :-1], y, p)
-    pol = _face_pressure(ro, wo, U[M_O, :-1], y, p)
-    pir = _face_pressure(ri, wi, U[M_I, 1:], y, p)
-    por = _face_pressure(ro, wo, U[M_O, 1:], y, p)
+    pil = _face_pressure(ri, wi, al[A_INV_MI], y, p)
+    pol = _face_pressure(ro, wo, al[A_INV_MO], y, p)
+    pir = _face_pressure(ri, wi, ar[A_INV_MI], y, p)
+    por = _face_pressure(ro, wo, ar[A_INV_MO], y, p)
     t_l = ql[Q_T] + _pressure_part(pil, pol, cl, p) - _pressure_part(al[A_PIR], al[A_POR], cl, p)
     t_r = qr[Q_T] + _pressure_part(pir, por, cr, p) - _pressure_part(ar[A_PIL], ar[A_POL], cr, p)
     t, u = _string_riemann(t_l, ql[Q_U], cl[C_ZA], t_r, qr[Q_U], cr[C_ZA])
@@ -358,17 +363,19 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bo
     aux[A_POR_STAR, :-1] = pol
     aux[A_PIL_STAR, 1:] = pir
     aux[A_POL_STAR, 1:] = por
-    aux[A_PIL_STAR, 0] = _face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], U[M_I, 0], faces[F_Y, 0], p)
-    aux[A_POL_STAR, 0] = _face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], U[M_O, 0], faces[F_Y, 0], p)
-    aux[A_PIR_STAR, n - 1] = _face_pressure(flux[Q_RI, n], flux[Q_WI, n], U[M_I, n - 1], faces[F_Y, n], p)
-    aux[A_POR_STAR, n - 1] = _face_pressure(flux[Q_RO, n], flux[Q_WO, n], U[M_O, n - 1], faces[F_Y, n], p)
+    aux[A_PIL_STAR, 0] = _face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], aux[A_INV_MI, 0], faces[F_Y, 0], p)
+    aux[A_POL_STAR, 0] = _face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], aux[A_INV_MO, 0], faces[F_Y, 0], p)
+    aux[A_PIR_STAR, n - 1] = _face_pressure(flux[Q_RI, n], flux[Q_WI, n], aux[A_INV_MI, n - 1],
+                                            faces[F_Y, n], p)
+    aux[A_POR_STAR, n - 1] = _face_pressure(flux[Q_RO, n], flux[Q_WO, n], aux[A_INV_MO, n - 1],
+                                            faces[F_Y, n], p)
     return flux
 
 
 def cell_rates(U, flux, slope, aux, cells, faces, p):
     """kernels.cell_rates: dU/dt (8, n)."""
-    ds = cells[C_DS]
-    dflux = (flux[:, 1:] - flux[:, :-1]) / ds   # (F(j + 1) − F(j))/Δs for every row
+    inv_ds = 1.0 / cells[C_DS]
+    dflux = (flux[:, 1:] - flux[:, :-1]) * inv_ds   # (F(j + 1) − F(j))/Δs for every row
     dudt = np.empty_like(U)
     dudt[V_I] = -dflux[Q_RI] + aux[A_PHII]
     dudt[M_I] = -dflux[Q_WI]
@@ -376,7 +383,7 @@ def cell_rates(U, flux, slope, aux, cells, faces, p):
     dudt[M_O] = -dflux[Q_WO]
     dps_in = (aux[A_PIR_STAR] - aux[A_PIL_STAR]) - (aux[A_PIR] - aux[A_PIL])
     dps_out = (aux[A_POR_STAR] - aux[A_POL_STAR]) - (aux[A_POR] - aux[A_POL])
-    load = -slope[Q_T] + (cells[C_API] * dps_in - cells[C_APO] * dps_out) / ds
+    load = -slope[Q_T] + (cells[C_API] * dps_in - cells[C_APO] * dps_out) * inv_ds
     dudt[U_AX] = (dflux[Q_T] + load) / cells[C_M0]
     dudt[EPS] = dflux[Q_U]
     dudt[OMEGA] = (dflux[Q_B] - slope[Q_B]) / cells[C_RIP]
