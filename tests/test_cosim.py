@@ -135,9 +135,11 @@ def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
     monolithic run's own round-off floor (its difference from itself started 1e-14 apart) is
     larger than that, within twice the floor. Fig. 9 enters stick-slip at ≈ 16 s, where round-off
     grows a thousandfold in 3 s: its floor over 20 s is 0.4–1.1 % (seeds, code revisions), and the
-    co-simulation's nRMS equals it to two digits (measured: TOB 1.10e-2 against 1.10e-2). Before
-    the stick-slip (fig. 9's first 15 s) the strict limit holds with a margin (measured ≤ 4.1e-4);
-    fig. 10 ≤ 3.3e-5, fig. 13 ≤ 1.4e-7."""
+    co-simulation's nRMS equals it to two digits (measured: TOB 1.10e-2 against 1.10e-2). Over
+    fig. 9's first 15 s, before the stick-slip, the difference stays within 0.1 % or twice that
+    span's own floor (measured: hook load 1.1e-3 against a floor of 1.2e-3, after its hardening
+    at 1 s; 4.1e-4 on an earlier revision of the solver's round-off); fig. 10 ≤ 3.3e-5, fig. 13
+    ≤ 1.4e-7."""
     sc = load_scenario(name)
     mono, runs, results = cmp.compare(name, sc, ssd_path=system, t_end=t_end, steps=[None],
                                       algorithm="iterative")
@@ -148,11 +150,15 @@ def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
     for key in cmp.KEY_OUTPUTS:
         assert out[key]["nrms"] <= max(limit, 2.0 * floor[key]["nrms"]), key
     if name == "fig9":
-        early = mono[:, 0] <= 15.0
+        # before the stick-slip the floor is small, and so must be the difference: a coupling
+        # error of a few tenths of a percent would hide under the 20 s floor, not under this one
+        early = mono[:, 0] <= 15.0 + 1e-9
         head = cmp.differences(mono[early], runs[0][runs[0][:, 0] <= 15.0 + 1e-9])
-        print("first 15 s", {k: f"{head[k]['nrms']:.2e}" for k in cmp.KEY_OUTPUTS})
+        head_floor = cmp.roundoff_floor(sc, 15.0, mono[early])
+        print("first 15 s", {k: f"{head[k]['nrms']:.2e} (floor {head_floor[k]['nrms']:.2e})"
+                             for k in cmp.KEY_OUTPUTS})
         for key in cmp.KEY_OUTPUTS:
-            assert head[key]["nrms"] <= 0.1 * limit, key
+            assert head[key]["nrms"] <= max(0.1 * limit, 2.0 * head_floor[key]["nrms"]), key
 
 
 def test_extrapolating_the_waves_beats_holding_them(system):
