@@ -108,8 +108,10 @@ class Instance:
         entry = self._buffers.get(names)
         if entry is None:
             for k in names:
-                if self.types.get(k) != "Real":
-                    raise CosimError(f"{self.name}: {k!r} is not a Real variable")
+                if k not in self.types:
+                    raise CosimError(f"{self.name}: has no variable {k!r}")
+                if self.types[k] != "Real":
+                    raise CosimError(f"{self.name}: {k!r} is a {self.types[k]} variable, not a Real one")
             n = len(names)
             entry = ((fmi2ValueReference * n)(*[self.vr[k] for k in names]), (fmi2Real * n)(), n)
             self._buffers[names] = entry
@@ -133,6 +135,7 @@ class Instance:
         vr, buf, n = self._buffer(names)
         buf[:] = floats
         self.call(t, "fmi2SetReal", self.fmu.component, vr, n, buf)
+
     def set_parameter(self, t, name, value):
         if name not in self.vr:
             raise CosimError(f"{self.name}: has no parameter {name!r}")

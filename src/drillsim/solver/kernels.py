@@ -129,12 +129,6 @@ def annulus_loss(j, velocity, density, cells, params):
 
 
 @jit
-def fluid_losses(j, v_in, v_out, rho_in, rho_out, cells, params):
-    """Frictional losses per length p_i, p_o (Pa/m, signed with the flow) in the cell."""
-    return pipe_loss(j, v_in, rho_in, cells, params), annulus_loss(j, v_out, rho_out, cells, params)
-
-
-@jit
 def effective_tension(j, strain, p_in, p_out, cells, params):
     """T_e = E A* ε + (1 − 2ν)(P_o A_po − P_i A_pi) (MODEL.md §3)."""
     return cells[C_EA, j] * strain + (1.0 - 2.0 * params[P_NU]) * (p_out * cells[C_APO, j] - p_in * cells[C_API, j])
