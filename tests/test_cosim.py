@@ -177,6 +177,21 @@ def test_extrapolating_the_waves_beats_holding_them(system):
     assert err["linear"] < 0.5 * err["none"]
 
 
+def test_roundoff_floor_is_zero_for_the_run_itself_and_small_for_a_perturbed_one():
+    """The floor a comparison is judged against: the monolithic run repeated without perturbation
+    is bit-identical (floor exactly 0: the solver is deterministic), and started 1e-14 apart it
+    moves by round-off only while nothing amplifies it (fig. 13's first 2 s: every key output
+    changes, by less than 1e-8 nRMS)."""
+    sc = load_scenario("fig13")
+    mono, _wall, _dt = cmp.monolithic_rows(sc, 2.0)
+    same = cmp.roundoff_floor(sc, 2.0, mono, relative=0.0, seeds=(1,))
+    assert all(v["nrms"] in (None, 0.0) and v["max_abs"] == 0.0 for v in same.values())
+    floor = cmp.roundoff_floor(sc, 2.0, mono)
+    print({k: floor[k]["nrms"] for k in cmp.KEY_OUTPUTS})
+    for key in cmp.KEY_OUTPUTS:
+        assert 0.0 < floor[key]["nrms"] < 1e-8, key
+
+
 @pytest.mark.parametrize("algorithm,extrapolation", [("jacobi", "linear"), ("iterative", "none")])
 def test_other_algorithms_run(system, algorithm, extrapolation):
     rows = []
