@@ -134,12 +134,12 @@ def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
     over 20 s within 1 % nRMS on every key output, fig. 13 over 10 s within 3 % — or, where the
     monolithic run's own round-off floor (its difference from itself started 1e-14 apart) is
     larger than that, within twice the floor. Fig. 9 enters stick-slip at ≈ 16 s, where round-off
-    grows a thousandfold in 3 s: its floor over 20 s is 0.4–1.1 % (seeds, code revisions), and the
+    grows a thousandfold in 3 s: its floor over 20 s is 0.02–1.1 % (seeds, code revisions), and the
     co-simulation's nRMS equals it to two digits (measured: TOB 1.10e-2 against 1.10e-2). Over
     fig. 9's first 15 s, before the stick-slip, the difference stays within 0.1 % or twice that
     span's own floor (measured: hook load 1.1e-3 against a floor of 1.2e-3, after its hardening
-    at 1 s; 4.1e-4 on an earlier revision of the solver's round-off); fig. 10 ≤ 3.3e-5, fig. 13
-    ≤ 1.4e-7."""
+    at 1 s; 4.1e-4 on an earlier revision of the solver's round-off); fig. 10 ≤ 2.5e-4 (its
+    floor 1.9e-4), fig. 13 ≤ 1.5e-7."""
     sc = load_scenario(name)
     mono, runs, results = cmp.compare(name, sc, ssd_path=system, t_end=t_end, steps=[None],
                                       algorithm="iterative")
