@@ -27,12 +27,17 @@ KEY_OUTPUTS = ("rop_m_per_h", "wob_kN", "tob_kNm", "bit_rpm", "stator_rpm", "pdm
                "hook_load_kN", "standpipe_pressure_MPa")
 
 
+def _rows(sim, t_end):
+    """Results rows of `sim` from its current state (the first row) to t_end."""
+    first = row_from_output(sim.last_row)
+    out = sim.advance(int(round(t_end / sim.dt)))
+    return np.array([first] + [row_from_output(r) for r in out])
+
+
 def monolithic_rows(sc, t_end):
     t0 = time.perf_counter()
     sim = Simulation(sc)
-    first = row_from_output(sim.last_row)
-    out = sim.advance(int(round(t_end / sim.dt)))
-    rows = np.array([first] + [row_from_output(r) for r in out])
+    rows = _rows(sim, t_end)
     return rows, time.perf_counter() - t0, sim.dt
 
 
@@ -84,9 +89,7 @@ def roundoff_floor(sc, t_end, mono, *, relative=ROUNDOFF_RELATIVE, seeds=ROUNDOF
         sim = Simulation(sc)
         noise = np.random.default_rng(seed).standard_normal(sim.U.shape)
         sim.U *= 1.0 + relative * noise
-        first = row_from_output(sim.last_row)
-        out = sim.advance(int(round(t_end / sim.dt)))
-        d = differences(mono, np.array([first] + [row_from_output(r) for r in out]))
+        d = differences(mono, _rows(sim, t_end))
         if floor is None:
             floor = d
             continue

@@ -253,10 +253,14 @@ class Coordinator:
                 vals[bv] = now[base] + (now[base] - before[base]) * (h / h_before)
         self.instances[name].set_values(t, vals)
 
-    def _step_one(self, t, h, name, fresh=False):
-        self._feed(t, name, h, fresh)
+    def _advance(self, t, h, name):
+        """doStep of `name` from t to t + h, and its outputs read back."""
         self.instances[name].call(t, "doStep", t, h)
         self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
+
+    def _step_one(self, t, h, name, fresh=False):
+        self._feed(t, name, h, fresh)
+        self._advance(t, h, name)
 
     def _motor_and_bit(self, t, h, fresh):
         """The stiff motor–bit exchange iterated to a fixed point of both stages' bit speeds,
@@ -291,8 +295,7 @@ class Coordinator:
             for name in ORDER:
                 self._feed(t, name, h)
             for name in ORDER:
-                self.instances[name].call(t, "doStep", t, h)
-                self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
+                self._advance(t, h, name)
         elif self.algorithm == "gauss-seidel":
             for name in ("drawworks", "pdm", "bit", "string"):
                 self._step_one(t, h, name)

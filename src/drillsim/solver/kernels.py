@@ -94,8 +94,8 @@ def _densities_newton(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aie
     reference-count operations per array and call, which were 15 % of a step."""
     c2 = c * c
     for _ in range(8):
-        p_in = c * c * (rho_in - rho0) + p0
-        p_out = c * c * (rho_out - rho0) + p0
+        p_in = c2 * (rho_in - rho0) + p0
+        p_out = c2 * (rho_out - rho0) + p0
         a_in = ai0 + aipi * p_in + aipo * p_out + aieps * strain
         a_out = ao0 + aopi * p_in + aopo * p_out + aoeps * strain
         f1 = rho_in * a_in - m_in
@@ -179,9 +179,8 @@ def face_pressure(r_face, w_face, inv_mass, depth, params, inv_c2):
     Takes the cell's 1/m and 1/c² rather than dividing by them: a stage computes eight face
     pressures per cell, and divisions were a fifth of its arithmetic."""
     v = w_face * inv_mass
-    c = params[P_C]
     rho = params[P_RHO0] * math.exp((r_face + params[P_G] * depth - 0.5 * v * v) * inv_c2)
-    return c * c * (rho - params[P_RHO0]) + params[P_P0]
+    return pressure_from_density(rho, params)
 
 
 @jit
