@@ -2,7 +2,7 @@
 so the same numbers.
 
 numpy's SIMD exp/log/pow differ from the C library's (which the compiled kernels call) in the
-last bit for some arguments; with `libm_functions()` the vectorised laws use the C library's and
+last bit for some arguments; with `kernel_functions()` the vectorised laws use the C library's and
 the two solvers are bit-identical, which is checked too (a stronger check than a tolerance).
 """
 
@@ -121,7 +121,7 @@ def test_200_steps_of_a_transient_bit_identical_with_libm(case, fig9, fig12):
     amplifies their last-bit differences to 2e-8 of max |u| (fig12: 3e-10): see the next test."""
     base = fig9 if case == "fig9" else fig12
     sim = _pulsed(base)
-    with V.libm_functions():
+    with V.kernel_functions():
         diff, numba_sim, vs = _run_both(sim, 200)
     print(case, {k: f"{v:.2e}" for k, v in diff.items()})
     assert all(v == 0.0 for v in diff.values()), diff
@@ -146,7 +146,7 @@ def test_across_the_hardening_bit_identical_with_libm(fig9):
     next test."""
     sim = _clone(fig9)
     sim.advance(570)
-    with V.libm_functions():
+    with V.kernel_functions():
         diff, numba_sim, vs = _run_both(sim, 200)
     print({k: f"{v:.2e}" for k, v in diff.items()})
     assert numba_sim.time > 1.0 > sim.time
@@ -219,11 +219,11 @@ def test_one_stage_every_branch(order, limiter, libm, fig12):
                 "q_left": q_left, "q_right": q_right, "flux": flux, "dudt": dudt}
 
     if libm:
-        with V.libm_functions():
+        with V.kernel_functions():
             got = vectorised()
     else:
         got = vectorised()
-    want = {"rho": rho_numba, "aux": ws.aux, "q": ws.q, "slope": ws.slope, "sigma": ws.sigma,
+    want = {"rho": rho_numba, "aux": ws.aux[:K.N_AUX_CELL], "q": ws.q, "slope": ws.slope, "sigma": ws.sigma,
             "q_left": ws.q_left, "q_right": ws.q_right, "flux": ws.flux, "dudt": ws.dudt}
     worst = {}
     for key, b in want.items():

@@ -34,6 +34,7 @@ All kernels are numba-compiled, take plain floats and never raise; callers valid
 import math
 
 from drillsim.jit import jit
+from drillsim.vector_math import exp_row, log_row
 
 
 @jit
@@ -172,12 +173,60 @@ def hb_constants(yield_stress, flow_index, hydraulic_diameter, geometry_alpha):
 
 
 @jit
+def _root12(x):
+    """(1 + x)^(1/12), x >= 0: the series where it is exact to the last bit, else pow."""
+    if x <= _SERIES_MAX:
+        return _root12_series(x)
+    return (1.0 + x) ** (1.0 / 12.0)
+
+
+@jit
+def _hb_blend(speed, density, tau_w, re, re_neg_b, hydraulic_diameter, a, re_c):
+    """The Fanning blend of hb_loss once tau_w, Re_G and Re_G^-b are known, without a branch, so
+    that a loop of it vectorises: (pref, scale, x) with |dP/ds| = pref · scale · (1 + x)^(1/12).
+
+    Re_G >= 1:  pref = 2 rho V^2 / D_hyd, scale · (1 + x)^(1/12) = f = pnorm12(inv_pnorm8(f_tr, f_tu), f_lam)
+    Re_G <  1:  pref = 4 tau_w / D_hyd,   scale · (1 + x)^(1/12) = f Re_G/16
+                = pnorm12(inv_pnorm8(f_tr Re/16, f_tu Re/16), 1)  (finite as V -> 0)
+    with f_tu Re/16 = a Re · Re^-b / 16. Each max/min, 1/(1 + r^8)^(1/8) and r^12 is that of
+    _inv_pnorm8 and _pnorm12, their early returns written as selects."""
+    low = re < 1.0
+    q = re / re_c
+    first = q * q if low else 16.0 * re / (re_c * re_c)
+    second = a * re * re_neg_b / 16.0 if low else a * re_neg_b
+    # _inv_pnorm8(first, second)
+    lo = min(first, second)
+    hi = max(first, second)
+    r = lo / hi
+    r8 = r * r
+    r8 *= r8
+    r8 *= r8
+    blend = lo / math.sqrt(math.sqrt(math.sqrt(1.0 + r8)))
+    blend = lo if hi == math.inf else blend
+    blend = 0.0 if lo <= 0.0 else blend
+    # _pnorm12(blend, 1 or f_lam)
+    other = 1.0 if low else 16.0 / re
+    hi = max(blend, other)
+    lo = min(blend, other)
+    r = lo / hi
+    r4 = r * r
+    r4 *= r4
+    x = r4 * r4 * r4
+    x = 0.0 if (hi <= 0.0 or hi == math.inf) else x
+    scale = 0.0 if hi <= 0.0 else hi
+    pref = 4.0 * tau_w / hydraulic_diameter if low else 2.0 * density * speed * speed / hydraulic_diameter
+    return pref, scale, x
+
+
+@jit
 def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index,
             hydraulic_diameter, a, b, re_c):
-    """hb_pressure_gradient with the constants of hb_constants given (the solver's inner loop).
+    """hb_pressure_gradient with the constants of hb_constants given.
 
     tau_w = yield_term + K (shear_factor V)^n, Re_G = 8 rho V^2 / tau_w, f blended as in
-    fanning_friction_factor; p = 2 f rho V^2 / D_hyd with the sign of v, 0 at v = 0."""
+    fanning_friction_factor; p = 2 f rho V^2 / D_hyd with the sign of v, 0 at v = 0.
+    hb_loss_row is the same law over a row of cells, to the last bit when its exp and log are
+    the C library's."""
     v = abs(velocity)
     if v == 0.0:
         return 0.0
@@ -185,18 +234,64 @@ def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index
     # exp and log ≈ 5 each); the results differ from pow's by a few ulps
     tau_w = yield_term + consistency * math.exp(flow_index * math.log(shear_factor * v))
     re = 8.0 * density * v * v / tau_w
-    if re < 1.0:
-        # same quantity as 2 f rho V^2/D, but no 16/Re -> inf times V^2 -> 0
-        x = (re / re_c) ** 2  # f_tr Re/16
-        y = a * re ** (1.0 - b) / 16.0  # f_tu Re/16
-        mag = 4.0 * tau_w / hydraulic_diameter * _pnorm12(_inv_pnorm8(x, y), 1.0)
-    else:
-        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a * math.exp(-b * math.log(re))),
-                     16.0 / re)
-        mag = 2.0 * f * density * v * v / hydraulic_diameter
+    re_neg_b = math.exp(-b * math.log(re if re > 0.0 else 1.0))
+    pref, scale, x = _hb_blend(v, density, tau_w, re, re_neg_b, hydraulic_diameter, a, re_c)
+    mag = pref * (scale * _root12(x))
     if velocity < 0.0:
         return -mag
     return mag
+
+
+@jit
+def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consistency, flow_index,
+                a, b, re_c, work, w0, w1, w2, out_row):
+    """hb_loss for every cell of a row: work[out_row, j] = the loss at velocity vel[vr, j] and
+    density dens[dr, j] with the constants cells[yield_row, j] (the yield term),
+    cells[shear_row, j] (the shear factor) and cells[dhyd_row, j] (D_hyd); work's rows w0, w1, w2
+    are scratch. All arrays are 2-D C arrays of one row length.
+
+    The exponentials and logarithms go through vector_math's SIMD rows and the rest through loops
+    that LLVM vectorises (hb_loss has branches and one call per cell: neither vectorises), all in
+    this one function (a call that takes arrays costs atomic reference counts). To the last bit
+    hb_loss when exp and log are the C library's."""
+    n = work.shape[1]
+    for j in range(n):
+        v = abs(vel[vr, j])
+        work[w0, j] = cells[shear_row, j] * (v if v != 0.0 else 1.0)
+    log_row(work, w0)
+    for j in range(n):
+        work[w0, j] = flow_index * work[w0, j]
+    exp_row(work, w0)
+    for j in range(n):
+        v = abs(vel[vr, j])
+        v = v if v != 0.0 else 1.0
+        tau_w = cells[yield_row, j] + consistency * work[w0, j]
+        re = 8.0 * dens[dr, j] * v * v / tau_w
+        work[out_row, j] = tau_w
+        work[w1, j] = re
+        work[w0, j] = re if re > 0.0 else 1.0
+    log_row(work, w0)
+    for j in range(n):
+        work[w0, j] = -b * work[w0, j]
+    exp_row(work, w0)
+    for j in range(n):
+        velocity = vel[vr, j]
+        v = abs(velocity)
+        v = v if v != 0.0 else 1.0
+        pref, scale, x = _hb_blend(v, dens[dr, j], work[out_row, j], work[w1, j], work[w0, j],
+                                   cells[dhyd_row, j], a, re_c)
+        mag = pref * (scale * _root12_series(x))
+        mag = -mag if velocity < 0.0 else mag
+        work[out_row, j] = 0.0 if velocity == 0.0 else mag
+        work[w2, j] = 0.0 if velocity == 0.0 else x
+        work[w1, j] = pref
+        work[w0, j] = scale
+    # the rare cells where the blend's two terms are of one size: _root12's pow
+    for j in range(n):
+        x = work[w2, j]
+        if x > _SERIES_MAX:
+            mag = work[w1, j] * (work[w0, j] * (1.0 + x) ** (1.0 / 12.0))
+            work[out_row, j] = -mag if vel[vr, j] < 0.0 else mag
 
 
 @jit

@@ -21,7 +21,7 @@ import math
 
 from drillsim.jit import jit
 from drillsim.physics.friction import axial_friction, contact_force, friction_torque
-from drillsim.physics.rheology import hb_loss
+from drillsim.physics.rheology import hb_loss, hb_loss_row
 from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
     C_CI, C_CO, C_COSA, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR,
@@ -30,6 +30,7 @@ from drillsim.solver.layout import (
     M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG,
     Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
+from drillsim.vector_math import exp_row, log_row
 
 # auxiliary per-cell quantities produced by cell_quantities
 (A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
@@ -38,7 +39,10 @@ from drillsim.solver.layout import (
 # A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces;
 # A_PIL_STAR … A_POR_STAR: the same from the interface solutions (each with its own cell's mass);
 # A_INV_MI, A_INV_MO: 1/m of the cell, for the face velocities W/m
-N_AUX = 25
+N_AUX_CELL = 25
+# scratch rows of the friction law over a row of cells (rheology.hb_loss_row)
+A_WORK0, A_WORK1, A_WORK2 = range(N_AUX_CELL, N_AUX_CELL + 3)
+N_AUX = N_AUX_CELL + 3
 
 
 @jit
@@ -173,14 +177,42 @@ def torque_load_density(j, tension, u, omega, rho_in, rho_out, cells, params):
 
 
 @jit
+def face_exponent(r_face, w_face, inv_mass, depth, gravity, inv_c2):
+    """ln(ρ/ρ0) at a face from its R and W: (R + g y − ½v²)/c² with v = W/m (eq. 6)."""
+    v = w_face * inv_mass
+    return (r_face + gravity * depth - 0.5 * v * v) * inv_c2
+
+
+@jit
 def face_pressure(r_face, w_face, inv_mass, depth, params, inv_c2):
     """Pressure at a face from its reconstructed R and W: P(ρ(R, v, y)) with v = W/m, eqs. 3, 6.
 
-    Takes the cell's 1/m and 1/c² rather than dividing by them: a stage computes eight face
-    pressures per cell, and divisions were a fifth of its arithmetic."""
-    v = w_face * inv_mass
-    rho = params[P_RHO0] * math.exp((r_face + params[P_G] * depth - 0.5 * v * v) * inv_c2)
+    Takes the cell's 1/m and 1/c² rather than dividing by them: divisions were a fifth of a
+    stage's arithmetic. The cell loops compute face_exponent for a whole row and take its
+    exponentials in SIMD lanes (_pressures_from_exponents)."""
+    rho = params[P_RHO0] * math.exp(face_exponent(r_face, w_face, inv_mass, depth, params[P_G], inv_c2))
     return pressure_from_density(rho, params)
+
+
+@jit
+def _pressures_from_exponents(a, row, params):
+    """a[row] ← P(ρ0 e^a[row]) in place: a row of face_exponent values to face pressures."""
+    exp_row(a, row)
+    c = params[P_C]
+    c2 = c * c
+    rho0 = params[P_RHO0]
+    p0 = params[P_P0]
+    for j in range(a.shape[1]):
+        a[row, j] = c2 * (rho0 * a[row, j] - rho0) + p0
+
+
+@jit
+def _momentum_fluxes(q, row, U, v_row, cells, c2, gravity):
+    """q[row] ← R = ½v² + c² ln(ρ/ρ0) − g y in place, q[row] holding ρ/ρ0 (momentum_flux)."""
+    log_row(q, row)
+    for j in range(q.shape[1]):
+        v = U[v_row, j]
+        q[row, j] = 0.5 * v * v + c2 * q[row, j] - gravity * cells[C_Y, j]
 
 
 @jit
@@ -248,7 +280,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     hb_b = params[P_HB_B]
     hb_rec = params[P_HB_REC]
     inv_c2 = 1.0 / (c * c)
-    # fluid: densities, pressures, R, W, losses
+    # fluid: densities (Newton), pressures, W, impedances; ρ/ρ0 for R's logarithms
     for j in range(n):
         rho_in, rho_out = _densities_newton(
             U[M_I, j], U[M_O, j], U[EPS, j], rho[0, j], rho[1, j], cells[C_AI0, j], cells[C_AIPI, j],
@@ -256,32 +288,30 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
             cells[C_AOEPS, j], c, rho0, p0)
         rho[0, j] = rho_in
         rho[1, j] = rho_out
-        v_in = U[V_I, j]
-        v_out = U[V_O, j]
         aux[A_RHOI, j] = rho_in
         aux[A_RHOO, j] = rho_out
-        p_in = pressure_from_density(rho_in, params)
-        p_out = pressure_from_density(rho_out, params)
-        aux[A_PI, j] = p_in
-        aux[A_PO, j] = p_out
-        loss_in = hb_loss(v_in, rho_in, cells[C_HBI_YIELD, j], cells[C_HBI_SHEAR, j], consistency,
-                          flow_index, cells[C_HBI_DHYD, j], hb_a, hb_b, hb_rec)
-        loss_out = hb_loss(v_out, rho_out, cells[C_HBO_YIELD, j], cells[C_HBO_SHEAR, j], consistency,
-                           flow_index, cells[C_HBO_DHYD, j], hb_a, hb_b, hb_rec)
-        aux[A_LOSSI, j] = loss_in
-        aux[A_LOSSO, j] = loss_out
-        aux[A_PHII, j] = -loss_in / rho_in
-        aux[A_PHIO, j] = -loss_out / rho_out
+        aux[A_PI, j] = pressure_from_density(rho_in, params)
+        aux[A_PO, j] = pressure_from_density(rho_out, params)
         inv_mi = 1.0 / U[M_I, j]
         inv_mo = 1.0 / U[M_O, j]
         aux[A_INV_MI, j] = inv_mi
         aux[A_INV_MO, j] = inv_mo
         aux[A_ZI, j] = cells[C_CI, j] * inv_mi
         aux[A_ZO, j] = cells[C_CO, j] * inv_mo
-        q[Q_RI, j] = momentum_flux(v_in, rho_in, cells[C_Y, j], params)
-        q[Q_WI, j] = U[M_I, j] * v_in
-        q[Q_RO, j] = momentum_flux(v_out, rho_out, cells[C_Y, j], params)
-        q[Q_WO, j] = U[M_O, j] * v_out
+        q[Q_RI, j] = rho_in / rho0
+        q[Q_WI, j] = U[M_I, j] * U[V_I, j]
+        q[Q_RO, j] = rho_out / rho0
+        q[Q_WO, j] = U[M_O, j] * U[V_O, j]
+    # the laws with exponentials and logarithms, a row of cells at a time (SIMD lanes)
+    _momentum_fluxes(q, Q_RI, U, V_I, cells, c * c, params[P_G])
+    _momentum_fluxes(q, Q_RO, U, V_O, cells, c * c, params[P_G])
+    hb_loss_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, consistency, flow_index,
+                hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
+    hb_loss_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, consistency, flow_index,
+                hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
+    for j in range(n):
+        aux[A_PHII, j] = -aux[A_LOSSI, j] / aux[A_RHOI, j]
+        aux[A_PHIO, j] = -aux[A_LOSSO, j] / aux[A_RHOO, j]
         slope[Q_RI, j] = aux[A_PHII, j]
         slope[Q_WI, j] = 0.0
         slope[Q_RO, j] = aux[A_PHIO, j]
@@ -290,16 +320,20 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         _deviation_slopes(q, slope, cells, params, sigma, row)
         _faces_of(q, slope, sigma, cells, row, q_left, q_right)
     # string: pressure gradients from the fluid faces, then loads
+    gravity = params[P_G]
     for j in range(n):
-        inv_ds = 1.0 / cells[C_DS, j]
         inv_mi = aux[A_INV_MI, j]
         inv_mo = aux[A_INV_MO, j]
         y_l = faces[F_Y, j]
         y_r = faces[F_Y, j + 1]
-        aux[A_PIL, j] = face_pressure(q_left[Q_RI, j], q_left[Q_WI, j], inv_mi, y_l, params, inv_c2)
-        aux[A_PIR, j] = face_pressure(q_right[Q_RI, j], q_right[Q_WI, j], inv_mi, y_r, params, inv_c2)
-        aux[A_POL, j] = face_pressure(q_left[Q_RO, j], q_left[Q_WO, j], inv_mo, y_l, params, inv_c2)
-        aux[A_POR, j] = face_pressure(q_right[Q_RO, j], q_right[Q_WO, j], inv_mo, y_r, params, inv_c2)
+        aux[A_PIL, j] = face_exponent(q_left[Q_RI, j], q_left[Q_WI, j], inv_mi, y_l, gravity, inv_c2)
+        aux[A_PIR, j] = face_exponent(q_right[Q_RI, j], q_right[Q_WI, j], inv_mi, y_r, gravity, inv_c2)
+        aux[A_POL, j] = face_exponent(q_left[Q_RO, j], q_left[Q_WO, j], inv_mo, y_l, gravity, inv_c2)
+        aux[A_POR, j] = face_exponent(q_right[Q_RO, j], q_right[Q_WO, j], inv_mo, y_r, gravity, inv_c2)
+    for row in (A_PIL, A_PIR, A_POL, A_POR):
+        _pressures_from_exponents(aux, row, params)
+    for j in range(n):
+        inv_ds = 1.0 / cells[C_DS, j]
         ps_in = (aux[A_PIR, j] - aux[A_PIL, j]) * inv_ds
         ps_out = (aux[A_POR, j] - aux[A_POL, j]) * inv_ds
         aux[A_PSI, j] = ps_in
@@ -359,6 +393,7 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
     """
     n = q_left.shape[1]
     inv_c2 = 1.0 / (params[P_C] * params[P_C])
+    gravity = params[P_G]
     for k in range(8):
         flux[k, 0] = face_top[k]
         flux[k, n] = face_bottom[k]
@@ -369,39 +404,39 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
                                q_left[Q_RI, r], q_left[Q_WI, r], aux[A_ZI, r])
         ro, wo = fluid_riemann(q_right[Q_RO, l], q_right[Q_WO, l], aux[A_ZO, l],
                                q_left[Q_RO, r], q_left[Q_WO, r], aux[A_ZO, r])
-        y = faces[F_Y, f]
-        pil = face_pressure(ri, wi, aux[A_INV_MI, l], y, params, inv_c2)
-        pol = face_pressure(ro, wo, aux[A_INV_MO, l], y, params, inv_c2)
-        pir = face_pressure(ri, wi, aux[A_INV_MI, r], y, params, inv_c2)
-        por = face_pressure(ro, wo, aux[A_INV_MO, r], y, params, inv_c2)
-        t_l = q_right[Q_T, l] + pressure_part(l, pil, pol, cells, params) - pressure_part(
-            l, aux[A_PIR, l], aux[A_POR, l], cells, params)
-        t_r = q_left[Q_T, r] + pressure_part(r, pir, por, cells, params) - pressure_part(
-            r, aux[A_PIL, r], aux[A_POL, r], cells, params)
-        t, u = string_riemann(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r], cells[C_ZA, r])
-        b, w = string_riemann(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
-                              q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r])
         flux[Q_RI, f] = ri
         flux[Q_WI, f] = wi
         flux[Q_RO, f] = ro
         flux[Q_WO, f] = wo
+    # each cell's pressures at its two faces from the interface values (the end faces carry the
+    # closures' values), with its own mass: exponents, then their exponentials in SIMD lanes
+    for j in range(n):
+        inv_mi = aux[A_INV_MI, j]
+        inv_mo = aux[A_INV_MO, j]
+        y_l = faces[F_Y, j]
+        y_r = faces[F_Y, j + 1]
+        aux[A_PIL_STAR, j] = face_exponent(flux[Q_RI, j], flux[Q_WI, j], inv_mi, y_l, gravity, inv_c2)
+        aux[A_POL_STAR, j] = face_exponent(flux[Q_RO, j], flux[Q_WO, j], inv_mo, y_l, gravity, inv_c2)
+        aux[A_PIR_STAR, j] = face_exponent(flux[Q_RI, j + 1], flux[Q_WI, j + 1], inv_mi, y_r, gravity,
+                                           inv_c2)
+        aux[A_POR_STAR, j] = face_exponent(flux[Q_RO, j + 1], flux[Q_WO, j + 1], inv_mo, y_r, gravity,
+                                           inv_c2)
+    for row in (A_PIL_STAR, A_POL_STAR, A_PIR_STAR, A_POR_STAR):
+        _pressures_from_exponents(aux, row, params)
+    for f in range(1, n):
+        l = f - 1
+        r = f
+        t_l = q_right[Q_T, l] + pressure_part(l, aux[A_PIR_STAR, l], aux[A_POR_STAR, l], cells, params) - (
+            pressure_part(l, aux[A_PIR, l], aux[A_POR, l], cells, params))
+        t_r = q_left[Q_T, r] + pressure_part(r, aux[A_PIL_STAR, r], aux[A_POL_STAR, r], cells, params) - (
+            pressure_part(r, aux[A_PIL, r], aux[A_POL, r], cells, params))
+        t, u = string_riemann(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r], cells[C_ZA, r])
+        b, w = string_riemann(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
+                              q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r])
         flux[Q_T, f] = t
         flux[Q_U, f] = u
         flux[Q_B, f] = b
         flux[Q_W, f] = w
-        aux[A_PIR_STAR, l] = pil
-        aux[A_POR_STAR, l] = pol
-        aux[A_PIL_STAR, r] = pir
-        aux[A_POL_STAR, r] = por
-    # the two end faces carry the closures' values
-    aux[A_PIL_STAR, 0] = face_pressure(flux[Q_RI, 0], flux[Q_WI, 0], aux[A_INV_MI, 0], faces[F_Y, 0],
-                                       params, inv_c2)
-    aux[A_POL_STAR, 0] = face_pressure(flux[Q_RO, 0], flux[Q_WO, 0], aux[A_INV_MO, 0], faces[F_Y, 0],
-                                       params, inv_c2)
-    aux[A_PIR_STAR, n - 1] = face_pressure(flux[Q_RI, n], flux[Q_WI, n], aux[A_INV_MI, n - 1],
-                                           faces[F_Y, n], params, inv_c2)
-    aux[A_POR_STAR, n - 1] = face_pressure(flux[Q_RO, n], flux[Q_WO, n], aux[A_INV_MO, n - 1],
-                                           faces[F_Y, n], params, inv_c2)
 
 
 @jit

@@ -21,10 +21,10 @@ scalar part, runs compiled here too. That is a constant per step, independent of
 
 The operations are the kernels' in the kernels' order, so the results are the compiled
 solver's up to the last bit of exp, log, pow and sin, where numpy's SIMD versions may differ
-from the C library's that the kernels call (fig9 and the J well fig12, 200 steps from the
-steady state: ≤ 1.5e-11 relative); inside `with libm_functions():` the laws take the C
-library's, element by element, and the two solvers are bit-identical
-(tests/test_vectorised.py).
+from the kernels' (libmvec's through `drillsim.vector_math` for the per-cell exp and log, the C
+library's elsewhere; fig9 and the J well fig12, 200 steps from the steady state: ≤ 1.5e-11
+relative); inside `with kernel_functions():` the laws take exactly the kernels' functions and
+the two solvers are bit-identical (tests/test_vectorised.py).
 
 `VectorisedStepper(sim)` copies a `drillsim.monolithic.Simulation`'s state and advances it
 like `Simulation.advance` (inputs following the scenario's schedules); `reconstruct`,
@@ -36,12 +36,13 @@ import math
 
 import numpy as np
 
+from drillsim import vector_math
 from drillsim.physics import rheology as _R
 from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure, top_context
 from drillsim.solver.kernels import (
     A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIL_STAR, A_PIR, A_PIR_STAR, A_PO,
     A_INV_MI, A_INV_MO, A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE,
-    A_ZI, A_ZO, N_AUX,
+    A_ZI, A_ZO, N_AUX_CELL,
 )
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
@@ -63,8 +64,8 @@ _evaluate_inputs = evaluate_inputs.py_func
 N_OUT = 1 + N_DIAG + N_BSTATE
 
 # The elementary functions of the per-cell laws. numpy's own (SIMD) exp, log, pow and sin may
-# differ from the C library's, which the compiled kernels call, in the last bit;
-# `libm_functions()` swaps in the C library's, element by element (slow: for verification).
+# differ in the last bit from the kernels' (drillsim.vector_math's exp and log, the C library's
+# pow and sin); `kernel_functions()` swaps in the kernels' own (for verification).
 _exp, _log, _pow, _sin = np.exp, np.log, np.power, np.sin
 
 
@@ -74,13 +75,14 @@ def _elementwise(fun, nin):
 
 
 @contextlib.contextmanager
-def libm_functions():
-    """Within the block the vectorised laws take exp, log, pow and sin from the C library
-    (Python's math module, as the compiled kernels do) instead of numpy's ufuncs: the
+def kernel_functions():
+    """Within the block the vectorised laws take exp and log from drillsim.vector_math (the
+    kernels' SIMD rows, whose results depend on the argument alone) and pow and sin from the C
+    library (Python's math module, as the compiled kernels do) instead of numpy's ufuncs: the
     vectorised solver is then bit-identical to the compiled one, not only equal to round-off."""
     global _exp, _log, _pow, _sin
     saved = _exp, _log, _pow, _sin
-    _exp, _log = _elementwise(math.exp, 1), _elementwise(math.log, 1)
+    _exp, _log = vector_math.exp, vector_math.log
     _pow, _sin = _elementwise(math.pow, 2), _elementwise(math.sin, 1)
     try:
         yield
@@ -139,51 +141,42 @@ def _densities(m_in, m_out, strain, rho_in, rho_out, cells, p):
     return rho_in, rho_out
 
 
-def _pnorm12(a, b):
-    """rheology._pnorm12 over arrays."""
-    hi = np.maximum(a, b)
-    lo = np.minimum(a, b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = lo / hi
-        r4 = r * r
-        r4 = r4 * r4
-        x = r4 * r4 * r4
-        series = 1.0 + x * (_R._C1 + x * (_R._C2 + x * _R._C3))
-        out = hi * np.where(x <= _R._SERIES_MAX, series, _pow(1.0 + x, 1.0 / 12.0))
-    out = np.where(np.isinf(hi), hi, out)
-    return np.where(hi <= 0.0, 0.0, out)
-
-
-def _inv_pnorm8(a, b):
-    """rheology._inv_pnorm8 over arrays."""
-    lo = np.minimum(a, b)
-    hi = np.maximum(a, b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = lo / hi
-        r8 = r * r
-        r8 = r8 * r8
-        r8 = r8 * r8
-        out = lo / np.sqrt(np.sqrt(np.sqrt(1.0 + r8)))
-    out = np.where(np.isinf(hi), lo, out)
-    return np.where(lo <= 0.0, 0.0, out)
-
-
 def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index, d_hyd, a, b, re_c):
-    """rheology.hb_loss over arrays (both branches of Re_G < 1 evaluated, one kept)."""
+    """rheology.hb_loss (as hb_loss_row computes it) over arrays: _hb_blend's selects as
+    np.where, both branches of Re_G < 1 evaluated."""
     # at v = 0 the kernel returns 0 before any logarithm; here those cells compute with v = 1
     # (their result is replaced by 0 below) so that no logarithm of 0 is taken
     v = np.where(velocity == 0.0, 1.0, np.abs(velocity))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         tau_w = yield_term + consistency * _exp(flow_index * _log(shear_factor * v))
         re = 8.0 * density * v * v / tau_w
-        # Re_G < 1
-        x = (re / re_c) ** 2
-        y = a * _pow(re, 1.0 - b) / 16.0
-        mag_low = 4.0 * tau_w / d_hyd * _pnorm12(_inv_pnorm8(x, y), 1.0)
-        # Re_G >= 1
-        f = _pnorm12(_inv_pnorm8(16.0 * re / (re_c * re_c), a * _exp(-b * _log(re))), 16.0 / re)
-        mag_high = 2.0 * f * density * v * v / d_hyd
-    mag = np.where(re < 1.0, mag_low, mag_high)
+        re_neg_b = _exp(-b * _log(np.where(re > 0.0, re, 1.0)))
+        low = re < 1.0
+        q = re / re_c
+        first = np.where(low, q * q, 16.0 * re / (re_c * re_c))
+        second = np.where(low, a * re * re_neg_b / 16.0, a * re_neg_b)
+        lo = np.minimum(first, second)
+        hi = np.maximum(first, second)
+        r = lo / hi
+        r8 = r * r
+        r8 = r8 * r8
+        r8 = r8 * r8
+        blend = lo / np.sqrt(np.sqrt(np.sqrt(1.0 + r8)))
+        blend = np.where(hi == np.inf, lo, blend)
+        blend = np.where(lo <= 0.0, 0.0, blend)
+        other = np.where(low, 1.0, 16.0 / re)
+        hi = np.maximum(blend, other)
+        lo = np.minimum(blend, other)
+        r = lo / hi
+        r4 = r * r
+        r4 = r4 * r4
+        x = r4 * r4 * r4
+        x = np.where((hi <= 0.0) | (hi == np.inf), 0.0, x)
+        scale = np.where(hi <= 0.0, 0.0, hi)
+        pref = np.where(low, 4.0 * tau_w / d_hyd, 2.0 * density * v * v / d_hyd)
+        series = 1.0 + x * (_R._C1 + x * (_R._C2 + x * _R._C3))
+        root = np.where(x <= _R._SERIES_MAX, series, _pow(1.0 + x, 1.0 / 12.0))
+        mag = pref * (scale * root)
     mag = np.where(velocity < 0.0, -mag, mag)
     return np.where(velocity == 0.0, 0.0, mag)
 
@@ -243,7 +236,7 @@ def reconstruct(U, rho, cells, faces, p):
     (the Newton guess on entry, the densities on exit) in place."""
     n = U.shape[1]
     ds = cells[C_DS]
-    aux = np.zeros((N_AUX, n))
+    aux = np.zeros((N_AUX_CELL, n))
     q = np.zeros((N_RECON, n))
     slope = np.zeros((N_RECON, n))
     sigma = np.zeros((N_RECON, n))
