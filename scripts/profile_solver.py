@@ -8,10 +8,11 @@ loops of `--calls` calls (fastest of `--repeat` loops), on that state:
 
 * the stage's parts: `kernels.reconstruct`, `kernels.interface_fluxes`, `kernels.cell_rates`,
   and one whole Heun step (`stepper.step`, two stages, both closures and the update);
-* inside the reconstruction, per cell: the density Newton, the two Herschel–Bulkley losses, the
-  two momentum fluxes (logarithms), the four face pressures (exponentials), the axial and torque
-  loads, and the limited slopes and faces of the eight fields — each in a compiled loop of its
-  own over the cells, calling the same laws with the same arguments as the reconstruction.
+* inside the reconstruction, per cell, the parts it is made of: the density Newton (a loop over
+  the cells), then the kernels' own row functions on the same arrays — the fluid's cell
+  quantities, the two momentum-flux rows (logarithms in SIMD lanes), the two Herschel–Bulkley
+  friction rows (`hb_loss_row`), the four face-pressure rows (exponentials in SIMD lanes), the
+  string's loads, and the limited slopes and faces of the eight fields.
 
 Numbers are wall nanoseconds per cell (µs for the whole kernels) on one core; the machine's
 noise shows as the spread between runs, so compare rows of one run. docs/performance.md has a
@@ -26,7 +27,7 @@ import numba
 import numpy as np
 
 from drillsim.monolithic import Simulation
-from drillsim.physics.rheology import hb_loss
+from drillsim.physics.rheology import hb_loss_row
 from drillsim.scenario import load_scenario
 from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
@@ -45,52 +46,43 @@ def _newton(U, rho, cells, params, out):
 
 
 @_jit
-def _losses(U, rho, cells, params, out):
+def _losses(U, rho, cells, params, aux):
     k, n, a, b, rec = params[L.P_K], params[L.P_N], params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC]
-    for j in range(U.shape[1]):
-        out[0, j] = hb_loss(U[L.V_I, j], rho[0, j], cells[L.C_HBI_YIELD, j], cells[L.C_HBI_SHEAR, j],
-                            k, n, cells[L.C_HBI_DHYD, j], a, b, rec)
-        out[1, j] = hb_loss(U[L.V_O, j], rho[1, j], cells[L.C_HBO_YIELD, j], cells[L.C_HBO_SHEAR, j],
-                            k, n, cells[L.C_HBO_DHYD, j], a, b, rec)
+    hb_loss_row(U, L.V_I, rho, 0, cells, L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD, k, n, a, b, rec,
+                aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSI)
+    hb_loss_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, k, n, a, b, rec,
+                aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSO)
 
 
 @_jit
-def _momentum_fluxes(U, rho, cells, params, out):
+def _momentum_fluxes(U, rho, cells, params, q):
+    # the rows hold ρ/ρ0 on entry (as _fluid_cell_quantities leaves them)
+    c = params[L.P_C]
     for j in range(U.shape[1]):
-        out[0, j] = K.momentum_flux(U[L.V_I, j], rho[0, j], cells[L.C_Y, j], params)
-        out[1, j] = K.momentum_flux(U[L.V_O, j], rho[1, j], cells[L.C_Y, j], params)
+        q[L.Q_RI, j] = rho[0, j] / params[L.P_RHO0]
+        q[L.Q_RO, j] = rho[1, j] / params[L.P_RHO0]
+    K._momentum_fluxes(q, L.Q_RI, U, L.V_I, cells, c * c, params[L.P_G])
+    K._momentum_fluxes(q, L.Q_RO, U, L.V_O, cells, c * c, params[L.P_G])
 
 
 @_jit
-def _face_pressures(aux, q_left, q_right, faces, params, out):
+def _face_pressures(aux, q_left, q_right, faces, params):
+    # the exponents as reconstruct computes them, then their exponentials and the pressures
     inv_c2 = 1.0 / (params[L.P_C] * params[L.P_C])
+    g = params[L.P_G]
     for j in range(aux.shape[1]):
         inv_mi, inv_mo = aux[K.A_INV_MI, j], aux[K.A_INV_MO, j]
         y_l, y_r = faces[L.F_Y, j], faces[L.F_Y, j + 1]
-        out[0, j] = K.face_pressure(q_left[L.Q_RI, j], q_left[L.Q_WI, j], inv_mi, y_l, params, inv_c2)
-        out[1, j] = K.face_pressure(q_right[L.Q_RI, j], q_right[L.Q_WI, j], inv_mi, y_r, params, inv_c2)
-        out[2, j] = K.face_pressure(q_left[L.Q_RO, j], q_left[L.Q_WO, j], inv_mo, y_l, params, inv_c2)
-        out[3, j] = K.face_pressure(q_right[L.Q_RO, j], q_right[L.Q_WO, j], inv_mo, y_r, params, inv_c2)
-
-
-@_jit
-def _loads(U, rho, aux, cells, params, out):
-    for j in range(U.shape[1]):
-        tension = K.effective_tension(j, U[L.EPS, j], aux[K.A_PI, j], aux[K.A_PO, j], cells, params)
-        load, fc = K.axial_load_density(j, tension, aux[K.A_PSI, j], aux[K.A_PSO, j], aux[K.A_LOSSI, j],
-                                        aux[K.A_LOSSO, j], U[L.U_AX, j], U[L.OMEGA, j], rho[0, j],
-                                        rho[1, j], cells, params)
-        out[0, j] = load
-        out[1, j] = fc
-        out[2, j] = K.torque_load_density(j, tension, U[L.U_AX, j], U[L.OMEGA, j], rho[0, j], rho[1, j],
-                                          cells, params)
+        aux[K.A_PIL, j] = K.face_exponent(q_left[L.Q_RI, j], q_left[L.Q_WI, j], inv_mi, y_l, g, inv_c2)
+        aux[K.A_PIR, j] = K.face_exponent(q_right[L.Q_RI, j], q_right[L.Q_WI, j], inv_mi, y_r, g, inv_c2)
+        aux[K.A_POL, j] = K.face_exponent(q_left[L.Q_RO, j], q_left[L.Q_WO, j], inv_mo, y_l, g, inv_c2)
+        aux[K.A_POR, j] = K.face_exponent(q_right[L.Q_RO, j], q_right[L.Q_WO, j], inv_mo, y_r, g, inv_c2)
+    K._pressures_from_exponents(aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, params)
 
 
 @_jit
 def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right):
-    for row in range(q.shape[0]):
-        K._deviation_slopes(q, slope, cells, params, sigma, row)
-        K._faces_of(q, slope, sigma, cells, row, q_left, q_right)
+    K._slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, 0, L.N_RECON)
 
 
 def _best(fun, args, calls, repeat):
@@ -135,14 +127,21 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
     parts["step (two stages, closures, update)"] = _best(one_step, (), max(1, calls // 2), repeat)
     U[:] = sim.U
     K.reconstruct(*recon)
+    # each part on copies of the reconstruction's own arrays, so that repeating it repeats the
+    # same work (the parts that transform rows in place recompute their inputs first)
+    aux, q, slope = ws.aux.copy(), ws.q.copy(), ws.slope.copy()
     sigma, q_left, q_right = ws.sigma.copy(), ws.q_left.copy(), ws.q_right.copy()
     laws = {
         "density Newton": _best(_newton, (U, rho.copy(), m.cells, m.params, out), calls, repeat),
-        "friction, pipe + annulus (hb_loss x 2)": _best(_losses, (U, rho, m.cells, m.params, out), calls, repeat),
-        "momentum fluxes (log x 2)": _best(_momentum_fluxes, (U, rho, m.cells, m.params, out), calls, repeat),
-        "face pressures (exp x 4)": _best(_face_pressures, (ws.aux, ws.q_left, ws.q_right, m.faces, m.params, out),
-                                          calls, repeat),
-        "axial and torque loads": _best(_loads, (U, rho, ws.aux, m.cells, m.params, out), calls, repeat),
+        "fluid cell quantities (P, 1/m, Z, W)": _best(K._fluid_cell_quantities, (U, m.cells, m.params, aux, q),
+                                                      calls, repeat),
+        "momentum fluxes (log rows x 2)": _best(_momentum_fluxes, (U, rho, m.cells, m.params, q), calls, repeat),
+        "friction, pipe + annulus (hb_loss_row x 2)": _best(_losses, (U, rho, m.cells, m.params, aux),
+                                                            calls, repeat),
+        "face pressures (exp rows x 4)": _best(_face_pressures, (aux, ws.q_left, ws.q_right, m.faces, m.params),
+                                               calls, repeat),
+        "string loads (T_e, contact force, friction)": _best(K._string_loads, (U, m.cells, m.params, aux, q, slope),
+                                                             calls, repeat),
         "slopes and faces, 8 fields": _best(_slopes_and_faces, (ws.q, ws.slope, m.cells, m.params, sigma,
                                                                 q_left, q_right), calls, repeat),
     }
@@ -166,10 +165,10 @@ def main(argv=None):
         return
     print(f"{res['scenario']} at t = {res['t_s']:.2f} s, {res['cells']} cells")
     for k, v in res["kernels_us"].items():
-        print(f"  {k:<42} {v:8.1f} µs")
+        print(f"  {k:<46} {v:8.1f} µs")
     print(f"  reconstruction per cell: {res['reconstruct_ns_per_cell']:.0f} ns, of which")
     for k, v in res["reconstruction_ns_per_cell"].items():
-        print(f"    {k:<40} {v:8.1f} ns")
+        print(f"    {k:<44} {v:8.1f} ns")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """The plain-numpy solver (drillsim.solver.vectorised) against the compiled one: the same scheme,
 so the same numbers.
 
-numpy's SIMD exp/log/pow differ from the C library's (which the compiled kernels call) in the
-last bit for some arguments; with `kernel_functions()` the vectorised laws use the C library's and
+numpy's SIMD exp/log/pow differ from the kernels' (libmvec's exp and log through
+drillsim.vector_math, the C library's pow) in the last bit for some arguments; with
+`kernel_functions()` the vectorised laws use the kernels' own and
 the two solvers are bit-identical, which is checked too (a stronger check than a tolerance).
 """
 
@@ -19,7 +20,7 @@ from drillsim.solver.stepper import Workspace
 
 TOL = 1e-9
 
-# bit-identity needs the compiled kernels to call the C library's exp/log/pow/sin, as Python's
+# bit-identity needs the compiled kernels' scalar pow and sin to be the C library's, as Python's
 # math module does; numba linked against Intel's SVML may call others
 needs_libm = pytest.mark.skipif(bool(getattr(numba.config, "USING_SVML", False)),
                                 reason="numba uses SVML: its elementary functions are not the C library's")
@@ -102,7 +103,7 @@ def test_200_steps_from_steady_state_match_compiled(case, fig9, fig12):
 
     Measured max differences (U, ρ, bstate, diag, rows): fig9 1.5e-11, 4.9e-16, 4.5e-12,
     3.4e-12, 9.9e-12; fig12 1.1e-11, 3.3e-16, 1.0e-11, 9.6e-12, 1.5e-11 — all from the last bit
-    of exp, log and pow (with the C library's functions they vanish: the tests below)."""
+    of exp, log and pow (with the kernels' functions they vanish: the tests below)."""
     sim = fig9 if case == "fig9" else fig12
     diff, _numba_sim, _vs = _run_both(sim, 200)
     print(case, {k: f"{v:.2e}" for k, v in diff.items()})
@@ -113,9 +114,9 @@ def test_200_steps_from_steady_state_match_compiled(case, fig9, fig12):
 
 @needs_libm
 @pytest.mark.parametrize("case", ["fig9", "fig12"])
-def test_200_steps_of_a_transient_bit_identical_with_libm(case, fig9, fig12):
+def test_200_steps_of_a_transient_bit_identical_with_the_kernels_functions(case, fig9, fig12):
     """200 steps from the steady state with pulses in every field (_pulsed: waves through the
-    string and both fluids, reflected at both ends), the C library's exp/log/pow/sin in the
+    string and both fluids, reflected at both ends), the kernels' exp/log/pow in the
     vectorised laws: U, ρ, bstate, diagnostics, output rows and pumped mass bit-identical to the
     compiled solver (measured max difference 0). With numpy's functions the fig9 transient
     amplifies their last-bit differences to 2e-8 of max |u| (fig12: 3e-10): see the next test."""
@@ -132,9 +133,9 @@ def test_200_steps_of_a_transient_bit_identical_with_libm(case, fig9, fig12):
 
 
 @needs_libm
-def test_across_the_hardening_bit_identical_with_libm(fig9):
+def test_across_the_hardening_bit_identical_with_the_kernels_functions(fig9):
     """fig9 from 0.95 s (advanced by the compiled solver) for 200 steps, across the rock
-    hardening at t = 1 s, to 1.283 s, with the C library's exp/log/pow/sin in the vectorised
+    hardening at t = 1 s, to 1.283 s, with the kernels' exp/log/pow in the vectorised
     laws: every U, ρ, boundary state, diagnostic, output row and the pumped mass are
     bit-identical (measured max difference 0).
 

@@ -15,8 +15,16 @@ from drillsim.jit import jit
 @jit
 def contact_force(buoyed_weight, effective_tension, inclination, dinc_ds, dazi_ds):
     """Normal contact force per unit length f_n (N/m), eq. 15."""
-    a = buoyed_weight * math.sin(inclination) - effective_tension * dinc_ds
-    b = effective_tension * math.sin(inclination) * dazi_ds
+    return contact_force_from_sine(buoyed_weight, effective_tension, math.sin(inclination), dinc_ds,
+                                   dazi_ds)
+
+
+@jit
+def contact_force_from_sine(buoyed_weight, effective_tension, sin_inclination, dinc_ds, dazi_ds):
+    """contact_force with sin α given: the solver keeps it per cell (no call in its cell loop,
+    which then vectorises)."""
+    a = buoyed_weight * sin_inclination - effective_tension * dinc_ds
+    b = effective_tension * sin_inclination * dazi_ds
     return math.sqrt(a * a + b * b)
 
 

@@ -191,8 +191,10 @@ def _hb_blend(speed, density, tau_w, re, re_neg_b, hydraulic_diameter, a, re_c):
     with f_tu Re/16 = a Re · Re^-b / 16. Each max/min, 1/(1 + r^8)^(1/8) and r^12 is that of
     _inv_pnorm8 and _pnorm12, their early returns written as selects."""
     low = re < 1.0
-    q = re / re_c
-    first = q * q if low else 16.0 * re / (re_c * re_c)
+    # products with 1/Re_c and 16/Re_c² (a loop computes them once): divisions are what a loop
+    # of this law waits on
+    q = re * (1.0 / re_c)
+    first = q * q if low else re * (16.0 / (re_c * re_c))
     second = a * re * re_neg_b / 16.0 if low else a * re_neg_b
     # _inv_pnorm8(first, second)
     lo = min(first, second)
@@ -214,7 +216,7 @@ def _hb_blend(speed, density, tau_w, re, re_neg_b, hydraulic_diameter, a, re_c):
     x = r4 * r4 * r4
     x = 0.0 if (hi <= 0.0 or hi == math.inf) else x
     scale = 0.0 if hi <= 0.0 else hi
-    pref = 4.0 * tau_w / hydraulic_diameter if low else 2.0 * density * speed * speed / hydraulic_diameter
+    pref = (4.0 * tau_w if low else 2.0 * density * speed * speed) / hydraulic_diameter
     return pref, scale, x
 
 

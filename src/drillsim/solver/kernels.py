@@ -20,15 +20,16 @@ interface agree, every Riemann problem is trivial and the update vanishes to rou
 import math
 
 from drillsim.jit import jit
-from drillsim.physics.friction import axial_friction, contact_force, friction_torque
+from drillsim.physics.friction import axial_friction, contact_force_from_sine, friction_torque
 from drillsim.physics.rheology import hb_loss, hb_loss_row
 from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
-    C_CI, C_CO, C_COSA, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR,
-    C_HBO_YIELD, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_INC, C_KFR, C_M0,
-    C_OD, C_RIP, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_Y, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I,
-    M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG,
-    Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
+    C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD,
+    C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP,
+    C_KFR, C_M0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_INV_ZA, F_INV_ZT, F_Y,
+    LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I, M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B,
+    P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG, Q_B, Q_RI, Q_RO, Q_T,
+    Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
 from drillsim.vector_math import exp_row, log_row
 
@@ -160,7 +161,7 @@ def axial_load_density(j, tension, ps_in, ps_out, loss_in, loss_out, u, omega, r
     annular flow shares its shear with the borehole wall by perimeter).
     """
     w = buoyed_weight(j, rho_in, rho_out, cells, params)
-    fn = contact_force(w, tension, cells[C_INC, j], cells[C_DINC, j], cells[C_DAZI, j])
+    fn = contact_force_from_sine(w, tension, cells[C_SINA, j], cells[C_DINC, j], cells[C_DAZI, j])
     fc = axial_friction(fn, cells[C_KFR, j], u, omega, cells[C_OD, j], params[P_VREG])
     shear = loss_in * cells[C_API, j] + loss_out * (cells[C_AHOLE, j] - cells[C_APO, j]) * cells[C_SPLIT, j]
     load = (cells[C_API, j] * ps_in - cells[C_APO, j] * ps_out
@@ -172,7 +173,7 @@ def axial_load_density(j, tension, ps_in, ps_out, loss_in, loss_out, u, omega, r
 def torque_load_density(j, tension, u, omega, rho_in, rho_out, cells, params):
     """Coulomb friction torque per length b (eq. 19)."""
     w = buoyed_weight(j, rho_in, rho_out, cells, params)
-    fn = contact_force(w, tension, cells[C_INC, j], cells[C_DINC, j], cells[C_DAZI, j])
+    fn = contact_force_from_sine(w, tension, cells[C_SINA, j], cells[C_DINC, j], cells[C_DAZI, j])
     return friction_torque(fn, cells[C_KFR, j], u, omega, cells[C_OD, j], params[P_VREG])
 
 
@@ -195,15 +196,17 @@ def face_pressure(r_face, w_face, inv_mass, depth, params, inv_c2):
 
 
 @jit
-def _pressures_from_exponents(a, row, params):
-    """a[row] ← P(ρ0 e^a[row]) in place: a row of face_exponent values to face pressures."""
-    exp_row(a, row)
+def _pressures_from_exponents(a, r0, r1, r2, r3, params):
+    """a[r] ← P(ρ0 e^a[r]) in place for the four rows r0 … r3: face_exponent values to face
+    pressures (four rows a call: a call taking arrays costs atomic reference counts)."""
     c = params[P_C]
     c2 = c * c
     rho0 = params[P_RHO0]
     p0 = params[P_P0]
-    for j in range(a.shape[1]):
-        a[row, j] = c2 * (rho0 * a[row, j] - rho0) + p0
+    for row in (r0, r1, r2, r3):
+        exp_row(a, row)
+        for j in range(a.shape[1]):
+            a[row, j] = c2 * (rho0 * a[row, j] - rho0) + p0
 
 
 @jit
@@ -232,34 +235,96 @@ def limited_slope(a, b, limiter):
 
 
 @jit
-def _deviation_slopes(q, slope, cells, params, sigma, row):
+def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, stop):
+    """For the rows first … stop − 1 of q: σ, the limited slope of the deviation from
+    equilibrium (0 in the end cells and at first order), and the face values q ∓ ½Δs (S + σ).
+    One call for a block of rows: each call taking arrays costs atomic reference counts."""
     n = q.shape[1]
-    sigma[row, 0] = 0.0
-    sigma[row, n - 1] = 0.0
-    if params[P_ORDER] < 2.0:
-        for j in range(1, n - 1):
-            sigma[row, j] = 0.0
-        return
+    second_order = params[P_ORDER] >= 2.0
     lim = int(params[P_LIMITER])
-    for j in range(1, n - 1):
-        hl = 0.5 * (cells[C_DS, j - 1] + cells[C_DS, j])
-        hr = 0.5 * (cells[C_DS, j] + cells[C_DS, j + 1])
-        # jumps between the equilibrium-extrapolated faces: exactly zero at a marched steady
-        # state on any grid
-        dl = ((q[row, j] - 0.5 * cells[C_DS, j] * slope[row, j])
-              - (q[row, j - 1] + 0.5 * cells[C_DS, j - 1] * slope[row, j - 1])) / hl
-        dr = ((q[row, j + 1] - 0.5 * cells[C_DS, j + 1] * slope[row, j + 1])
-              - (q[row, j] + 0.5 * cells[C_DS, j] * slope[row, j])) / hr
-        sigma[row, j] = limited_slope(dl, dr, lim)
+    for row in range(first, stop):
+        sigma[row, 0] = 0.0
+        sigma[row, n - 1] = 0.0
+        if second_order:
+            for j in range(1, n - 1):
+                # jumps between the equilibrium-extrapolated faces over the distance between the
+                # centres: exactly zero at a marched steady state on any grid
+                dl = ((q[row, j] - 0.5 * cells[C_DS, j] * slope[row, j])
+                      - (q[row, j - 1] + 0.5 * cells[C_DS, j - 1] * slope[row, j - 1])) * cells[C_INV_HL, j]
+                dr = ((q[row, j + 1] - 0.5 * cells[C_DS, j + 1] * slope[row, j + 1])
+                      - (q[row, j] + 0.5 * cells[C_DS, j] * slope[row, j])) * cells[C_INV_HR, j]
+                sigma[row, j] = limited_slope(dl, dr, lim)
+        else:
+            for j in range(1, n - 1):
+                sigma[row, j] = 0.0
+        for j in range(n):
+            half = 0.5 * cells[C_DS, j] * (slope[row, j] + sigma[row, j])
+            q_left[row, j] = q[row, j] - half
+            q_right[row, j] = q[row, j] + half
 
 
 @jit
-def _faces_of(q, slope, sigma, cells, row, q_left, q_right):
-    n = q.shape[1]
+def _fluid_cell_quantities(U, cells, params, aux, q):
+    """After the density Newton (a loop that does not vectorise: it ends when the cell has
+    converged): each cell's pressures, 1/m, impedances, W and ρ/ρ0 (for R's logarithms)."""
+    n = U.shape[1]
+    rho0 = params[P_RHO0]
     for j in range(n):
-        half = 0.5 * cells[C_DS, j] * (slope[row, j] + sigma[row, j])
-        q_left[row, j] = q[row, j] - half
-        q_right[row, j] = q[row, j] + half
+        rho_in = aux[A_RHOI, j]
+        rho_out = aux[A_RHOO, j]
+        aux[A_PI, j] = pressure_from_density(rho_in, params)
+        aux[A_PO, j] = pressure_from_density(rho_out, params)
+        inv_mi = 1.0 / U[M_I, j]
+        inv_mo = 1.0 / U[M_O, j]
+        aux[A_INV_MI, j] = inv_mi
+        aux[A_INV_MO, j] = inv_mo
+        aux[A_ZI, j] = cells[C_CI, j] * inv_mi
+        aux[A_ZO, j] = cells[C_CO, j] * inv_mo
+    for j in range(n):  # a loop of its own: one writing all these rows is not vectorised
+        rho_in = aux[A_RHOI, j]
+        rho_out = aux[A_RHOO, j]
+        q[Q_RI, j] = rho_in / rho0
+        q[Q_WI, j] = U[M_I, j] * U[V_I, j]
+        q[Q_RO, j] = rho_out / rho0
+        q[Q_WO, j] = U[M_O, j] * U[V_O, j]
+
+
+@jit
+def _string_loads(U, cells, params, aux, q, slope):
+    """The string's part of the reconstruction, from the fluid's face pressures: ∂P/∂s, T_e, the
+    axial load density m0 ψ and the friction torque b (axial_load_density and
+    torque_load_density written out, with one contact force for both), the string rows of q and
+    their equilibrium slopes. Four loops: LLVM vectorises each, not one loop doing it all (it
+    would need too many runtime checks that the rows do not overlap)."""
+    n = U.shape[1]
+    gravity = params[P_G]
+    pressure_factor = 1.0 - 2.0 * params[P_NU]
+    v_reg = params[P_VREG]
+    for j in range(n):
+        inv_ds = cells[C_INV_DS, j]
+        aux[A_PSI, j] = (aux[A_PIR, j] - aux[A_PIL, j]) * inv_ds
+        aux[A_PSO, j] = (aux[A_POR, j] - aux[A_POL, j]) * inv_ds
+        aux[A_TE, j] = cells[C_EA, j] * U[EPS, j] + pressure_factor * (
+            aux[A_PO, j] * cells[C_APO, j] - aux[A_PI, j] * cells[C_API, j])
+    for j in range(n):
+        w = gravity * (cells[C_M0, j] - cells[C_APO, j] * aux[A_RHOO, j] + cells[C_API, j] * aux[A_RHOI, j])
+        fn = contact_force_from_sine(w, aux[A_TE, j], cells[C_SINA, j], cells[C_DINC, j], cells[C_DAZI, j])
+        aux[A_FC, j] = axial_friction(fn, cells[C_KFR, j], U[U_AX, j], U[OMEGA, j], cells[C_OD, j], v_reg)
+        aux[A_B, j] = friction_torque(fn, cells[C_KFR, j], U[U_AX, j], U[OMEGA, j], cells[C_OD, j], v_reg)
+    for j in range(n):
+        shear = (aux[A_LOSSI, j] * cells[C_API, j]
+                 + aux[A_LOSSO, j] * (cells[C_AHOLE, j] - cells[C_APO, j]) * cells[C_SPLIT, j])
+        load = (cells[C_API, j] * aux[A_PSI, j] - cells[C_APO, j] * aux[A_PSO, j]
+                + cells[C_M0, j] * gravity * cells[C_COSA, j] - aux[A_FC, j] + shear)
+        slope[Q_T, j] = -load
+    for j in range(n):
+        q[Q_T, j] = aux[A_TE, j]
+        q[Q_U, j] = U[U_AX, j]
+        q[Q_B, j] = cells[C_GIP, j] * U[THETA, j]
+        q[Q_W, j] = U[OMEGA, j]
+        slope[Q_U, j] = 0.0
+        slope[Q_B, j] = aux[A_B, j]
+        slope[Q_W, j] = 0.0
 
 
 @jit
@@ -280,7 +345,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     hb_b = params[P_HB_B]
     hb_rec = params[P_HB_REC]
     inv_c2 = 1.0 / (c * c)
-    # fluid: densities (Newton), pressures, W, impedances; ρ/ρ0 for R's logarithms
+    # fluid: densities (Newton), then pressures, W, impedances and ρ/ρ0 for R's logarithms
     for j in range(n):
         rho_in, rho_out = _densities_newton(
             U[M_I, j], U[M_O, j], U[EPS, j], rho[0, j], rho[1, j], cells[C_AI0, j], cells[C_AIPI, j],
@@ -290,18 +355,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         rho[1, j] = rho_out
         aux[A_RHOI, j] = rho_in
         aux[A_RHOO, j] = rho_out
-        aux[A_PI, j] = pressure_from_density(rho_in, params)
-        aux[A_PO, j] = pressure_from_density(rho_out, params)
-        inv_mi = 1.0 / U[M_I, j]
-        inv_mo = 1.0 / U[M_O, j]
-        aux[A_INV_MI, j] = inv_mi
-        aux[A_INV_MO, j] = inv_mo
-        aux[A_ZI, j] = cells[C_CI, j] * inv_mi
-        aux[A_ZO, j] = cells[C_CO, j] * inv_mo
-        q[Q_RI, j] = rho_in / rho0
-        q[Q_WI, j] = U[M_I, j] * U[V_I, j]
-        q[Q_RO, j] = rho_out / rho0
-        q[Q_WO, j] = U[M_O, j] * U[V_O, j]
+    _fluid_cell_quantities(U, cells, params, aux, q)
     # the laws with exponentials and logarithms, a row of cells at a time (SIMD lanes)
     _momentum_fluxes(q, Q_RI, U, V_I, cells, c * c, params[P_G])
     _momentum_fluxes(q, Q_RO, U, V_O, cells, c * c, params[P_G])
@@ -316,9 +370,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         slope[Q_WI, j] = 0.0
         slope[Q_RO, j] = aux[A_PHIO, j]
         slope[Q_WO, j] = 0.0
-    for row in (Q_RI, Q_WI, Q_RO, Q_WO):
-        _deviation_slopes(q, slope, cells, params, sigma, row)
-        _faces_of(q, slope, sigma, cells, row, q_left, q_right)
+    _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_RI, Q_WO + 1)
     # string: pressure gradients from the fluid faces, then loads
     gravity = params[P_G]
     for j in range(n):
@@ -330,32 +382,9 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         aux[A_PIR, j] = face_exponent(q_right[Q_RI, j], q_right[Q_WI, j], inv_mi, y_r, gravity, inv_c2)
         aux[A_POL, j] = face_exponent(q_left[Q_RO, j], q_left[Q_WO, j], inv_mo, y_l, gravity, inv_c2)
         aux[A_POR, j] = face_exponent(q_right[Q_RO, j], q_right[Q_WO, j], inv_mo, y_r, gravity, inv_c2)
-    for row in (A_PIL, A_PIR, A_POL, A_POR):
-        _pressures_from_exponents(aux, row, params)
-    for j in range(n):
-        inv_ds = 1.0 / cells[C_DS, j]
-        ps_in = (aux[A_PIR, j] - aux[A_PIL, j]) * inv_ds
-        ps_out = (aux[A_POR, j] - aux[A_POL, j]) * inv_ds
-        aux[A_PSI, j] = ps_in
-        aux[A_PSO, j] = ps_out
-        tension = effective_tension(j, U[EPS, j], aux[A_PI, j], aux[A_PO, j], cells, params)
-        aux[A_TE, j] = tension
-        load, fc = axial_load_density(j, tension, ps_in, ps_out, aux[A_LOSSI, j], aux[A_LOSSO, j],
-                                      U[U_AX, j], U[OMEGA, j], aux[A_RHOI, j], aux[A_RHOO, j], cells, params)
-        aux[A_FC, j] = fc
-        b = torque_load_density(j, tension, U[U_AX, j], U[OMEGA, j], aux[A_RHOI, j], aux[A_RHOO, j], cells, params)
-        aux[A_B, j] = b
-        q[Q_T, j] = tension
-        q[Q_U, j] = U[U_AX, j]
-        q[Q_B, j] = cells[C_GIP, j] * U[THETA, j]
-        q[Q_W, j] = U[OMEGA, j]
-        slope[Q_T, j] = -load
-        slope[Q_U, j] = 0.0
-        slope[Q_B, j] = b
-        slope[Q_W, j] = 0.0
-    for row in (Q_T, Q_U, Q_B, Q_W):
-        _deviation_slopes(q, slope, cells, params, sigma, row)
-        _faces_of(q, slope, sigma, cells, row, q_left, q_right)
+    _pressures_from_exponents(aux, A_PIL, A_PIR, A_POL, A_POR, params)
+    _string_loads(U, cells, params, aux, q, slope)
+    _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_T, Q_W + 1)
 
 
 @jit
@@ -370,7 +399,13 @@ def fluid_riemann(r_l, w_l, z_l, r_r, w_r, z_r):
 def string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
     """Interface (F*, G*) for a string pair (T_e, u) or (B, ω): F − ZG from the left,
     F + ZG from the right, Z the axial (m0 c_a) or torsional (ρ I_p c_t) impedance."""
-    g = (f_r - f_l + z_l * g_l + z_r * g_r) / (z_l + z_r)
+    return string_riemann_inv(f_l, g_l, z_l, f_r, g_r, z_r, 1.0 / (z_l + z_r))
+
+
+@jit
+def string_riemann_inv(f_l, g_l, z_l, f_r, g_r, z_r, inv_z_sum):
+    """string_riemann with 1/(Z_l + Z_r) given (constant per face: faces F_INV_ZA, F_INV_ZT)."""
+    g = (f_r - f_l + z_l * g_l + z_r * g_r) * inv_z_sum
     return f_l + z_l * (g - g_l), g
 
 
@@ -421,8 +456,7 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
                                            inv_c2)
         aux[A_POR_STAR, j] = face_exponent(flux[Q_RO, j + 1], flux[Q_WO, j + 1], inv_mo, y_r, gravity,
                                            inv_c2)
-    for row in (A_PIL_STAR, A_POL_STAR, A_PIR_STAR, A_POR_STAR):
-        _pressures_from_exponents(aux, row, params)
+    _pressures_from_exponents(aux, A_PIL_STAR, A_POL_STAR, A_PIR_STAR, A_POR_STAR, params)
     for f in range(1, n):
         l = f - 1
         r = f
@@ -430,9 +464,10 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
             pressure_part(l, aux[A_PIR, l], aux[A_POR, l], cells, params))
         t_r = q_left[Q_T, r] + pressure_part(r, aux[A_PIL_STAR, r], aux[A_POL_STAR, r], cells, params) - (
             pressure_part(r, aux[A_PIL, r], aux[A_POL, r], cells, params))
-        t, u = string_riemann(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r], cells[C_ZA, r])
-        b, w = string_riemann(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
-                              q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r])
+        t, u = string_riemann_inv(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r],
+                                  cells[C_ZA, r], faces[F_INV_ZA, f])
+        b, w = string_riemann_inv(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
+                                  q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r], faces[F_INV_ZT, f])
         flux[Q_T, f] = t
         flux[Q_U, f] = u
         flux[Q_B, f] = b
@@ -446,17 +481,20 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
     own cell's mass, as interface_fluxes left it in aux), replacing the reconstructed one inside
     the load; at a steady state the two coincide."""
     n = dudt.shape[1]
+    # two loops: one writing all eight rows is not vectorised
     for j in range(n):
-        inv_ds = 1.0 / cells[C_DS, j]
+        inv_ds = cells[C_INV_DS, j]
         dudt[V_I, j] = -(flux[Q_RI, j + 1] - flux[Q_RI, j]) * inv_ds + aux[A_PHII, j]
         dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) * inv_ds
         dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) * inv_ds + aux[A_PHIO, j]
         dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) * inv_ds
+    for j in range(n):
+        inv_ds = cells[C_INV_DS, j]
         dps_in = (aux[A_PIR_STAR, j] - aux[A_PIL_STAR, j]) - (aux[A_PIR, j] - aux[A_PIL, j])
         dps_out = (aux[A_POR_STAR, j] - aux[A_POL_STAR, j]) - (aux[A_POR, j] - aux[A_POL, j])
         # slope[Q_T] = −m0 ψ (with the reconstructed ∂P/∂s) and slope[Q_B] = b are the loads
         load = -slope[Q_T, j] + (cells[C_API, j] * dps_in - cells[C_APO, j] * dps_out) * inv_ds
-        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) * inv_ds + load) / cells[C_M0, j]
+        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) * inv_ds + load) * cells[C_INV_M0, j]
         dudt[EPS, j] = (flux[Q_U, j + 1] - flux[Q_U, j]) * inv_ds
-        dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) * inv_ds - slope[Q_B, j]) / cells[C_RIP, j]
+        dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) * inv_ds - slope[Q_B, j]) * cells[C_INV_RIP, j]
         dudt[THETA, j] = (flux[Q_W, j + 1] - flux[Q_W, j]) * inv_ds

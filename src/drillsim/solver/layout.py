@@ -16,12 +16,17 @@ N_RECON = 8
 (C_DS, C_Y, C_COSA, C_INC, C_DINC, C_DAZI, C_API, C_APO, C_AST, C_AHOLE, C_IP, C_OD, C_ID,
  C_HOLE, C_KFR, C_M0, C_RIP, C_ZA, C_ZT, C_EA, C_GIP, C_SPLIT,
  C_AI0, C_AIPI, C_AIPO, C_AIEPS, C_AO0, C_AOPI, C_AOPO, C_AOEPS, C_CI, C_CO,
- C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD) = range(38)
-N_CELL = 38
+ C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD,
+ C_SINA, C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP) = range(44)
+N_CELL = 44
+# C_SINA = sin α; C_INV_* are reciprocals the cell loops multiply by instead of dividing:
+# 1/Δs, 1/h to the left and right neighbour's centre (0 in the end cells), 1/m0, 1/(ρ I_p)
 
 # --- per-face constants (NFACE, n + 1)
-F_Y, = range(1)
-N_FACE = 1
+F_Y, F_INV_ZA, F_INV_ZT = range(3)
+N_FACE = 3
+# F_INV_ZA, F_INV_ZT: 1/(Z_left + Z_right) of the axial and torsional impedances at the interior
+# faces (0 at the two ends)
 
 # --- scalar parameters
 (P_RHO0, P_C, P_P0, P_TAUY, P_K, P_N, P_G, P_NU, P_RHOS,

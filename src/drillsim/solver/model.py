@@ -66,6 +66,8 @@ def build_model(sc, dt=None):
     cells[L.C_Y] = well.tvd
     cells[L.C_COSA] = well.cos_inclination
     cells[L.C_INC] = well.inclination
+    # the C library's sin, as the contact force took it per cell and stage before
+    cells[L.C_SINA] = [math.sin(x) for x in well.inclination]
     cells[L.C_DINC] = well.dinc_ds
     cells[L.C_DAZI] = well.dazi_ds
     cells[L.C_API] = well.bore_area
@@ -84,6 +86,12 @@ def build_model(sc, dt=None):
     cells[L.C_EA] = steel["youngs_modulus"] * well.steel_area
     cells[L.C_GIP] = shear * well.polar_moment
     cells[L.C_SPLIT] = well.pipe_od / (well.pipe_od + well.hole_diameter)
+    ds = cells[L.C_DS]
+    cells[L.C_INV_DS] = 1.0 / ds
+    cells[L.C_INV_HL, 1:] = 1.0 / (0.5 * (ds[:-1] + ds[1:]))
+    cells[L.C_INV_HR, :-1] = 1.0 / (0.5 * (ds[:-1] + ds[1:]))
+    cells[L.C_INV_M0] = 1.0 / cells[L.C_M0]
+    cells[L.C_INV_RIP] = 1.0 / cells[L.C_RIP]
     coeffs = area_coefficients(well.pipe_id, well.pipe_od, well.hole_diameter, well.wall_shear_modulus,
                                steel["youngs_modulus"], steel["poisson_ratio"],
                                elastic=bool(num["elastic_areas"]))
@@ -94,6 +102,8 @@ def build_model(sc, dt=None):
 
     faces = np.zeros((L.N_FACE, n + 1))
     faces[L.F_Y] = well.face_tvd
+    faces[L.F_INV_ZA, 1:-1] = 1.0 / (cells[L.C_ZA, :-1] + cells[L.C_ZA, 1:])
+    faces[L.F_INV_ZT, 1:-1] = 1.0 / (cells[L.C_ZT, :-1] + cells[L.C_ZT, 1:])
 
     pdm, bit, dw = sc["pdm"], sc["bit"], sc["drawworks"]
     params = np.zeros(L.N_PARAM)

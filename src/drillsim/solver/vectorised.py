@@ -20,7 +20,7 @@ numba's dispatchers called from Python — so the bit's motor/rotor root-finding
 scalar part, runs compiled here too. That is a constant per step, independent of the cells.
 
 The operations are the kernels' in the kernels' order, so the results are the compiled
-solver's up to the last bit of exp, log, pow and sin, where numpy's SIMD versions may differ
+solver's up to the last bit of exp, log and pow, where numpy's SIMD versions may differ
 from the kernels' (libmvec's through `drillsim.vector_math` for the per-cell exp and log, the C
 library's elsewhere; fig9 and the J well fig12, 200 steps from the steady state: ≤ 1.5e-11
 relative); inside `with kernel_functions():` the laws take exactly the kernels' functions and
@@ -47,11 +47,12 @@ from drillsim.solver.kernels import (
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
     C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO, C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA,
-    C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INC,
-    C_KFR, C_M0, C_OD, C_RIP, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_Y, LIMITER_MC, LIMITER_MINMOD,
-    LIMITER_SUPERBEE, M_I, M_O, N_BITLAW, N_BSTATE, N_CONTEXT, N_DIAG, N_NOZZLE, N_RECON, OMEGA,
-    P_C, P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0,
-    P_VREG, Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
+    C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD,
+    C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP, C_KFR, C_M0, C_OD, C_SINA, C_SPLIT, C_Y,
+    C_ZA, C_ZT, EPS, F_INV_ZA, F_INV_ZT, F_Y, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I,
+    M_O, N_BITLAW, N_BSTATE, N_CONTEXT, N_DIAG, N_NOZZLE, N_RECON, OMEGA, P_C, P_G, P_HB_A,
+    P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG, Q_B, Q_RI, Q_RO,
+    Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
 from drillsim.solver.stepper import evaluate_inputs
 
@@ -63,10 +64,10 @@ _evaluate_inputs = evaluate_inputs.py_func
 
 N_OUT = 1 + N_DIAG + N_BSTATE
 
-# The elementary functions of the per-cell laws. numpy's own (SIMD) exp, log, pow and sin may
-# differ in the last bit from the kernels' (drillsim.vector_math's exp and log, the C library's
-# pow and sin); `kernel_functions()` swaps in the kernels' own (for verification).
-_exp, _log, _pow, _sin = np.exp, np.log, np.power, np.sin
+# The elementary functions of the per-cell laws. numpy's own (SIMD) exp, log and pow may differ
+# in the last bit from the kernels' (drillsim.vector_math's exp and log, the C library's pow);
+# `kernel_functions()` swaps in the kernels' own (for verification). sin α is a cell constant.
+_exp, _log, _pow = np.exp, np.log, np.power
 
 
 def _elementwise(fun, nin):
@@ -77,17 +78,17 @@ def _elementwise(fun, nin):
 @contextlib.contextmanager
 def kernel_functions():
     """Within the block the vectorised laws take exp and log from drillsim.vector_math (the
-    kernels' SIMD rows, whose results depend on the argument alone) and pow and sin from the C
-    library (Python's math module, as the compiled kernels do) instead of numpy's ufuncs: the
+    kernels' SIMD rows, whose results depend on the argument alone) and pow from the C library
+    (Python's math module, as the compiled kernels do) instead of numpy's ufuncs: the
     vectorised solver is then bit-identical to the compiled one, not only equal to round-off."""
-    global _exp, _log, _pow, _sin
-    saved = _exp, _log, _pow, _sin
+    global _exp, _log, _pow
+    saved = _exp, _log, _pow
     _exp, _log = vector_math.exp, vector_math.log
-    _pow, _sin = _elementwise(math.pow, 2), _elementwise(math.sin, 1)
+    _pow = _elementwise(math.pow, 2)
     try:
         yield
     finally:
-        _exp, _log, _pow, _sin = saved
+        _exp, _log, _pow = saved
 
 
 # ----------------------------------------------------------------------------- cell laws
@@ -152,8 +153,8 @@ def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_inde
         re = 8.0 * density * v * v / tau_w
         re_neg_b = _exp(-b * _log(np.where(re > 0.0, re, 1.0)))
         low = re < 1.0
-        q = re / re_c
-        first = np.where(low, q * q, 16.0 * re / (re_c * re_c))
+        q = re * (1.0 / re_c)
+        first = np.where(low, q * q, re * (16.0 / (re_c * re_c)))
         second = np.where(low, a * re * re_neg_b / 16.0, a * re_neg_b)
         lo = np.minimum(first, second)
         hi = np.maximum(first, second)
@@ -173,7 +174,7 @@ def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_inde
         x = r4 * r4 * r4
         x = np.where((hi <= 0.0) | (hi == np.inf), 0.0, x)
         scale = np.where(hi <= 0.0, 0.0, hi)
-        pref = np.where(low, 4.0 * tau_w / d_hyd, 2.0 * density * v * v / d_hyd)
+        pref = np.where(low, 4.0 * tau_w, 2.0 * density * v * v) / d_hyd
         series = 1.0 + x * (_R._C1 + x * (_R._C2 + x * _R._C3))
         root = np.where(x <= _R._SERIES_MAX, series, _pow(1.0 + x, 1.0 / 12.0))
         mag = pref * (scale * root)
@@ -198,25 +199,24 @@ def _limited_slope(a, b, limiter):
     return out
 
 
-def _deviation_slopes(q, slope, ds, p):
-    """kernels._deviation_slopes for a block of rows (k, n): the limited slope of the deviation
-    from equilibrium, 0 in the end cells (and everywhere at first order)."""
+def _deviation_slopes(q, slope, cells, p):
+    """The σ of kernels._slopes_and_faces for a block of rows (k, n): the limited slope of the
+    deviation from equilibrium, 0 in the end cells (and everywhere at first order)."""
     sigma = np.zeros_like(q)
     if p[P_ORDER] < 2.0 or q.shape[-1] < 3:
         return sigma
-    hl = 0.5 * (ds[:-2] + ds[1:-1])
-    hr = 0.5 * (ds[1:-1] + ds[2:])
+    ds = cells[C_DS]
     lower = q - 0.5 * ds * slope    # the equilibrium-extrapolated left face of each cell
     upper = q + 0.5 * ds * slope    # ... and its right face
-    dl = (lower[:, 1:-1] - upper[:, :-2]) / hl
-    dr = (lower[:, 2:] - upper[:, 1:-1]) / hr
+    dl = (lower[:, 1:-1] - upper[:, :-2]) * cells[C_INV_HL, 1:-1]
+    dr = (lower[:, 2:] - upper[:, 1:-1]) * cells[C_INV_HR, 1:-1]
     sigma[:, 1:-1] = np.where(dl * dr <= 0.0, 0.0, _limited_slope(dl, dr, int(p[P_LIMITER])))
     return sigma
 
 
-def _contact_force(w, tension, inc, dinc, dazi):
-    a = w * _sin(inc) - tension * dinc
-    b = tension * _sin(inc) * dazi
+def _contact_force(w, tension, sin_inc, dinc, dazi):
+    a = w * sin_inc - tension * dinc
+    b = tension * sin_inc * dazi
     return np.sqrt(a * a + b * b)
 
 
@@ -269,7 +269,7 @@ def reconstruct(U, rho, cells, faces, p):
     slope[Q_RI] = aux[A_PHII]
     slope[Q_RO] = aux[A_PHIO]
     fluid = slice(Q_RI, Q_WO + 1)
-    sigma[fluid] = _deviation_slopes(q[fluid], slope[fluid], ds, p)
+    sigma[fluid] = _deviation_slopes(q[fluid], slope[fluid], cells, p)
     half = 0.5 * ds * (slope + sigma)   # the string rows are overwritten below
     q_left = q - half
     q_right = q + half
@@ -279,7 +279,7 @@ def reconstruct(U, rho, cells, faces, p):
     aux[A_PIR] = _face_pressure(q_right[Q_RI], q_right[Q_WI], inv_mi, y_right, p)
     aux[A_POL] = _face_pressure(q_left[Q_RO], q_left[Q_WO], inv_mo, y_left, p)
     aux[A_POR] = _face_pressure(q_right[Q_RO], q_right[Q_WO], inv_mo, y_right, p)
-    inv_ds = 1.0 / ds
+    inv_ds = cells[C_INV_DS]
     ps_in = (aux[A_PIR] - aux[A_PIL]) * inv_ds
     ps_out = (aux[A_POR] - aux[A_POL]) * inv_ds
     aux[A_PSI] = ps_in
@@ -288,7 +288,7 @@ def reconstruct(U, rho, cells, faces, p):
     aux[A_TE] = tension
     u, omega = U[U_AX], U[OMEGA]
     weight = p[P_G] * (cells[C_M0] - cells[C_APO] * rho_out + cells[C_API] * rho_in)
-    fn = _contact_force(weight, tension, cells[C_INC], cells[C_DINC], cells[C_DAZI])
+    fn = _contact_force(weight, tension, cells[C_SINA], cells[C_DINC], cells[C_DAZI])
     vt, speed = _friction_speed(u, omega, cells[C_OD], p[P_VREG])
     fc = cells[C_KFR] * fn * u / speed
     shear = loss_in * cells[C_API] + loss_out * (cells[C_AHOLE] - cells[C_APO]) * cells[C_SPLIT]
@@ -304,7 +304,7 @@ def reconstruct(U, rho, cells, faces, p):
     slope[Q_T] = -load
     slope[Q_B] = b
     string = slice(Q_T, Q_W + 1)
-    sigma[string] = _deviation_slopes(q[string], slope[string], ds, p)
+    sigma[string] = _deviation_slopes(q[string], slope[string], cells, p)
     half = 0.5 * ds * (slope[string] + sigma[string])
     q_left[string] = q[string] - half
     q_right[string] = q[string] + half
@@ -316,8 +316,8 @@ def _fluid_riemann(r_l, w_l, z_l, r_r, w_r, z_r):
     return r_l + z_l * (w_l - w), w
 
 
-def _string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
-    g = (f_r - f_l + z_l * g_l + z_r * g_r) / (z_l + z_r)
+def _string_riemann(f_l, g_l, z_l, f_r, g_r, z_r, inv_z_sum):
+    g = (f_r - f_l + z_l * g_l + z_r * g_r) * inv_z_sum
     return f_l + z_l * (g - g_l), g
 
 
@@ -341,8 +341,8 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bo
     por = _face_pressure(ro, wo, ar[A_INV_MO], y, p)
     t_l = ql[Q_T] + _pressure_part(pil, pol, cl, p) - _pressure_part(al[A_PIR], al[A_POR], cl, p)
     t_r = qr[Q_T] + _pressure_part(pir, por, cr, p) - _pressure_part(ar[A_PIL], ar[A_POL], cr, p)
-    t, u = _string_riemann(t_l, ql[Q_U], cl[C_ZA], t_r, qr[Q_U], cr[C_ZA])
-    b, w = _string_riemann(ql[Q_B], ql[Q_W], cl[C_ZT], qr[Q_B], qr[Q_W], cr[C_ZT])
+    t, u = _string_riemann(t_l, ql[Q_U], cl[C_ZA], t_r, qr[Q_U], cr[C_ZA], faces[F_INV_ZA, 1:n])
+    b, w = _string_riemann(ql[Q_B], ql[Q_W], cl[C_ZT], qr[Q_B], qr[Q_W], cr[C_ZT], faces[F_INV_ZT, 1:n])
     flux[Q_RI, 1:n] = ri
     flux[Q_WI, 1:n] = wi
     flux[Q_RO, 1:n] = ro
@@ -367,7 +367,7 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, p, face_top, face_bo
 
 def cell_rates(U, flux, slope, aux, cells, faces, p):
     """kernels.cell_rates: dU/dt (8, n)."""
-    inv_ds = 1.0 / cells[C_DS]
+    inv_ds = cells[C_INV_DS]
     dflux = (flux[:, 1:] - flux[:, :-1]) * inv_ds   # (F(j + 1) − F(j))/Δs for every row
     dudt = np.empty_like(U)
     dudt[V_I] = -dflux[Q_RI] + aux[A_PHII]
@@ -377,9 +377,9 @@ def cell_rates(U, flux, slope, aux, cells, faces, p):
     dps_in = (aux[A_PIR_STAR] - aux[A_PIL_STAR]) - (aux[A_PIR] - aux[A_PIL])
     dps_out = (aux[A_POR_STAR] - aux[A_POL_STAR]) - (aux[A_POR] - aux[A_POL])
     load = -slope[Q_T] + (cells[C_API] * dps_in - cells[C_APO] * dps_out) * inv_ds
-    dudt[U_AX] = (dflux[Q_T] + load) / cells[C_M0]
+    dudt[U_AX] = (dflux[Q_T] + load) * cells[C_INV_M0]
     dudt[EPS] = dflux[Q_U]
-    dudt[OMEGA] = (dflux[Q_B] - slope[Q_B]) / cells[C_RIP]
+    dudt[OMEGA] = (dflux[Q_B] - slope[Q_B]) * cells[C_INV_RIP]
     dudt[THETA] = dflux[Q_W]
     return dudt
 
