@@ -46,14 +46,18 @@ def _choose_lanes():
         lanes, isa = 4, "d"
     else:
         return 0, ""
-    name = ctypes.util.find_library("mvec")
-    if name is None:
-        return 0, ""
-    try:
-        llvm.load_library_permanently(name)
-    except RuntimeError:
-        return 0, ""
-    return lanes, isa
+    # glibc's soname first: ctypes.util.find_library runs ldconfig or a compiler (≈ 10–50 ms of
+    # every FMU's start-up)
+    for find in (lambda: "libmvec.so.1", lambda: ctypes.util.find_library("mvec")):
+        name = find()
+        if name is None:
+            continue
+        try:
+            llvm.load_library_permanently(name)
+        except RuntimeError:
+            continue
+        return lanes, isa
+    return 0, ""
 
 
 LANES, _ISA = _choose_lanes()

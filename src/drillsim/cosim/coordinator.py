@@ -125,8 +125,11 @@ class Instance:
     def set_values(self, t, values):
         """Set Real variables {name: value} through fmi2SetReal; a non-finite value is refused
         before anything is set."""
-        names = tuple(values)
-        floats = [float(v) for v in values.values()]
+        self.set_list(t, tuple(values), list(values.values()))
+
+    def set_list(self, t, names, floats):
+        """set_values for a tuple of names and a list of their values (the stepping loop's form)."""
+        floats = [float(v) for v in floats]
         total = sum(floats)
         if total - total != 0.0:  # inf or nan somewhere (or an overflowing sum): find it
             self._refuse_nonfinite(t, "input", names, floats)
@@ -217,16 +220,18 @@ class Coordinator:
             self.inputs = {name: [] for name in self.instances}
             for a, av, b, bv in self.connections:
                 self.inputs[b].append((a, av, bv))
-            # the string's `_predicted` inputs of each instance and the end-of-step wave each
-            # extrapolates ("linear")
-            self.predicted = {name: [(bv, av[:-len(PREDICTED)]) for a, av, bv in ins
-                                     if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED)]
-                              for name, ins in self.inputs.items()}
+            # per instance: its input names, where each comes from, and which of them are the
+            # string's `_predicted` waves with the end-of-step wave each extrapolates ("linear")
+            self._feeds = {name: (tuple(bv for _a, _av, bv in ins), [(a, av) for a, av, _bv in ins],
+                                  [(k, av[:-len(PREDICTED)]) for k, (a, av, _bv) in enumerate(ins)
+                                   if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED)])
+                           for name, ins in self.inputs.items()}
             self.outputs = {name: sorted({av for a, av, b, bv in self.connections if a == name})
                             for name in self.instances}
             for name, (inst, var, _scale) in RESULT_SOURCES.items():
                 if var not in self.outputs[inst]:
                     self.outputs[inst].append(var)
+            self.outputs = {name: tuple(names) for name, names in self.outputs.items()}
             self.values = {name: inst.get_values(0.0, self.outputs[name]) for name, inst in self.instances.items()}
             # the solver step for these parameters, as every unit computed it (one scenario, so
             # one step: a disagreement means the SSP bound different parameters on them)
@@ -245,13 +250,15 @@ class Coordinator:
         step's start go in as they are; its waves at its predicted state (`_predicted`) are
         the string's own values when `fresh` (a repeated pass) or with extrapolation "none",
         else its end-of-step waves extrapolated to t + h."""
-        vals = {bv: self.values[a][av] for a, av, bv in self.inputs[name]}
+        names, sources, predicted = self._feeds[name]
+        values = self.values
+        floats = [values[a][av] for a, av in sources]
         if not fresh and self.extrapolation == "linear" and self._string_before is not None:
             before, h_before = self._string_before
-            now = self.values[EXTRAPOLATED_SOURCE]
-            for bv, base in self.predicted[name]:
-                vals[bv] = now[base] + (now[base] - before[base]) * (h / h_before)
-        self.instances[name].set_values(t, vals)
+            now = values[EXTRAPOLATED_SOURCE]
+            for k, base in predicted:
+                floats[k] = now[base] + (now[base] - before[base]) * (h / h_before)
+        self.instances[name].set_list(t, names, floats)
 
     def _advance(self, t, h, name):
         """doStep of `name` from t to t + h, and its outputs read back."""

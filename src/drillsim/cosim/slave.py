@@ -5,6 +5,7 @@ variable and value, and saves the full solver state for get/set/serialize FMU st
 scripts in fmu_src/ only name their unit."""
 
 import json
+import operator
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
@@ -42,6 +43,13 @@ class _SlaveMethods:
         by_name = {v.name: v for v in self.unit_class.variables()}
         self._real_io = {vr: by_name[var.name] for vr, var in self.vars.items()
                          if by_name[var.name].kind == "real" and by_name[var.name].causality in ("input", "output")}
+        # Real inputs as (name, lowest, highest) for set_real's test, Var.refusal's rules inline
+        inf = float("inf")
+        self._real_inputs = {vr: (v.name, -inf if v.minimum is None else v.minimum,
+                                  inf if v.maximum is None else v.maximum)
+                             for vr, v in self._real_io.items() if v.causality == "input"}
+        self._names_of = {}   # tuple of value references -> their names, for get_real
+        self._plans = {}      # tuple of value references -> set_real's plan (_input_plan)
 
     def _fmi_variable(self, v):
         kind = _KINDS[v.kind]
@@ -148,10 +156,18 @@ class _SlaveMethods:
                 var.setter(value)
 
     def get_real(self, vrs):
-        unit, io = self.unit, self._real_io
-        if unit._started and all(vr in io for vr in vrs):
-            values = unit.values
-            return [float(values[io[vr].name]) for vr in vrs]
+        unit = self.unit
+        if unit._started:
+            key = tuple(vrs)
+            names = self._names_of.get(key)
+            if names is None:
+                io = self._real_io
+                names = tuple(io[vr].name for vr in key) if all(vr in io for vr in key) else ()
+                if len(self._names_of) < 64:  # a host asks for a few fixed sets
+                    self._names_of[key] = names
+            if names or not key:
+                values = unit.values
+                return [float(values[name]) for name in names]
         return self._get_values(vrs, Real, float, float("nan"))
 
     def get_integer(self, vrs):
@@ -163,20 +179,49 @@ class _SlaveMethods:
     def get_string(self, vrs):
         return self._get_values(vrs, String, str, "")
 
+    def _input_plan(self, key):
+        """(names, lowest values, highest values) when every reference of `key` is a Real input,
+        else None; kept for the few fixed sets a host sets."""
+        if key in self._plans:
+            return self._plans[key]
+        entries = [self._real_inputs.get(vr) for vr in key]
+        plan = None
+        if key and all(e is not None for e in entries):
+            plan = (tuple(e[0] for e in entries), tuple(e[1] for e in entries), tuple(e[2] for e in entries))
+        if len(self._plans) < 64:
+            self._plans[key] = plan
+        return plan
+
     def set_real(self, vrs, values):
-        unit, io = self.unit, self._real_io
+        unit = self.unit
         if not (unit._started and not unit.terminated):
             return self._set_values(vrs, values, Real)
         store, refused = unit.values, self._refused
+        plan = self._input_plan(tuple(vrs))
+        if plan is not None:
+            names, lowest, highest = plan
+            floats = [float(v) for v in values]
+            total = sum(floats)
+            # all within bounds and finite (a sum of finite numbers less itself is 0; nan and
+            # ±inf fail a comparison or give nan): the whole set at once
+            if (total - total == 0.0 and all(map(operator.le, lowest, floats))
+                    and all(map(operator.le, floats, highest))):
+                store.update(zip(names, floats))
+                if refused:
+                    for name in names:
+                        refused.pop(name, None)
+                return
+        inputs = self._real_inputs
         for vr, value in zip(vrs, values):
-            v = io.get(vr)
+            entry = inputs.get(vr)
             value = float(value)
-            if v is None or v.causality != "input" or v.refusal(value):
+            # within its bounds and finite (x − x is 0 for a finite x, nan for ±inf and nan)
+            if entry is None or not (entry[1] <= value <= entry[2] and value - value == 0.0):
                 self._set_values([vr], [value], Real)  # refused or not an input: the full rules
                 continue
-            store[v.name] = value
+            store[entry[0]] = value
             if refused:
-                refused.pop(v.name, None)
+                refused.pop(entry[0], None)
 
     def set_integer(self, vrs, values):
         self._set_values(vrs, values, Integer)
