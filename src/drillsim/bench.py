@@ -112,11 +112,21 @@ def numpy_against_numba(sc, span, repeat=3):
     return min(numpy_s), min(numba_s)
 
 
+def _fastest(run, repeat):
+    """The run (a callable returning a tuple whose first item is wall seconds) with the smallest
+    wall time of `repeat`: on a shared machine the noise only ever adds time."""
+    return min((run() for _ in range(repeat)), key=lambda r: r[0])
+
+
 def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False):
-    """All measurements, as a dict with the keys of `drillsim bench --json`."""
+    """All measurements, as a dict with the keys of `drillsim bench --json`. Wall times of runs
+    are the fastest of three (one with quick), and each ratio is taken between runs made one
+    after the other, so that the machine's noise moves both sides alike."""
     res = {"machine": {"python": sys.version.split()[0], "cpu_count": os.cpu_count()}}
+    repeat = 1 if quick else 3
+    res["timing"] = f"fastest of {repeat} runs each"
     sc = load_scenario("fig9")
-    wall, cells, steps = monolithic_run(sc, 5.0 if quick else t_end)
+    wall, cells, steps = _fastest(lambda: monolithic_run(sc, 5.0 if quick else t_end), repeat)
     simulated = (5.0 if quick else t_end)
     res["cell_steps_per_s"] = cells * steps / wall
     res["realtime_factor"] = simulated / wall
@@ -133,7 +143,8 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
     per_second = []
     for ds in lengths:
         span = 0.2 if ds >= 5.0 else 0.05
-        w, _c, _s = monolithic_run(load_scenario("fig9", overrides=[f"numerics.cell_length={ds}"]), span)
+        scd = load_scenario("fig9", overrides=[f"numerics.cell_length={ds}"])
+        w, _c, _s = _fastest(lambda: monolithic_run(scd, span), repeat)
         per_second.append(w / span)
     res["scaling"] = {"cell_length_m": list(lengths), "wall_per_simulated_s": per_second}
     res["scaling_exponent"] = float(np.polyfit(np.log(1.0 / np.array(lengths)), np.log(per_second), 1)[0])
@@ -157,18 +168,27 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
         # numba cache is cold right after build_fmu.py) are loaded or compiled here, not timed
         cosimulate(str(ssd), scenario="fig9", t_end=0.1)
         cosimulate(str(ssd), scenario="fig9", t_end=0.05, algorithm="iterative")
-        summary = cosimulate(str(ssd), scenario="fig9", t_end=span)
-        mono, _c, _s = monolithic_run(sc, span)
-        # stepping only: instantiation is measured on its own below
-        res["cosim_wall_s"] = summary["wall_time_stepping_s"]
-        res["cosim_startup_s"] = summary["wall_time_s"] - summary["wall_time_stepping_s"]
-        res["cosim_realtime_factor"] = span / summary["wall_time_stepping_s"]
-        res["cosim_wall_ratio"] = summary["wall_time_stepping_s"] / mono
+        def cosim_run(t_end_run, **kw):
+            summary = cosimulate(str(ssd), scenario="fig9", t_end=t_end_run, **kw)
+            # stepping only: instantiation is measured on its own below
+            return summary["wall_time_stepping_s"], summary["wall_time_s"] - summary["wall_time_stepping_s"]
+
+        cosim, mono = [], []
+        for _ in range(repeat):  # alternated: both sides see the same stretch of the machine
+            cosim.append(cosim_run(span))
+            mono.append(monolithic_run(sc, span)[0])
+        stepping, startup = min(cosim)
+        res["cosim_wall_s"] = stepping
+        res["cosim_startup_s"] = startup
+        res["cosim_realtime_factor"] = span / stepping
+        res["cosim_wall_ratio"] = stepping / min(mono)
         # the stage-exact algorithm (two passes, the motor–bit loop converged): what exactness costs
         span_it = 1.0 if quick else 4.0
-        exact = cosimulate(str(ssd), scenario="fig9", t_end=span_it, algorithm="iterative")
-        mono_it, _c, _s = monolithic_run(sc, span_it)
-        res["cosim_iterative_wall_ratio"] = exact["wall_time_stepping_s"] / mono_it
+        exact, mono_it = [], []
+        for _ in range(repeat):
+            exact.append(cosim_run(span_it, algorithm="iterative")[0])
+            mono_it.append(monolithic_run(sc, span_it)[0])
+        res["cosim_iterative_wall_ratio"] = min(exact) / min(mono_it)
         repeat = 1 if quick else 5
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as home:
             # a cold start: empty numba cache (and steady-state cache, which lives in it) and no

@@ -181,32 +181,40 @@ def _root12(x):
 
 
 @jit
-def _hb_blend(speed, density, tau_w, re, re_neg_b, hydraulic_diameter, a, re_c):
-    """The Fanning blend of hb_loss once tau_w, Re_G and Re_G^-b are known, without a branch, so
-    that a loop of it vectorises: (pref, scale, x) with |dP/ds| = pref · scale · (1 + x)^(1/12).
+def _hb_blend_terms(re, re_neg_b, a, re_c):
+    """The first half of hb_loss's Fanning blend, without a branch (so that a loop of it
+    vectorises): (lo, z) with inv_pnorm8(first, second) = lo · z^(-1/8).
 
-    Re_G >= 1:  pref = 2 rho V^2 / D_hyd, scale · (1 + x)^(1/12) = f = pnorm12(inv_pnorm8(f_tr, f_tu), f_lam)
-    Re_G <  1:  pref = 4 tau_w / D_hyd,   scale · (1 + x)^(1/12) = f Re_G/16
-                = pnorm12(inv_pnorm8(f_tr Re/16, f_tu Re/16), 1)  (finite as V -> 0)
-    with f_tu Re/16 = a Re · Re^-b / 16. Each max/min, 1/(1 + r^8)^(1/8) and r^12 is that of
-    _inv_pnorm8 and _pnorm12, their early returns written as selects."""
+    Re_G >= 1:  first, second = f_tr, f_tu             (the blend is f_p)
+    Re_G <  1:  first, second = f_tr Re/16, f_tu Re/16  (the blend is f_p Re/16, finite as V -> 0)
+    with f_tu Re/16 = a Re · Re^-b / 16; lo, hi their min and max and z = 1 + (lo/hi)^8, that is
+    _inv_pnorm8 with its early returns as selects (z = 1 where it returns lo, lo = 0 where it
+    returns 0)."""
     low = re < 1.0
     # products with 1/Re_c and 16/Re_c² (a loop computes them once): divisions are what a loop
     # of this law waits on
     q = re * (1.0 / re_c)
     first = q * q if low else re * (16.0 / (re_c * re_c))
     second = a * re * re_neg_b / 16.0 if low else a * re_neg_b
-    # _inv_pnorm8(first, second)
     lo = min(first, second)
     hi = max(first, second)
     r = lo / hi
     r8 = r * r
     r8 *= r8
     r8 *= r8
-    blend = lo / math.sqrt(math.sqrt(math.sqrt(1.0 + r8)))
-    blend = lo if hi == math.inf else blend
-    blend = 0.0 if lo <= 0.0 else blend
-    # _pnorm12(blend, 1 or f_lam)
+    z = 1.0 if (hi == math.inf or lo <= 0.0) else 1.0 + r8
+    return (0.0 if lo <= 0.0 else lo), z
+
+
+@jit
+def _hb_blend(speed, density, tau_w, re, blend, hydraulic_diameter):
+    """The second half: (pref, scale, x) with |dP/ds| = pref · scale · (1 + x)^(1/12), from the
+    first half's blend lo · z^(-1/8), without a branch.
+
+    Re_G >= 1:  pref = 2 rho V^2 / D_hyd, scale · (1 + x)^(1/12) = f = pnorm12(f_p, f_lam)
+    Re_G <  1:  pref = 4 tau_w / D_hyd,   scale · (1 + x)^(1/12) = f Re_G/16 = pnorm12(f_p Re/16, 1)
+    (_pnorm12 with its early returns as selects)."""
+    low = re < 1.0
     other = 1.0 if low else 16.0 / re
     hi = max(blend, other)
     lo = min(blend, other)
@@ -237,7 +245,11 @@ def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index
     tau_w = yield_term + consistency * math.exp(flow_index * math.log(shear_factor * v))
     re = 8.0 * density * v * v / tau_w
     re_neg_b = math.exp(-b * math.log(re if re > 0.0 else 1.0))
-    pref, scale, x = _hb_blend(v, density, tau_w, re, re_neg_b, hydraulic_diameter, a, re_c)
+    lo, z = _hb_blend_terms(re, re_neg_b, a, re_c)
+    # (1 + r^8)^(-1/8) as exp(−ln z / 8): two SIMD-lane functions in hb_loss_row instead of
+    # three square roots and a division
+    blend = lo * math.exp(-0.125 * math.log(z))
+    pref, scale, x = _hb_blend(v, density, tau_w, re, blend, hydraulic_diameter)
     mag = pref * (scale * _root12(x))
     if velocity < 0.0:
         return -mag
@@ -277,11 +289,19 @@ def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consis
         work[w0, j] = -b * work[w0, j]
     exp_row(work, w0)
     for j in range(n):
+        lo, z = _hb_blend_terms(work[w1, j], work[w0, j], a, re_c)
+        work[w2, j] = lo
+        work[w0, j] = z
+    log_row(work, w0)
+    for j in range(n):
+        work[w0, j] = -0.125 * work[w0, j]
+    exp_row(work, w0)
+    for j in range(n):
         velocity = vel[vr, j]
         v = abs(velocity)
         v = v if v != 0.0 else 1.0
-        pref, scale, x = _hb_blend(v, dens[dr, j], work[out_row, j], work[w1, j], work[w0, j],
-                                   cells[dhyd_row, j], a, re_c)
+        pref, scale, x = _hb_blend(v, dens[dr, j], work[out_row, j], work[w1, j], work[w2, j] * work[w0, j],
+                                   cells[dhyd_row, j])
         mag = pref * (scale * _root12_series(x))
         mag = -mag if velocity < 0.0 else mag
         work[out_row, j] = 0.0 if velocity == 0.0 else mag

@@ -243,22 +243,24 @@ def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, st
     second_order = params[P_ORDER] >= 2.0
     lim = int(params[P_LIMITER])
     for row in range(first, stop):
-        sigma[row, 0] = 0.0
-        sigma[row, n - 1] = 0.0
-        if second_order:
-            for j in range(1, n - 1):
+        # the end cells: no limited slope
+        for j in (0, n - 1):
+            sigma[row, j] = 0.0
+            half = 0.5 * cells[C_DS, j] * slope[row, j]
+            q_left[row, j] = q[row, j] - half
+            q_right[row, j] = q[row, j] + half
+        for j in range(1, n - 1):
+            s = 0.0
+            if second_order:
                 # jumps between the equilibrium-extrapolated faces over the distance between the
                 # centres: exactly zero at a marched steady state on any grid
                 dl = ((q[row, j] - 0.5 * cells[C_DS, j] * slope[row, j])
                       - (q[row, j - 1] + 0.5 * cells[C_DS, j - 1] * slope[row, j - 1])) * cells[C_INV_HL, j]
                 dr = ((q[row, j + 1] - 0.5 * cells[C_DS, j + 1] * slope[row, j + 1])
                       - (q[row, j] + 0.5 * cells[C_DS, j] * slope[row, j])) * cells[C_INV_HR, j]
-                sigma[row, j] = limited_slope(dl, dr, lim)
-        else:
-            for j in range(1, n - 1):
-                sigma[row, j] = 0.0
-        for j in range(n):
-            half = 0.5 * cells[C_DS, j] * (slope[row, j] + sigma[row, j])
+                s = limited_slope(dl, dr, lim)
+            sigma[row, j] = s
+            half = 0.5 * cells[C_DS, j] * (slope[row, j] + s)
             q_left[row, j] = q[row, j] - half
             q_right[row, j] = q[row, j] + half
 

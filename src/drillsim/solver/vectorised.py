@@ -162,9 +162,9 @@ def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_inde
         r8 = r * r
         r8 = r8 * r8
         r8 = r8 * r8
-        blend = lo / np.sqrt(np.sqrt(np.sqrt(1.0 + r8)))
-        blend = np.where(hi == np.inf, lo, blend)
-        blend = np.where(lo <= 0.0, 0.0, blend)
+        z = np.where((hi == np.inf) | (lo <= 0.0), 1.0, 1.0 + r8)
+        lo = np.where(lo <= 0.0, 0.0, lo)
+        blend = lo * _exp(-0.125 * _log(z))
         other = np.where(low, 1.0, 16.0 / re)
         hi = np.maximum(blend, other)
         lo = np.minimum(blend, other)
