@@ -135,11 +135,11 @@ def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
     monolithic run's own round-off floor (its difference from itself started 1e-14 apart) is
     larger than that, within twice the floor. Fig. 9 enters stick-slip at ≈ 16 s, where round-off
     grows a thousandfold in 3 s: its floor over 20 s is 0.02–1.1 % (seeds, code revisions), and the
-    co-simulation's nRMS equals it to two digits (measured: TOB 1.10e-2 against 1.10e-2). Over
-    fig. 9's first 15 s, before the stick-slip, the difference stays within 0.1 % or twice that
-    span's own floor (measured: hook load 1.1e-3 against a floor of 1.2e-3, after its hardening
-    at 1 s; 4.1e-4 on an earlier revision of the solver's round-off); fig. 10 ≤ 2.5e-4 (its
-    floor 1.9e-4), fig. 13 ≤ 1.5e-7."""
+    co-simulation's nRMS is of its order (measured: TOB 1.10e-2 against 1.10e-2 on one revision
+    of the solver's round-off, hook load 7.5e-4 against 4.3e-3 on the next). Over fig. 9's first
+    15 s, before the stick-slip, the difference stays within 0.1 % or twice that span's own floor
+    (measured: hook load 6.8e-4 against a floor of 4.3e-4, after its hardening at 1 s; 1.1e-3
+    and 4.1e-4 on earlier revisions); fig. 10 ≤ 1.4e-4 (its floor 4.3e-4), fig. 13 ≤ 1.5e-7."""
     sc = load_scenario(name)
     mono, runs, results = cmp.compare(name, sc, ssd_path=system, t_end=t_end, steps=[None],
                                       algorithm="iterative")
