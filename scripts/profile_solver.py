@@ -67,17 +67,7 @@ def _momentum_fluxes(U, rho, cells, params, q):
 
 @_jit
 def _face_pressures(aux, q_left, q_right, faces, params):
-    # the exponents as reconstruct computes them, then their exponentials and the pressures
-    inv_c2 = 1.0 / (params[L.P_C] * params[L.P_C])
-    g = params[L.P_G]
-    for j in range(aux.shape[1]):
-        inv_mi, inv_mo = aux[K.A_INV_MI, j], aux[K.A_INV_MO, j]
-        y_l, y_r = faces[L.F_Y, j], faces[L.F_Y, j + 1]
-        aux[K.A_PIL, j] = K.face_exponent(q_left[L.Q_RI, j], q_left[L.Q_WI, j], inv_mi, y_l, g, inv_c2)
-        aux[K.A_PIR, j] = K.face_exponent(q_right[L.Q_RI, j], q_right[L.Q_WI, j], inv_mi, y_r, g, inv_c2)
-        aux[K.A_POL, j] = K.face_exponent(q_left[L.Q_RO, j], q_left[L.Q_WO, j], inv_mo, y_l, g, inv_c2)
-        aux[K.A_POR, j] = K.face_exponent(q_right[L.Q_RO, j], q_right[L.Q_WO, j], inv_mo, y_r, g, inv_c2)
-    K._pressures_from_exponents(aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, params)
+    K._face_pressures_of_cells(q_left, 0, q_right, 0, aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, faces, params)
 
 
 @_jit

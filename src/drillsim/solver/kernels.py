@@ -219,6 +219,27 @@ def _momentum_fluxes(q, row, U, v_row, cells, c2, gravity):
 
 
 @jit
+def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, faces, params):
+    """Each cell's pipe and annulus pressures at its left and right faces into the aux rows il,
+    ir, ol, orr: from R and W at its left face (left[:, j + lo]) and at its right face
+    (right[:, j + ro]) with the cell's own mass — the exponents (face_exponent), then their
+    exponentials in SIMD lanes. The reconstruction passes its face values, interface_fluxes the
+    interface solutions."""
+    inv_c2 = 1.0 / (params[P_C] * params[P_C])
+    gravity = params[P_G]
+    for j in range(aux.shape[1]):
+        inv_mi = aux[A_INV_MI, j]
+        inv_mo = aux[A_INV_MO, j]
+        y_l = faces[F_Y, j]
+        y_r = faces[F_Y, j + 1]
+        aux[il, j] = face_exponent(left[Q_RI, j + lo], left[Q_WI, j + lo], inv_mi, y_l, gravity, inv_c2)
+        aux[ir, j] = face_exponent(right[Q_RI, j + ro], right[Q_WI, j + ro], inv_mi, y_r, gravity, inv_c2)
+        aux[ol, j] = face_exponent(left[Q_RO, j + lo], left[Q_WO, j + lo], inv_mo, y_l, gravity, inv_c2)
+        aux[orr, j] = face_exponent(right[Q_RO, j + ro], right[Q_WO, j + ro], inv_mo, y_r, gravity, inv_c2)
+    _pressures_from_exponents(aux, il, ir, ol, orr, params)
+
+
+@jit
 def limited_slope(a, b, limiter):
     if a * b <= 0.0:
         return 0.0
@@ -346,7 +367,6 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     hb_a = params[P_HB_A]
     hb_b = params[P_HB_B]
     hb_rec = params[P_HB_REC]
-    inv_c2 = 1.0 / (c * c)
     # fluid: densities (Newton), then pressures, W, impedances and ρ/ρ0 for R's logarithms
     for j in range(n):
         rho_in, rho_out = _densities_newton(
@@ -374,17 +394,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         slope[Q_WO, j] = 0.0
     _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_RI, Q_WO + 1)
     # string: pressure gradients from the fluid faces, then loads
-    gravity = params[P_G]
-    for j in range(n):
-        inv_mi = aux[A_INV_MI, j]
-        inv_mo = aux[A_INV_MO, j]
-        y_l = faces[F_Y, j]
-        y_r = faces[F_Y, j + 1]
-        aux[A_PIL, j] = face_exponent(q_left[Q_RI, j], q_left[Q_WI, j], inv_mi, y_l, gravity, inv_c2)
-        aux[A_PIR, j] = face_exponent(q_right[Q_RI, j], q_right[Q_WI, j], inv_mi, y_r, gravity, inv_c2)
-        aux[A_POL, j] = face_exponent(q_left[Q_RO, j], q_left[Q_WO, j], inv_mo, y_l, gravity, inv_c2)
-        aux[A_POR, j] = face_exponent(q_right[Q_RO, j], q_right[Q_WO, j], inv_mo, y_r, gravity, inv_c2)
-    _pressures_from_exponents(aux, A_PIL, A_PIR, A_POL, A_POR, params)
+    _face_pressures_of_cells(q_left, 0, q_right, 0, aux, A_PIL, A_PIR, A_POL, A_POR, faces, params)
     _string_loads(U, cells, params, aux, q, slope)
     _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_T, Q_W + 1)
 
@@ -429,8 +439,6 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
     the fluid's own interface solution has it (cell_rates takes ∂P/∂s from the same values).
     """
     n = q_left.shape[1]
-    inv_c2 = 1.0 / (params[P_C] * params[P_C])
-    gravity = params[P_G]
     for k in range(8):
         flux[k, 0] = face_top[k]
         flux[k, n] = face_bottom[k]
@@ -446,19 +454,9 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
         flux[Q_RO, f] = ro
         flux[Q_WO, f] = wo
     # each cell's pressures at its two faces from the interface values (the end faces carry the
-    # closures' values), with its own mass: exponents, then their exponentials in SIMD lanes
-    for j in range(n):
-        inv_mi = aux[A_INV_MI, j]
-        inv_mo = aux[A_INV_MO, j]
-        y_l = faces[F_Y, j]
-        y_r = faces[F_Y, j + 1]
-        aux[A_PIL_STAR, j] = face_exponent(flux[Q_RI, j], flux[Q_WI, j], inv_mi, y_l, gravity, inv_c2)
-        aux[A_POL_STAR, j] = face_exponent(flux[Q_RO, j], flux[Q_WO, j], inv_mo, y_l, gravity, inv_c2)
-        aux[A_PIR_STAR, j] = face_exponent(flux[Q_RI, j + 1], flux[Q_WI, j + 1], inv_mi, y_r, gravity,
-                                           inv_c2)
-        aux[A_POR_STAR, j] = face_exponent(flux[Q_RO, j + 1], flux[Q_WO, j + 1], inv_mo, y_r, gravity,
-                                           inv_c2)
-    _pressures_from_exponents(aux, A_PIL_STAR, A_POL_STAR, A_PIR_STAR, A_POR_STAR, params)
+    # closures' values), with its own mass
+    _face_pressures_of_cells(flux, 0, flux, 1, aux, A_PIL_STAR, A_PIR_STAR, A_POL_STAR, A_POR_STAR, faces,
+                             params)
     for f in range(1, n):
         l = f - 1
         r = f
