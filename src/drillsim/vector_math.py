@@ -20,8 +20,10 @@ vector whose spare lanes repeat the row's last element. So the same number gives
 wherever it sits, which is what lets the plain-numpy solver (`drillsim.solver.vectorised`)
 reproduce the compiled one bit for bit by calling `exp` / `log` below.
 
-Compiled kernels that call these functions hold a reference to libmvec's symbols; numba's cache
-keys them by the CPU and its features, which also decide `LANES`.
+Compiled kernels that call these functions hold a reference to libmvec's symbols. numba's cache
+keys them by the CPU and its features, which decide `LANES` wherever glibc (≥ 2.22 on x86-64)
+ships libmvec; a cache folder shared with a system without it (musl, say) on the same CPU would
+not be told apart.
 """
 
 import ctypes.util
