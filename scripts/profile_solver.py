@@ -8,8 +8,8 @@ loops of `--calls` calls (fastest of `--repeat` loops), on that state:
 
 * the stage's parts: `kernels.reconstruct`, `kernels.interface_fluxes`, `kernels.cell_rates`,
   and one whole Heun step (`stepper.step`, two stages, both closures and the update);
-* inside the reconstruction, per cell, the parts it is made of: the density Newton (a loop over
-  the cells), then the kernels' own row functions on the same arrays — the fluid's cell
+* inside the reconstruction, per cell, the parts it is made of, the kernels' own functions on
+  the same arrays: the density Newton (passes over the cells), the fluid's cell
   quantities, the two momentum-flux rows (logarithms in SIMD lanes), the two Herschel–Bulkley
   friction rows (`hb_loss_row`), the four face-pressure rows (exponentials in SIMD lanes), the
   string's loads, and the limited slopes and faces of the eight fields.
@@ -24,7 +24,6 @@ import json
 import time
 
 import numba
-import numpy as np
 
 from drillsim.monolithic import Simulation
 from drillsim.physics.rheology import hb_loss_row
@@ -37,12 +36,11 @@ _jit = numba.njit(error_model="numpy")
 
 
 @_jit
-def _newton(U, rho, cells, params, out):
-    for j in range(U.shape[1]):
-        a, b = K.densities_from_masses(j, U[L.M_I, j], U[L.M_O, j], U[L.EPS, j], rho[0, j],
-                                       rho[1, j], cells, params)
-        out[0, j] = a
-        out[1, j] = b
+def _newton(U, rho, guess, cells, params, aux):
+    for k in range(2):  # from the same guess every call
+        for j in range(U.shape[1]):
+            rho[k, j] = guess[k, j]
+    K._densities_of_cells(U, rho, cells, params, aux, K.A_WORK0)
 
 
 @_jit
@@ -96,7 +94,6 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
     bstate = sim.bstate.copy()
     recon = (U, rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right)
     K.reconstruct(*recon)
-    out = np.zeros((4, n))
     parts = {
         "reconstruct": _best(K.reconstruct, recon, calls, repeat),
         "interface_fluxes": _best(K.interface_fluxes, (U, ws.q_left, ws.q_right, ws.aux, m.cells, m.faces,
@@ -122,7 +119,8 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
     aux, q, slope = ws.aux.copy(), ws.q.copy(), ws.slope.copy()
     sigma, q_left, q_right = ws.sigma.copy(), ws.q_left.copy(), ws.q_right.copy()
     laws = {
-        "density Newton": _best(_newton, (U, rho.copy(), m.cells, m.params, out), calls, repeat),
+        "density Newton (passes over the cells)": _best(_newton, (U, rho.copy(), rho, m.cells, m.params, aux),
+                                                        calls, repeat),
         "fluid cell quantities (P, 1/m, Z, W)": _best(K._fluid_cell_quantities, (U, m.cells, m.params, aux, q),
                                                       calls, repeat),
         "momentum fluxes (log rows x 2)": _best(_momentum_fluxes, (U, rho, m.cells, m.params, q), calls, repeat),

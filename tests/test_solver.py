@@ -6,6 +6,7 @@ import pytest
 
 from drillsim.monolithic import Simulation
 from drillsim.scenario import load_scenario
+from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError, build_model
 
@@ -169,3 +170,30 @@ def test_muscl_keeps_a_fluid_pulse_that_first_order_smears():
     print(f"peak kept after 0.5 s: {kept}")
     assert kept["first_order"] < 0.5
     assert kept["muscl"] > 0.85
+
+
+def test_the_densities_in_passes_are_the_one_cell_newton_to_the_bit():
+    """kernels._densities_of_cells (the reconstruction's Newton, as passes over all cells that
+    LLVM vectorises) gives every cell exactly the iterate of the one-cell law
+    densities_from_masses, from guesses that take one pass and guesses that take several (the
+    steady densities moved by up to 5 %, and a state with its masses pulsed)."""
+    sim = Simulation(load_scenario("fig12"))
+    m = sim.model
+    n = m.n_cells
+    rng = np.random.default_rng(3)
+    U = sim.U.copy()
+    U[L.M_I] *= 1.0 + 1e-3 * rng.standard_normal(n)
+    U[L.M_O] *= 1.0 + 1e-3 * rng.standard_normal(n)
+    guesses = [sim.rho.copy(), sim.rho * (1.0 + 0.05 * rng.uniform(-1.0, 1.0, sim.rho.shape))]
+    moved = []
+    for guess in guesses:
+        rho = guess.copy()
+        aux = np.zeros((K.N_AUX, n))
+        K._densities_of_cells(U, rho, m.cells, m.params, aux, K.A_WORK0)
+        for j in range(n):
+            want = K.densities_from_masses(j, U[L.M_I, j], U[L.M_O, j], U[L.EPS, j], guess[0, j],
+                                           guess[1, j], m.cells, m.params)
+            assert (rho[0, j], rho[1, j]) == want, j
+            assert (aux[K.A_RHOI, j], aux[K.A_RHOO, j]) == want, j
+        moved.append(float(np.max(np.abs(rho - guess) / guess)))
+    assert moved[0] > 0.0 and moved[1] > 1e-3   # both kinds of guess were iterated

@@ -94,9 +94,8 @@ def densities_from_masses(j, m_in, m_out, strain, rho_in, rho_out, cells, params
 def _densities_newton(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aieps, ao0, aopi, aopo,
                       aoeps, c, rho0, p0):
     """densities_from_masses on plain numbers: the area coefficients of the cell (bore_area,
-    annulus_area) and the equation of state (pressure_from_density). The cell loop calls this
-    form: a law taking the `cells` and `params` arrays and looping inside costs two atomic
-    reference-count operations per array and call, which were 15 % of a step."""
+    annulus_area) and the equation of state (pressure_from_density). The one-cell law; the
+    reconstruction takes _densities_of_cells, the same iterate for all cells at once."""
     c2 = c * c
     for _ in range(8):
         p_in = c2 * (rho_in - rho0) + p0
@@ -117,6 +116,59 @@ def _densities_newton(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aie
         if abs(d_in) <= 1e-15 * rho_in and abs(d_out) <= 1e-15 * rho_out:
             break
     return rho_in, rho_out
+
+
+@jit
+def _densities_of_cells(U, rho, cells, params, aux, flag):
+    """_densities_newton for every cell, as passes over all the cells (LLVM vectorises a pass, not
+    the per-cell loop that ends when its cell has converged): a cell that passes the test stops
+    moving, so each keeps exactly _densities_newton's iterate. aux[flag] is scratch."""
+    n = U.shape[1]
+    c = params[P_C]
+    c2 = c * c
+    rho0 = params[P_RHO0]
+    p0 = params[P_P0]
+    for j in range(n):
+        aux[flag, j] = 1.0
+    for _ in range(8):
+        for j in range(n):
+            rho_in = rho[0, j]
+            rho_out = rho[1, j]
+            strain = U[EPS, j]
+            p_in = c2 * (rho_in - rho0) + p0
+            p_out = c2 * (rho_out - rho0) + p0
+            aipi = cells[C_AIPI, j]
+            aipo = cells[C_AIPO, j]
+            aopi = cells[C_AOPI, j]
+            aopo = cells[C_AOPO, j]
+            a_in = cells[C_AI0, j] + aipi * p_in + aipo * p_out + cells[C_AIEPS, j] * strain
+            a_out = cells[C_AO0, j] + aopi * p_in + aopo * p_out + cells[C_AOEPS, j] * strain
+            f1 = rho_in * a_in - U[M_I, j]
+            f2 = rho_out * a_out - U[M_O, j]
+            j11 = a_in + rho_in * aipi * c2
+            j12 = rho_in * aipo * c2
+            j21 = rho_out * aopi * c2
+            j22 = a_out + rho_out * aopo * c2
+            det = j11 * j22 - j12 * j21
+            d_in = (f1 * j22 - f2 * j12) / det
+            d_out = (j11 * f2 - j21 * f1) / det
+            new_in = rho_in - d_in
+            new_out = rho_out - d_out
+            active = aux[flag, j] != 0.0
+            rho[0, j] = new_in if active else rho_in
+            rho[1, j] = new_out if active else rho_out
+            done = (abs(d_in) <= 1e-15 * new_in) & (abs(d_out) <= 1e-15 * new_out)
+            aux[flag, j] = 0.0 if done else aux[flag, j]
+        left = False
+        for j in range(n):
+            if aux[flag, j] != 0.0:
+                left = True
+                break
+        if not left:
+            break
+    for j in range(n):
+        aux[A_RHOI, j] = rho[0, j]
+        aux[A_RHOO, j] = rho[1, j]
 
 
 @jit
@@ -358,25 +410,14 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     rho (2, n) holds the densities; it is the Newton guess on entry and the solution on exit.
     """
     n = U.shape[1]
-    # the laws called once per cell take plain numbers (see _densities_newton)
     c = params[P_C]
-    rho0 = params[P_RHO0]
-    p0 = params[P_P0]
     consistency = params[P_K]
     flow_index = params[P_N]
     hb_a = params[P_HB_A]
     hb_b = params[P_HB_B]
     hb_rec = params[P_HB_REC]
     # fluid: densities (Newton), then pressures, W, impedances and ρ/ρ0 for R's logarithms
-    for j in range(n):
-        rho_in, rho_out = _densities_newton(
-            U[M_I, j], U[M_O, j], U[EPS, j], rho[0, j], rho[1, j], cells[C_AI0, j], cells[C_AIPI, j],
-            cells[C_AIPO, j], cells[C_AIEPS, j], cells[C_AO0, j], cells[C_AOPI, j], cells[C_AOPO, j],
-            cells[C_AOEPS, j], c, rho0, p0)
-        rho[0, j] = rho_in
-        rho[1, j] = rho_out
-        aux[A_RHOI, j] = rho_in
-        aux[A_RHOO, j] = rho_out
+    _densities_of_cells(U, rho, cells, params, aux, A_WORK0)
     _fluid_cell_quantities(U, cells, params, aux, q)
     # the laws with exponentials and logarithms, a row of cells at a time (SIMD lanes)
     _momentum_fluxes(q, Q_RI, U, V_I, cells, c * c, params[P_G])
