@@ -1,11 +1,12 @@
 """exp and log over whole arrays in SIMD lanes, for the compiled kernels: glibc's vector math
 library (libmvec) called from numba.
 
-A cell and stage of the solver takes eighteen exponentials and logarithms; the C library's
-scalar exp and log cost ≈ 5 ns each on the benchmark machine, libmvec's 8-lane AVX-512 versions
-≈ 0.7 ns per element. numba itself vectorises such loops only with Intel's SVML, which PyPI's
-llvmlite is not built with, so the kernels gather the arguments of one function into a row of a 2-D
-array and call `exp_row` / `log_row` on it.
+A cell and stage of the solver takes 22 exponentials and logarithms (the friction law 12, the
+face pressures 8, the momentum fluxes 2); the C library's scalar exp and log cost ≈ 5 ns each
+on the benchmark machine, libmvec's 8-lane AVX-512 versions ≈ 0.7 ns per element. numba itself
+vectorises such loops only with Intel's SVML, which PyPI's llvmlite is not built with, so the
+kernels gather the arguments of one function into a row of a 2-D array and call `exp_row` /
+`log_row` on it.
 
 What is chosen, once per process at import:
 
