@@ -78,39 +78,40 @@ def annulus_area(j, p_in, p_out, strain, cells):
 
 
 @jit
+def _newton_correction(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aieps, ao0, aopi, aopo,
+                       aoeps, c2, rho0, p0):
+    """One Newton correction (d_in, d_out) of m_i = ρ_i A_i(P_i, P_o, ε), m_o = ρ_o A_o(P_i, P_o, ε)
+    at (ρ_i, ρ_o), with the cell's area coefficients (bore_area, annulus_area) and the equation of
+    state P = c² (ρ − ρ0) + P0; the iterate moves to (ρ_i − d_in, ρ_o − d_out)."""
+    p_in = c2 * (rho_in - rho0) + p0
+    p_out = c2 * (rho_out - rho0) + p0
+    a_in = ai0 + aipi * p_in + aipo * p_out + aieps * strain
+    a_out = ao0 + aopi * p_in + aopo * p_out + aoeps * strain
+    f1 = rho_in * a_in - m_in
+    f2 = rho_out * a_out - m_out
+    j11 = a_in + rho_in * aipi * c2
+    j12 = rho_in * aipo * c2
+    j21 = rho_out * aopi * c2
+    j22 = a_out + rho_out * aopo * c2
+    det = j11 * j22 - j12 * j21
+    return (f1 * j22 - f2 * j12) / det, (j11 * f2 - j21 * f1) / det
+
+
+@jit
 def densities_from_masses(j, m_in, m_out, strain, rho_in, rho_out, cells, params):
     """Solve m_i = ρ_i A_i(P_i, P_o, ε), m_o = ρ_o A_o(P_i, P_o, ε) for (ρ_i, ρ_o) by Newton.
 
     The areas are affine in the pressures, so from the previous step's densities the iteration
-    converges to round-off in two or three passes.
+    converges to round-off in two or three passes. The one-cell law; the reconstruction takes
+    _densities_of_cells, the same iterate for all cells at once.
     """
-    return _densities_newton(m_in, m_out, strain, rho_in, rho_out, cells[C_AI0, j], cells[C_AIPI, j],
-                             cells[C_AIPO, j], cells[C_AIEPS, j], cells[C_AO0, j], cells[C_AOPI, j],
-                             cells[C_AOPO, j], cells[C_AOEPS, j], params[P_C], params[P_RHO0],
-                             params[P_P0])
-
-
-@jit
-def _densities_newton(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aieps, ao0, aopi, aopo,
-                      aoeps, c, rho0, p0):
-    """densities_from_masses on plain numbers: the area coefficients of the cell (bore_area,
-    annulus_area) and the equation of state (pressure_from_density). The one-cell law; the
-    reconstruction takes _densities_of_cells, the same iterate for all cells at once."""
+    c = params[P_C]
     c2 = c * c
     for _ in range(8):
-        p_in = c2 * (rho_in - rho0) + p0
-        p_out = c2 * (rho_out - rho0) + p0
-        a_in = ai0 + aipi * p_in + aipo * p_out + aieps * strain
-        a_out = ao0 + aopi * p_in + aopo * p_out + aoeps * strain
-        f1 = rho_in * a_in - m_in
-        f2 = rho_out * a_out - m_out
-        j11 = a_in + rho_in * aipi * c2
-        j12 = rho_in * aipo * c2
-        j21 = rho_out * aopi * c2
-        j22 = a_out + rho_out * aopo * c2
-        det = j11 * j22 - j12 * j21
-        d_in = (f1 * j22 - f2 * j12) / det
-        d_out = (j11 * f2 - j21 * f1) / det
+        d_in, d_out = _newton_correction(m_in, m_out, strain, rho_in, rho_out, cells[C_AI0, j],
+                                         cells[C_AIPI, j], cells[C_AIPO, j], cells[C_AIEPS, j],
+                                         cells[C_AO0, j], cells[C_AOPI, j], cells[C_AOPO, j],
+                                         cells[C_AOEPS, j], c2, params[P_RHO0], params[P_P0])
         rho_in -= d_in
         rho_out -= d_out
         if abs(d_in) <= 1e-15 * rho_in and abs(d_out) <= 1e-15 * rho_out:
@@ -120,9 +121,9 @@ def _densities_newton(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aie
 
 @jit
 def _densities_of_cells(U, rho, cells, params, aux, flag):
-    """_densities_newton for every cell, as passes over all the cells (LLVM vectorises a pass, not
-    the per-cell loop that ends when its cell has converged): a cell that passes the test stops
-    moving, so each keeps exactly _densities_newton's iterate. aux[flag] is scratch."""
+    """densities_from_masses for every cell, as passes over all the cells (LLVM vectorises a pass,
+    not the per-cell loop that ends when its cell has converged): a cell that passes the test stops
+    moving, so each keeps exactly densities_from_masses' iterate. aux[flag] is scratch."""
     n = U.shape[1]
     c = params[P_C]
     c2 = c * c
@@ -134,24 +135,10 @@ def _densities_of_cells(U, rho, cells, params, aux, flag):
         for j in range(n):
             rho_in = rho[0, j]
             rho_out = rho[1, j]
-            strain = U[EPS, j]
-            p_in = c2 * (rho_in - rho0) + p0
-            p_out = c2 * (rho_out - rho0) + p0
-            aipi = cells[C_AIPI, j]
-            aipo = cells[C_AIPO, j]
-            aopi = cells[C_AOPI, j]
-            aopo = cells[C_AOPO, j]
-            a_in = cells[C_AI0, j] + aipi * p_in + aipo * p_out + cells[C_AIEPS, j] * strain
-            a_out = cells[C_AO0, j] + aopi * p_in + aopo * p_out + cells[C_AOEPS, j] * strain
-            f1 = rho_in * a_in - U[M_I, j]
-            f2 = rho_out * a_out - U[M_O, j]
-            j11 = a_in + rho_in * aipi * c2
-            j12 = rho_in * aipo * c2
-            j21 = rho_out * aopi * c2
-            j22 = a_out + rho_out * aopo * c2
-            det = j11 * j22 - j12 * j21
-            d_in = (f1 * j22 - f2 * j12) / det
-            d_out = (j11 * f2 - j21 * f1) / det
+            d_in, d_out = _newton_correction(U[M_I, j], U[M_O, j], U[EPS, j], rho_in, rho_out,
+                                             cells[C_AI0, j], cells[C_AIPI, j], cells[C_AIPO, j],
+                                             cells[C_AIEPS, j], cells[C_AO0, j], cells[C_AOPI, j],
+                                             cells[C_AOPO, j], cells[C_AOEPS, j], c2, rho0, p0)
             new_in = rho_in - d_in
             new_out = rho_out - d_out
             active = aux[flag, j] != 0.0
