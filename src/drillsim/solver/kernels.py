@@ -61,13 +61,6 @@ def density_from_momentum_flux(r_value, velocity, depth, params):
 
 
 @jit
-def momentum_flux(velocity, rho, depth, params):
-    """R = ½v² + c² ln(ρ/ρ0) − g y (eq. 6)."""
-    c = params[P_C]
-    return 0.5 * velocity * velocity + c * c * math.log(rho / params[P_RHO0]) - params[P_G] * depth
-
-
-@jit
 def bore_area(j, p_in, p_out, strain, cells):
     return cells[C_AI0, j] + cells[C_AIPI, j] * p_in + cells[C_AIPO, j] * p_out + cells[C_AIEPS, j] * strain
 
@@ -175,13 +168,13 @@ def annulus_loss(j, velocity, density, cells, params):
 @jit
 def effective_tension(j, strain, p_in, p_out, cells, params):
     """T_e = E A* ε + (1 − 2ν)(P_o A_po − P_i A_pi) (MODEL.md §3)."""
-    return cells[C_EA, j] * strain + (1.0 - 2.0 * params[P_NU]) * (p_out * cells[C_APO, j] - p_in * cells[C_API, j])
+    return cells[C_EA, j] * strain + pressure_part(j, p_in, p_out, cells, params)
 
 
 @jit
 def strain_from_tension(j, tension, p_in, p_out, cells, params):
     """Inverse of effective_tension."""
-    return (tension - (1.0 - 2.0 * params[P_NU]) * (p_out * cells[C_APO, j] - p_in * cells[C_API, j])) / cells[C_EA, j]
+    return (tension - pressure_part(j, p_in, p_out, cells, params)) / cells[C_EA, j]
 
 
 @jit
@@ -224,17 +217,6 @@ def face_exponent(r_face, w_face, inv_mass, depth, gravity, inv_c2):
 
 
 @jit
-def face_pressure(r_face, w_face, inv_mass, depth, params, inv_c2):
-    """Pressure at a face from its reconstructed R and W: P(ρ(R, v, y)) with v = W/m, eqs. 3, 6.
-
-    Takes the cell's 1/m and 1/c² rather than dividing by them: divisions were a fifth of a
-    stage's arithmetic. The cell loops compute face_exponent for a whole row and take its
-    exponentials in SIMD lanes (_pressures_from_exponents)."""
-    rho = params[P_RHO0] * math.exp(face_exponent(r_face, w_face, inv_mass, depth, params[P_G], inv_c2))
-    return pressure_from_density(rho, params)
-
-
-@jit
 def _pressures_from_exponents(a, r0, r1, r2, r3, params):
     """a[r] ← P(ρ0 e^a[r]) in place for the four rows r0 … r3: face_exponent values to face
     pressures (four rows a call: a call taking arrays costs atomic reference counts)."""
@@ -250,7 +232,7 @@ def _pressures_from_exponents(a, r0, r1, r2, r3, params):
 
 @jit
 def _momentum_fluxes(q, row, U, v_row, cells, c2, gravity):
-    """q[row] ← R = ½v² + c² ln(ρ/ρ0) − g y in place, q[row] holding ρ/ρ0 (momentum_flux)."""
+    """q[row] ← R = ½v² + c² ln(ρ/ρ0) − g y (eq. 6) in place, q[row] holding ρ/ρ0."""
     log_row(q, row)
     for j in range(q.shape[1]):
         v = U[v_row, j]
@@ -360,16 +342,14 @@ def _string_loads(U, cells, params, aux, q, slope):
     would need too many runtime checks that the rows do not overlap)."""
     n = U.shape[1]
     gravity = params[P_G]
-    pressure_factor = 1.0 - 2.0 * params[P_NU]
     v_reg = params[P_VREG]
     for j in range(n):
         inv_ds = cells[C_INV_DS, j]
         aux[A_PSI, j] = (aux[A_PIR, j] - aux[A_PIL, j]) * inv_ds
         aux[A_PSO, j] = (aux[A_POR, j] - aux[A_POL, j]) * inv_ds
-        aux[A_TE, j] = cells[C_EA, j] * U[EPS, j] + pressure_factor * (
-            aux[A_PO, j] * cells[C_APO, j] - aux[A_PI, j] * cells[C_API, j])
+        aux[A_TE, j] = effective_tension(j, U[EPS, j], aux[A_PI, j], aux[A_PO, j], cells, params)
     for j in range(n):
-        w = gravity * (cells[C_M0, j] - cells[C_APO, j] * aux[A_RHOO, j] + cells[C_API, j] * aux[A_RHOI, j])
+        w = buoyed_weight(j, aux[A_RHOI, j], aux[A_RHOO, j], cells, params)
         fn = contact_force_from_sine(w, aux[A_TE, j], cells[C_SINA, j], cells[C_DINC, j], cells[C_DAZI, j])
         aux[A_FC, j] = axial_friction(fn, cells[C_KFR, j], U[U_AX, j], U[OMEGA, j], cells[C_OD, j], v_reg)
         aux[A_B, j] = friction_torque(fn, cells[C_KFR, j], U[U_AX, j], U[OMEGA, j], cells[C_OD, j], v_reg)
@@ -436,15 +416,10 @@ def fluid_riemann(r_l, w_l, z_l, r_r, w_r, z_r):
 
 
 @jit
-def string_riemann(f_l, g_l, z_l, f_r, g_r, z_r):
+def string_riemann(f_l, g_l, z_l, f_r, g_r, z_r, inv_z_sum):
     """Interface (F*, G*) for a string pair (T_e, u) or (B, ω): F − ZG from the left,
-    F + ZG from the right, Z the axial (m0 c_a) or torsional (ρ I_p c_t) impedance."""
-    return string_riemann_inv(f_l, g_l, z_l, f_r, g_r, z_r, 1.0 / (z_l + z_r))
-
-
-@jit
-def string_riemann_inv(f_l, g_l, z_l, f_r, g_r, z_r, inv_z_sum):
-    """string_riemann with 1/(Z_l + Z_r) given (constant per face: faces F_INV_ZA, F_INV_ZT)."""
+    F + ZG from the right, Z the axial (m0 c_a) or torsional (ρ I_p c_t) impedance, with
+    1/(Z_l + Z_r) given (constant per face: faces F_INV_ZA, F_INV_ZT)."""
     g = (f_r - f_l + z_l * g_l + z_r * g_r) * inv_z_sum
     return f_l + z_l * (g - g_l), g
 
@@ -492,9 +467,9 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
             pressure_part(l, aux[A_PIR, l], aux[A_POR, l], cells, params))
         t_r = q_left[Q_T, r] + pressure_part(r, aux[A_PIL_STAR, r], aux[A_POL_STAR, r], cells, params) - (
             pressure_part(r, aux[A_PIL, r], aux[A_POL, r], cells, params))
-        t, u = string_riemann_inv(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r],
+        t, u = string_riemann(t_l, q_right[Q_U, l], cells[C_ZA, l], t_r, q_left[Q_U, r],
                                   cells[C_ZA, r], faces[F_INV_ZA, f])
-        b, w = string_riemann_inv(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
+        b, w = string_riemann(q_right[Q_B, l], q_right[Q_W, l], cells[C_ZT, l],
                                   q_left[Q_B, r], q_left[Q_W, r], cells[C_ZT, r], faces[F_INV_ZT, f])
         flux[Q_T, f] = t
         flux[Q_U, f] = u

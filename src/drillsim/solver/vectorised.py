@@ -4,12 +4,12 @@ The same discrete scheme as `drillsim.solver.stepper.step` in MODE_SYSTEM — th
 step over the well-balanced MUSCL reconstruction, the two end closures, the interior Riemann
 solutions and the cell rates — with every per-cell loop of `kernels.reconstruct`,
 `kernels.interface_fluxes` and `kernels.cell_rates` (and the laws they call per cell: the
-density Newton of `densities_from_masses`, `hb_loss` for pipe and annulus, `momentum_flux`,
-`face_pressure`, `effective_tension`, the axial and torque load densities with the soft-string
-contact force, the limited slopes, the faces, the Riemann solutions and the rates) written as
-numpy array expressions over all cells at once: branches by `np.where` / masks, the per-cell
-Newton as at most the same 8 passes with a mask of the cells still iterating (a cell leaves
-on the kernel's own test, so it keeps exactly the kernel's iterate).
+density Newton of `densities_from_masses`, `hb_loss` for pipe and annulus, the momentum fluxes,
+the face pressures of `face_exponent`, `effective_tension`, the axial and torque load densities
+with the soft-string contact force, the limited slopes, the faces, the Riemann solutions and
+the rates) written as numpy array expressions over all cells at once: branches by `np.where` /
+masks, the per-cell Newton as at most the same 8 passes with a mask of the cells still iterating
+(a cell leaves on the kernel's own test, so it keeps exactly the kernel's iterate).
 
 No numba in the per-cell work. The two end closures and the input schedules are O(1) per
 stage: they are the pure-Python originals (`.py_func`) of the jitted `top_context`,
@@ -99,7 +99,8 @@ def _pressure(rho, p):
 
 
 def _face_pressure(r_face, w_face, inv_mass, depth, p):
-    """kernels.face_pressure over arrays: P(ρ(R, v = W/m, y)), with the cells' 1/m."""
+    """P(ρ0 e^face_exponent) over arrays (kernels._face_pressures_of_cells): P(ρ(R, v = W/m, y)),
+    with the cells' 1/m."""
     c = p[P_C]
     v = w_face * inv_mass
     rho = p[P_RHO0] * _exp((r_face + p[P_G] * depth - 0.5 * v * v) * (1.0 / (c * c)))
