@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from drillsim.cosim import stages
 from drillsim.cosim.units import UNITS, BitUnit, UnitError
 from drillsim.physics.bit import cutting_coefficients
 from drillsim.solver import layout as L
@@ -156,3 +157,33 @@ def test_pdm_takes_the_next_rock_law_only_from_an_earlier_step():
     assert stepped(10, 0.5 * base) == stepped(10, 2.0 * base)    # current step: bit_torque
     assert stepped(9, 2.0 * base) < stepped(9, 0.5 * base)       # earlier step: the next-rock law
     assert stepped(9, base) == stepped(10, 0.5 * base)           # ... and nothing else changes
+
+
+@pytest.mark.parametrize("name, inputs, outputs, unmoved", [
+    ("Drawworks", stages.DRAWWORKS_INPUTS, stages.DRAWWORKS_OUTPUTS, {"brake_torque"}),  # follows its control
+    ("Pdm", stages.PDM_INPUTS, stages.PDM_OUTPUTS, {"stalled", "stalled_predictor"}),  # the bit still turns
+    ("Bit", stages.BIT_INPUTS, stages.BIT_OUTPUTS, {"bit_on_bottom", "bit_on_bottom_predictor"}),
+])
+def test_a_compiled_step_reads_the_units_inputs_and_writes_every_output(name, inputs, outputs, unmoved):
+    """The flat layouts of drillsim.cosim.stages against the unit's declared variables: a step
+    reads inputs, outputs and its own state only, and writes every declared Real output (one it
+    missed would stay at its start value): against other waves, speeds and flows than the steady
+    ones every output moves but the flags that stay."""
+    unit_class = UNITS[name]
+    declared = {v.name: v for v in unit_class.VARIABLES}
+    for n in inputs:
+        assert n.startswith("state.") or declared[n].causality in ("input", "output"), n
+    assert len(set(outputs)) == len(outputs)
+    written = {n for n in outputs if not n.startswith("state.")}
+    assert written == {n for n, v in declared.items() if v.causality == "output" and v.kind == "real"}
+    unit = unit_class()
+    unit.set("scenario", "fig9")
+    unit.initialise()
+    before = dict(unit.values)
+    for n, v in declared.items():  # other waves and laws than the steady ones
+        if v.causality == "input" and ("invariant" in n or "speed" in n or "flow" in n):
+            unit.set(n, unit.get(n) * 1.01 + 1e-4)
+    unit.step(0.0, unit.dt)
+    moved = {n for n in written if unit.values[n] != before[n]}
+    assert written - moved == unmoved
+    assert all(math.isfinite(unit.values[n]) for n in outputs)

@@ -161,6 +161,31 @@ class Instance:
             self._refuse_nonfinite(t, "output", names, got)
         return dict(zip(names, got))
 
+    def bind(self, inputs, outputs, flat, start):
+        """The stepping loop's exchange: `inputs` (names) set from self.inputs, an array the
+        coordinator fills, and `outputs` (names) read by fmi2GetReal straight into
+        flat[start:start + len(outputs)]."""
+        self._set_names = tuple(inputs)
+        self._set_vr, buf, self._set_n = self._buffer(self._set_names)
+        self.inputs = np.frombuffer(buf, dtype=np.float64)
+        self._set_buf = buf
+        self._get_names = tuple(outputs)
+        self._get_vr, _unused, self._get_n = self._buffer(self._get_names)
+        self.outputs = flat[start:start + self._get_n]
+        self._get_buf = (fmi2Real * self._get_n).from_buffer(flat, start * flat.itemsize)
+
+    def set_inputs(self, t):
+        """fmi2SetReal of the bound inputs as they stand in self.inputs."""
+        if self._set_n:
+            self.call(t, "fmi2SetReal", self.fmu.component, self._set_vr, self._set_n, self._set_buf)
+
+    def get_outputs(self, t):
+        """fmi2GetReal of the bound outputs into their place; a non-finite output is refused."""
+        self.call(t, "fmi2GetReal", self.fmu.component, self._get_vr, self._get_n, self._get_buf)
+        total = float(np.add.reduce(self.outputs))
+        if total - total != 0.0:
+            self._refuse_nonfinite(t, "output", self._get_names, self.outputs.tolist())
+
     def refused(self):
         """Messages the FMU logged with fmi2Error status or worse."""
         return [m for m in self.messages if m[0] >= 3]
@@ -220,19 +245,15 @@ class Coordinator:
             self.inputs = {name: [] for name in self.instances}
             for a, av, b, bv in self.connections:
                 self.inputs[b].append((a, av, bv))
-            # per instance: its input names, where each comes from, and which of them are the
-            # string's `_predicted` waves with the end-of-step wave each extrapolates ("linear")
-            self._feeds = {name: (tuple(bv for _a, _av, bv in ins), [(a, av) for a, av, _bv in ins],
-                                  [(k, av[:-len(PREDICTED)]) for k, (a, av, _bv) in enumerate(ins)
-                                   if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED)])
-                           for name, ins in self.inputs.items()}
             self.outputs = {name: sorted({av for a, av, b, bv in self.connections if a == name})
                             for name in self.instances}
             for name, (inst, var, _scale) in RESULT_SOURCES.items():
                 if var not in self.outputs[inst]:
                     self.outputs[inst].append(var)
             self.outputs = {name: tuple(names) for name, names in self.outputs.items()}
-            self.values = {name: inst.get_values(0.0, self.outputs[name]) for name, inst in self.instances.items()}
+            self._bind()
+            for name, inst in self.instances.items():
+                inst.get_outputs(0.0)
             # the solver step for these parameters, as every unit computed it (one scenario, so
             # one step: a disagreement means the SSP bound different parameters on them)
             solver_steps = {name: inst.get_values(0.0, ["solver_step"])["solver_step"]
@@ -245,31 +266,76 @@ class Coordinator:
             self.free()
             raise
 
-    def _feed(self, t, name, h, fresh=False):
-        """Set the inputs of `name` for the step from t to t + h. The string's waves at the
-        step's start go in as they are; its waves at its predicted state (`_predicted`) are
-        the string's own values when `fresh` (a repeated pass) or with extrapolation "none",
-        else its end-of-step waves extrapolated to t + h."""
-        names, sources, predicted = self._feeds[name]
-        values = self.values
-        floats = [values[a][av] for a, av in sources]
-        if not fresh and self.extrapolation == "linear" and self._string_before is not None:
-            before, h_before = self._string_before
-            now = values[EXTRAPOLATED_SOURCE]
-            for k, base in predicted:
-                floats[k] = now[base] + (now[base] - before[base]) * (h / h_before)
-        self.instances[name].set_list(t, names, floats)
+    def _bind(self):
+        """The exchange as arrays: every instance's outputs side by side in self.flat, the
+        string's extrapolated to the end of the step after them, and per instance the places
+        in self.flat its inputs come from (as they are, and with the string's `_predicted`
+        waves taken from the extrapolated ones)."""
+        start, at = 0, {}
+        for name in self.instances:
+            at[name] = start
+            start += len(self.outputs[name])
+        source = self.outputs.get(EXTRAPOLATED_SOURCE, ())
+        self._string = (at.get(EXTRAPOLATED_SOURCE, 0), at.get(EXTRAPOLATED_SOURCE, 0) + len(source))
+        self._extrapolated = start
+        self.flat = np.zeros(start + len(source))
+        self._at = {(name, var): at[name] + i for name, names in self.outputs.items() for i, var in enumerate(names)}
+        self._gather = {}
+        for name, inst in self.instances.items():
+            ins = self.inputs[name]
+            raw = np.array([self._at[(a, av)] for a, av, _bv in ins], dtype=np.intp)
+            ext = raw.copy()
+            for k, (a, av, _bv) in enumerate(ins):
+                if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED) and av[:-len(PREDICTED)] in source:
+                    ext[k] = start + source.index(av[:-len(PREDICTED)])
+            self._gather[name] = (raw, ext)
+            inst.bind([bv for _a, _av, bv in ins], self.outputs[name], self.flat, at[name])
+        # the string's outputs a repeated pass starts from: all but its `_predicted` waves
+        self._string_restart = np.array([i for i, v in enumerate(source) if not v.endswith(PREDICTED)],
+                                        dtype=np.intp)
+        self._result = (np.array([self._at[(inst, var)] for inst, var, _s in
+                                  (RESULT_SOURCES[c] for c in RESULT_COLUMNS[1:])], dtype=np.intp),
+                        np.array([RESULT_SOURCES[c][2] for c in RESULT_COLUMNS[1:]]))
+
+    def value(self, name, var):
+        """The latest output `var` of instance `name`."""
+        return float(self.flat[self._at[(name, var)]])
+
+    def _extrapolate(self, t, h, start):
+        """The string's waves extrapolated to t + h from its last two communication points,
+        v(t) + h (v(t) − v(t − h_prev)) / h_prev; False where there is nothing to extrapolate."""
+        if self.extrapolation != "linear" or self._string_before is None:
+            return False
+        before, h_before = self._string_before
+        ahead = self.flat[self._extrapolated:]
+        np.subtract(start, before, out=ahead)
+        ahead *= h / h_before
+        ahead += start
+        total = float(np.add.reduce(ahead))
+        if total - total != 0.0:
+            raise CosimError(f"the string's waves extrapolated to t = {t + h:.6g} s are not finite")
+        return True
+
+    def _feed(self, t, name, extrapolated):
+        """Set the inputs of `name` for the step from t: the string's waves at the step's start
+        as they are; its waves at its predicted state (`_predicted`) the extrapolated ones when
+        `extrapolated`, else the string's own."""
+        inst = self.instances[name]
+        raw, ext = self._gather[name]
+        np.take(self.flat, ext if extrapolated else raw, out=inst.inputs)
+        inst.set_inputs(t)
 
     def _advance(self, t, h, name):
         """doStep of `name` from t to t + h, and its outputs read back."""
-        self.instances[name].call(t, "doStep", t, h)
-        self.values[name] = self.instances[name].get_values(t + h, self.outputs[name])
+        inst = self.instances[name]
+        inst.call(t, "doStep", t, h)
+        inst.get_outputs(t + h)
 
-    def _step_one(self, t, h, name, fresh=False):
-        self._feed(t, name, h, fresh)
+    def _step_one(self, t, h, name, extrapolated):
+        self._feed(t, name, extrapolated)
         self._advance(t, h, name)
 
-    def _motor_and_bit(self, t, h, fresh):
+    def _motor_and_bit(self, t, h, extrapolated):
         """The stiff motor–bit exchange iterated to a fixed point of both stages' bit speeds,
         bit and pdm rolled back through their FMU state between iterations. The first bit step
         takes the pdm's latest outputs as its guess (in a second pass, the first pass's)."""
@@ -281,44 +347,46 @@ class Coordinator:
                 if k:
                     pdm.call(t, "setFMUstate", saved[0])
                     bit.call(t, "setFMUstate", saved[1])
-                self._step_one(t, h, "bit", fresh)
-                self._step_one(t, h, "pdm", fresh)
-                speeds = (self.values["pdm"]["bit_speed"], self.values["pdm"]["bit_speed_predictor"])
+                self._step_one(t, h, "bit", extrapolated)
+                self._step_one(t, h, "pdm", extrapolated)
+                speeds = (self.value("pdm", "bit_speed"), self.value("pdm", "bit_speed_predictor"))
                 if previous is not None and all(abs(a - b) <= self.tolerance * (abs(a) + 1.0)
                                                 for a, b in zip(speeds, previous)):
                     break
                 previous = speeds
             else:  # not converged: the bit's final step takes the last speeds
                 bit.call(t, "setFMUstate", saved[1])
-                self._step_one(t, h, "bit", fresh)
+                self._step_one(t, h, "bit", extrapolated)
         finally:
             pdm.call(t, "freeFMUstate", saved[0])
             bit.call(t, "freeFMUstate", saved[1])
 
     def step(self, t, h):
         """One communication step from t to t + h."""
-        start = self.values[EXTRAPOLATED_SOURCE]
+        s0, s1 = self._string
+        start = self.flat[s0:s1].copy()
+        extrapolated = self._extrapolate(t, h, start)
         if self.algorithm == "jacobi":
             for name in ORDER:
-                self._feed(t, name, h)
+                self._feed(t, name, extrapolated)
             for name in ORDER:
                 self._advance(t, h, name)
         elif self.algorithm == "gauss-seidel":
             for name in ("drawworks", "pdm", "bit", "string"):
-                self._step_one(t, h, name)
+                self._step_one(t, h, name, extrapolated)
         else:
             # pass 1 learns the string's predicted waves; pass 2 repeats the step with them
             saved = {n: inst.call(t, "getFMUstate") for n, inst in self.instances.items()}
             try:
-                for fresh in (False, True):
-                    if fresh:
+                for again in (False, True):
+                    if again:
                         for n, inst in self.instances.items():
                             inst.call(t, "setFMUstate", saved[n])
-                        self.values[EXTRAPOLATED_SOURCE] = {**start, **{
-                            k: v for k, v in self.values[EXTRAPOLATED_SOURCE].items() if k.endswith(PREDICTED)}}
-                    self._step_one(t, h, "drawworks", fresh)
-                    self._motor_and_bit(t, h, fresh)
-                    self._step_one(t, h, "string", fresh)
+                        restart = self._string_restart
+                        self.flat[s0:s1][restart] = start[restart]
+                    self._step_one(t, h, "drawworks", extrapolated and not again)
+                    self._motor_and_bit(t, h, extrapolated and not again)
+                    self._step_one(t, h, "string", extrapolated and not again)
             finally:
                 for n, inst in self.instances.items():
                     inst.call(t, "freeFMUstate", saved[n])
@@ -326,8 +394,8 @@ class Coordinator:
 
     def row(self, t):
         """A results row (RESULT_COLUMNS, drilling units) from the current outputs."""
-        return [t] + [self.values[inst][var] * scale for inst, var, scale in
-                      (RESULT_SOURCES[c] for c in RESULT_COLUMNS[1:])]
+        where, scale = self._result
+        return [t] + (self.flat[where] * scale).tolist()
 
     def free(self):
         for inst in getattr(self, "instances", {}).values():

@@ -5,6 +5,7 @@ variable and value, and saves the full solver state for get/set/serialize FMU st
 scripts in fmu_src/ only name their unit."""
 
 import json
+import math
 import operator
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -48,7 +49,7 @@ class _SlaveMethods:
         self._real_inputs = {vr: (v.name, -inf if v.minimum is None else v.minimum,
                                   inf if v.maximum is None else v.maximum)
                              for vr, v in self._real_io.items() if v.causality == "input"}
-        self._names_of = {}   # tuple of value references -> their names, for get_real
+        self._readers = {}    # tuple of value references -> get_real's reader of their values (_reader)
         self._plans = {}      # tuple of value references -> set_real's plan (_input_plan)
 
     def _fmi_variable(self, v):
@@ -159,15 +160,15 @@ class _SlaveMethods:
         unit = self.unit
         if unit._started:
             key = tuple(vrs)
-            names = self._names_of.get(key)
-            if names is None:
+            read = self._readers.get(key)
+            if read is None:
                 io = self._real_io
                 names = tuple(io[vr].name for vr in key) if all(vr in io for vr in key) else ()
-                if len(self._names_of) < 64:  # a host asks for a few fixed sets
-                    self._names_of[key] = names
-            if names or not key:
-                values = unit.values
-                return [float(values[name]) for name in names]
+                read = _reader(names) if names or not key else False
+                if len(self._readers) < 64:  # a host asks for a few fixed sets
+                    self._readers[key] = read
+            if read:
+                return read(unit.values)
         return self._get_values(vrs, Real, float, float("nan"))
 
     def get_integer(self, vrs):
@@ -180,14 +181,19 @@ class _SlaveMethods:
         return self._get_values(vrs, String, str, "")
 
     def _input_plan(self, key):
-        """(names, lowest values, highest values) when every reference of `key` is a Real input,
-        else None; kept for the few fixed sets a host sets."""
+        """(names, a picker of the bounded values, their lowest and highest values) when every
+        reference of `key` is a Real input, else None; kept for the few fixed sets a host sets."""
         if key in self._plans:
             return self._plans[key]
         entries = [self._real_inputs.get(vr) for vr in key]
         plan = None
         if key and all(e is not None for e in entries):
-            plan = (tuple(e[0] for e in entries), tuple(e[1] for e in entries), tuple(e[2] for e in entries))
+            # only the bounded inputs need their bounds tested
+            bounded = [k for k, e in enumerate(entries) if e[1] > -math.inf or e[2] < math.inf]
+            pick = (operator.itemgetter(*bounded) if len(bounded) > 1 else
+                    (lambda x, k=bounded[0]: (x[k],)) if bounded else (lambda x: ()))
+            plan = (tuple(e[0] for e in entries), pick, tuple(entries[k][1] for k in bounded),
+                    tuple(entries[k][2] for k in bounded))
         if len(self._plans) < 64:
             self._plans[key] = plan
         return plan
@@ -199,13 +205,13 @@ class _SlaveMethods:
         store, refused = unit.values, self._refused
         plan = self._input_plan(tuple(vrs))
         if plan is not None:
-            names, lowest, highest = plan
-            floats = [float(v) for v in values]
+            names, pick, lowest, highest = plan
+            floats = list(map(float, values))
             total = sum(floats)
             # all within bounds and finite (a sum of finite numbers less itself is 0; nan and
             # ±inf fail a comparison or give nan): the whole set at once
-            if (total - total == 0.0 and all(map(operator.le, lowest, floats))
-                    and all(map(operator.le, floats, highest))):
+            if total - total == 0.0 and all(map(operator.le, lowest, pick(floats))) and all(
+                    map(operator.le, pick(floats), highest)):
                 store.update(zip(names, floats))
                 if refused:
                     for name in names:
@@ -273,6 +279,16 @@ class _SlaveMethods:
             snap = (snap, (doc["solver"]["step_index"], arrays))
         return {"parameters": doc["parameters"], "overrides": doc["overrides"],
                 "initialised": doc["initialised"], "snapshot": snap}
+
+
+def _reader(names):
+    """get_real's reader of the values of `names` from a unit's values, as a list."""
+    if len(names) == 1:
+        name = names[0]
+        return lambda values: [float(values[name])]
+    getter = operator.itemgetter(*names) if names else (lambda values: ())
+    # the units keep their Real values as floats (Python or numpy float64): listed as they are
+    return lambda values: list(getter(values))
 
 
 def unit_slave(unit):

@@ -19,21 +19,20 @@ the four units at the solver step is a step of the monolithic scheme.
 """
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
 
+from drillsim.cosim.stages import (
+    BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
+    PDM_INPUTS, PDM_OUTPUTS, bit_linearisation, bit_step, drawworks_step, pdm_step, rock_energy,
+)
 from drillsim.monolithic import Simulation
-from drillsim.physics.bit import cutting_coefficients
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import layout as L
-from drillsim.solver.boundary import (
-    bit_on_bottom, bit_response, drum_step, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
-)
-from drillsim.solver.stepper import (
-    MODE_STRING, boundary_contexts, end_contexts, schedule_value, S_BWG, S_E,
-)
 from drillsim.solver.model import CourantError
+from drillsim.solver.stepper import MODE_STRING, S_BWG, boundary_contexts, end_contexts, schedule_value
 from drillsim.steady import SteadyStateError, steady_state
 
 
@@ -371,7 +370,8 @@ class Unit:
     def nonfinite_outputs(self):
         """Names of the Real outputs that are not finite (none after a sound step)."""
         names, v = self.real_outputs(), self.values
-        if all(map(math.isfinite, map(v.__getitem__, names))):
+        total = sum(map(v.__getitem__, names))
+        if total - total == 0.0:  # finite: so is every term (nan and ±inf stay in a sum)
             return []
         return [name for name in names if not math.isfinite(v[name])]
 
@@ -389,6 +389,12 @@ def _steady_cached(sc):
         _STEADY_CACHE.clear()  # keep one: a sweep of parameters should not grow memory
         _STEADY_CACHE[key] = st
     return st
+
+
+def _flat(inputs, outputs):
+    """What a compiled step needs of a unit: a reader of its named values in the order of
+    `inputs` (one C call), the array they go in, and the array of `outputs`."""
+    return operator.itemgetter(*inputs), np.empty(len(inputs)), np.empty(len(outputs))
 
 
 def _schedule_at(model, row, x):
@@ -445,6 +451,22 @@ class StringHydraulicsUnit(_SolverUnit):
                ("bit_bore_area", L.K_AREA_IN), ("bit_annulus_area", L.K_AREA_OUT),
                ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN),
                ("bit_annulus_density", L.K_RHO_OUT))
+    _BOTTOM_NAMES = tuple(name for name, _k in _BOTTOM)
+    _BOTTOM_AT = np.array([k for _name, k in _BOTTOM], dtype=np.intp)
+    _BOTTOM_PREDICTED = tuple(name + "_predicted" for name, _k in _BOTTOM if name in PREDICTED)
+    _BOTTOM_PREDICTED_AT = np.array([k for name, k in _BOTTOM if name in PREDICTED], dtype=np.intp)
+    # the partners' velocity laws, by stage (predictor, corrector), into the solver's bvel slots
+    _BVEL = tuple((law + slot + j, name + part + sfx)
+                  for law, sfx in ((0, "_predictor"), (L.N_BVEL_LAW, ""))
+                  for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
+                                     (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed"))
+                  for j, part in enumerate(("", "_slope", "_invariant")))
+    _BVEL_AT = np.array([slot for slot, _name in _BVEL], dtype=np.intp)
+    _read_bvel = staticmethod(operator.itemgetter(*(name for _slot, name in _BVEL)))
+    _DIAG = (("hook_load", L.D_HOOK), ("standpipe_pressure", L.D_SPP), ("surface_torque", L.D_SURF_TORQUE),
+             ("bottomhole_pressure", L.D_BHP))
+    _DIAG_NAMES = tuple(name for name, _k in _DIAG)
+    _DIAG_AT = np.array([k for _name, k in _DIAG], dtype=np.intp)
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)
@@ -469,39 +491,28 @@ class StringHydraulicsUnit(_SolverUnit):
 
     def _publish_contexts(self, predicted=True):
         s, m, ws = self.sim, self.sim.model, self.sim.ws
+        v = self.values
         if predicted:  # the last corrector stage left the contexts of its predicted state U¹ here
-            self.values["top_axial_invariant_predicted"] = float(ws.ctx_top[L.K_CA])
-            self.values["top_axial_impedance_predicted"] = float(ws.ctx_top[L.K_ZA])
-            for name, k in self._BOTTOM:
-                if name in PREDICTED:
-                    self.values[name + "_predicted"] = float(ws.ctx_bottom[k])
+            v["top_axial_invariant_predicted"] = float(ws.ctx_top[L.K_CA])
+            v["top_axial_impedance_predicted"] = float(ws.ctx_top[L.K_ZA])
+            v.update(zip(self._BOTTOM_PREDICTED, ws.ctx_bottom[self._BOTTOM_PREDICTED_AT].tolist()))
         end_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.ctx_top, ws.ctx_bottom)
-        self.values["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
-        self.values["top_axial_impedance"] = float(ws.ctx_top[L.K_ZA])
-        for name, k in self._BOTTOM:
-            self.values[name] = float(ws.ctx_bottom[k])
+        v["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
+        v["top_axial_impedance"] = float(ws.ctx_top[L.K_ZA])
+        v.update(zip(self._BOTTOM_NAMES, ws.ctx_bottom[self._BOTTOM_AT].tolist()))
 
     def step(self, t, h):
         n = self.solver_steps(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
+        v = self.values
         if not s.follow_schedules:
-            s.ws.inputs[L.IN_QG] = self.values["pump_rate"]
-            s.ws.inputs[L.IN_PG] = self.values["back_pressure"]
-            s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
-        bv, v = s.ws.bvel, self.values
-        for law, sfx in ((0, "_predictor"), (L.N_BVEL_LAW, "")):
-            for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
-                               (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed")):
-                bv[law + slot] = v[name + sfx]
-                bv[law + slot + 1] = v[name + "_slope" + sfx]
-                bv[law + slot + 2] = v[name + "_invariant" + sfx]
+            s.ws.inputs[L.IN_QG] = v["pump_rate"]
+            s.ws.inputs[L.IN_PG] = v["back_pressure"]
+            s.ws.inputs[L.IN_OMG] = v["rotary_speed"]
+        s.ws.bvel[self._BVEL_AT] = self._read_bvel(v)
         s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
-        d = s.ws.diag
-        self.values["hook_load"] = float(d[L.D_HOOK])
-        self.values["standpipe_pressure"] = float(d[L.D_SPP])
-        self.values["surface_torque"] = float(d[L.D_SURF_TORQUE])
-        self.values["bottomhole_pressure"] = float(d[L.D_BHP])
+        v.update(zip(self._DIAG_NAMES, s.ws.diag[self._DIAG_AT].tolist()))
         self._publish_contexts()
 
 
@@ -536,34 +547,16 @@ class DrawworksUnit(Unit):
             "surface_velocity_slope": 0.0, "surface_velocity_invariant": p["hook_load_N"] + z * p["rop_m_per_s"],
             "state.drum_velocity": p["rop_m_per_s"],
         })
-
-    def _stage(self, sfx, u_old, brake_old, block_old, target, h):
-        """One backward-Euler stage against the top waves of input set sfx."""
-        params = self.steady.model.params
-        ctx = np.zeros(L.N_CONTEXT)
-        ctx[L.K_CA] = self.values["top_axial_invariant" + sfx]
-        ctx[L.K_ZA] = self.values["top_axial_impedance" + sfx]
-        u, brake = drum_step(ctx, u_old, brake_old, target, h, params)
-        m_eq = params[L.P_JW] / params[L.P_RW] ** 2
-        law = {"surface_velocity": float(u), "surface_velocity_slope": 1.0 / (m_eq / h + ctx[L.K_ZA]),
-               "surface_velocity_invariant": float(ctx[L.K_CA])}
-        return float(u), float(brake), block_old + h * float(u), law, float(ctx[L.K_CA] - ctx[L.K_ZA] * u)
+        self._read, self._x, self._out = _flat(DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS)
 
     def step(self, t, h):
         self.check_step(t, h)
         offset = (_schedule_at(self.steady.model, S_BWG, t)
                   if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
-        target = self.brake_base + offset
-        v = self.values
-        u0, brake0, block0 = v["state.drum_velocity"], v["brake_torque"], v["block_position"]
-        u1, brake1, block1, law1, _hook = self._stage("", u0, brake0, block0, target, h)
-        u2, brake2, block2, law2, hook = self._stage("_predicted", u1, brake1, block1, target, h)
-        v.update({k + "_predictor": x for k, x in law1.items()})
-        v.update(law2)
-        v["hook_load"] = hook
-        v["state.drum_velocity"] = 0.5 * (u0 + u2)
-        v["brake_torque"] = 0.5 * (brake0 + brake2)
-        v["block_position"] = 0.5 * (block0 + block2)
+        x = self._x
+        x[:] = self._read(self.values)
+        drawworks_step(x, self.steady.model.params, self.brake_base + offset, h, self._out)
+        self.values.update(zip(DRAWWORKS_OUTPUTS, self._out.tolist()))
 
 
 # ----------------------------------------------------------------------------- motor
@@ -593,14 +586,7 @@ class PdmUnit(Unit):
         *_ports(("motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "output", "_predictor"),
     )
-    _CTX = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
-            ("annulus_impedance", L.K_ZO), ("torsional_invariant", L.K_CT),
-            ("torsional_impedance", L.K_ZT), ("bit_bore_area", L.K_AREA_IN),
-            ("bit_annulus_area", L.K_AREA_OUT), ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN),
-            ("axial_invariant", L.K_CA))
-    _LAWS = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow", "motor_density",
-             "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant", "stator_speed_slope",
-             "stator_speed_invariant")
+    _CTX = PDM_CONTEXT
 
     def _start(self):
         st = self.steady
@@ -628,54 +614,14 @@ class PdmUnit(Unit):
             "motor_density": p["mass_flow_kg_s"] / (p["motor_flow_rel"] * m.params[L.P_QNOM]),
             "state.rotor_speed": p["bit_speed_rad_s"],
         })
-
-    def _stage(self, ctx_sfx, bit_sfx, omega_old, bm_guess, t, h):
-        """One backward-Euler stage of the rotor against the string's waves of input set ctx_sfx
-        and the bit's laws of input set bit_sfx. Returns the stage's outputs."""
-        params, v = self.steady.model.params, self.values
-        ctx = np.zeros(L.N_CONTEXT)
-        for name, k in self._CTX:
-            ctx[k] = v[name + ctx_sfx]
-        bitlaw = np.zeros(L.N_BITLAW)
-        bitlaw[L.BL_LINEAR] = 1.0
-        bitlaw[L.BL_ON_BOTTOM] = 1.0 if v["bit_on_bottom" + bit_sfx] >= 0.5 else 0.0
-        # the bit's law moved to this step's rock (if it was made in an earlier step) and to this
-        # stage's axial wave: exact at a converged exchange, and in a single Gauss–Seidel pass a
-        # one-step lag of second order instead of first
-        earlier = v["bit_torque_time" + bit_sfx] + 0.5 * h <= t
-        tob0 = v[("bit_torque_next" if earlier else "bit_torque") + bit_sfx]
-        bitlaw[L.BL_TOB0] = tob0 + v["bit_torque_invariant_slope" + bit_sfx] * (
-            ctx[L.K_CA] - v["bit_torque_invariant" + bit_sfx])
-        bitlaw[L.BL_SLOPE] = v["bit_torque_slope" + bit_sfx]
-        bitlaw[L.BL_OMEGA0] = v["bit_torque_speed" + bit_sfx]
-        nozzle = np.zeros(L.N_NOZZLE)
-        nozzle[L.NZ_LINEAR] = 1.0
-        nozzle[L.NZ_DP0] = v["nozzle_pressure_drop" + bit_sfx]
-        nozzle[L.NZ_SLOPE] = v["nozzle_slope" + bit_sfx]
-        nozzle[L.NZ_Q0] = v["nozzle_flow" + bit_sfx]
-        omega, bm, stuck = rotor_solve(omega_old, h, bm_guess, ctx, bitlaw, nozzle, params)
-        w, rho, q, dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
-        dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
-        return {
-            "bit_speed": float(omega), "motor_torque": float(bm),
-            "transmitted_torque": float(bm - params[L.P_JR] * (omega - omega_old) / h),
-            "stator_speed": float((-bm - ctx[L.K_CT]) / ctx[L.K_ZT]), "motor_mass_flow": float(w),
-            "motor_flow": float(q), "motor_flow_rel": float(q / params[L.P_QNOM]),
-            "pdm_pressure_drop": float(dpi + params[L.P_KP] * bm), "motor_density": float(rho),
-            "stalled": 1.0 if stuck else 0.0,
-            "motor_mass_flow_slope": float(dw), "motor_mass_flow_invariant": float(ctx[L.K_CI] - ctx[L.K_CO]),
-            "stator_speed_slope": float(domega), "stator_speed_invariant": float(ctx[L.K_CT]),
-        }
+        self._read, self._x, self._out = _flat(PDM_INPUTS, PDM_OUTPUTS)
 
     def step(self, t, h):
         self.check_step(t, h)
-        v = self.values
-        omega0 = v["state.rotor_speed"]
-        first = self._stage("", "_predictor", omega0, v["motor_torque"], t, h)  # B_m guess: last corrector's
-        second = self._stage("_predicted", "", first["bit_speed"], first["motor_torque"], t, h)
-        v.update({k + "_predictor": first[k] for k in self._LAWS})
-        v.update(second)
-        v["state.rotor_speed"] = 0.5 * (omega0 + second["bit_speed"])
+        x = self._x
+        x[:] = self._read(self.values)
+        pdm_step(x, self.steady.model.params, t, h, self._out)
+        self.values.update(zip(PDM_OUTPUTS, self._out.tolist()))
 
 
 # ----------------------------------------------------------------------------- bit
@@ -705,40 +651,13 @@ class BitUnit(Unit):
         Var("hole_depth", "output", "m", "Measured depth of the hole bottom"),
         *_ports(("nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "output", "_predictor"),
     )
-    _LAWS = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
-             "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom", "bit_velocity",
-             "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop", "nozzle_slope",
-             "nozzle_flow")
 
     @staticmethod
     def linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rho, params):
-        """The bit's outputs for the motor: the cutting law's TOB and its slope at Ω against the
-        axial wave (at Ω → 0⁺ while stuck: the torque that would start the bit), and the nozzle
-        loss with its slope at Q. Stuck, the reported TOB is the torque the rotor transmits."""
-        h, u, wob, tob, dtob = bit_response(max(omega, 0.0) if stuck else omega, False, on_bottom, ctx, e, params)
-        law_tob = tob
-        dtob_dc = 0.0
-        if on_bottom and -ctx[L.K_CA] > 0.0:
-            a1, _a2, b1, _b2 = cutting_coefficients(h, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA],
-                                                    params[L.P_WEAR], params[L.P_MUG])
-            w = max(omega, 0.0) / (2.0 * math.pi)
-            dtob_dc = -b1 / (a1 + ctx[L.K_ZA] * w)   # h = (−C_a − a2)/(a1 + ZΩ/2π)
-        if not on_bottom:
-            du = -1.0 / ctx[L.K_ZA]
-        elif stuck:
-            h, u, wob, tob, du = 0.0, 0.0, -ctx[L.K_CA], transmitted_torque, 0.0
-        else:
-            du = -w / (a1 + ctx[L.K_ZA] * w) if -ctx[L.K_CA] > 0.0 else 0.0
-        nz = np.zeros(L.N_NOZZLE)
-        dph, dph_dq = nozzle_law(q, rho, nz, params)
-        return {"bit_torque": float(law_tob), "bit_torque_next": float(law_tob), "bit_torque_time": 0.0,
-                "bit_torque_slope": float(dtob), "bit_torque_speed": float(omega),
-                "bit_torque_invariant": float(ctx[L.K_CA]), "bit_torque_invariant_slope": float(dtob_dc),
-                "bit_on_bottom": 1.0 if on_bottom else 0.0, "nozzle_pressure_drop": float(dph),
-                "nozzle_slope": float(dph_dq), "nozzle_flow": float(q),
-                "wob": float(wob), "tob": float(tob), "bit_velocity": float(u),
-                "bit_velocity_slope": float(du), "bit_velocity_invariant": float(ctx[L.K_CA]),
-                "rop": float(u) if on_bottom else 0.0, "depth_of_cut": float(h)}
+        """The bit's outputs for the motor (stages.bit_linearisation) by name."""
+        out = np.empty(len(BIT_LINEARISATION))
+        bit_linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rho, params, out, 0)
+        return dict(zip(BIT_LINEARISATION, out.tolist()))
 
     def _start(self):
         st = self.steady
@@ -754,56 +673,27 @@ class BitUnit(Unit):
             "intrinsic_energy": p["intrinsic_energy_Pa"],
             "bit_depth": m.well.bit_depth, "hole_depth": m.well.bit_depth,
         })
-        ctx = self._ctx()
+        ctx = np.zeros(L.N_CONTEXT)
+        ctx[L.K_CA], ctx[L.K_ZA] = self.values["axial_invariant"], self.values["axial_impedance"]
         self.values.update(self.linearisation(ctx, p["bit_speed_rad_s"], p["wob_N"] > 0, False,
                                               p["intrinsic_energy_Pa"], p["tob_Nm"], q, rho, m.params))
         self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
-
-    def _ctx(self, sfx=""):
-        ctx = np.zeros(L.N_CONTEXT)
-        ctx[L.K_CA] = self.values["axial_invariant" + sfx]
-        ctx[L.K_ZA] = self.values["axial_impedance" + sfx]
-        return ctx
+        self._read, self._x, self._out = _flat(BIT_INPUTS, BIT_OUTPUTS)
 
     def _energy(self, t):
-        if not self.parameters["follow_scenario_schedules"]:
-            return self.values["intrinsic_energy"]
         m = self.steady.model
-        x = self.values["hole_depth"] if m.sched_kind[S_E] == 1 else t
-        return _schedule_at(m, S_E, x)
-
-    def _stage(self, ctx_sfx, motor_sfx, depth, hole, e, h):
-        """One stage of the bit from (depth, hole) against the axial wave of input set ctx_sfx
-        and the motor's answers of input set motor_sfx. Returns (outputs, new depth, new hole)."""
-        v = self.values
-        ctx = self._ctx(ctx_sfx)
-        on_bottom = bit_on_bottom(ctx, depth, hole, h)
-        stuck = on_bottom and v["stalled" + motor_sfx] >= 0.5
-        out = self.linearisation(ctx, v["bit_speed" + motor_sfx], on_bottom, stuck, e,
-                                 v["transmitted_torque" + motor_sfx], v["motor_flow" + motor_sfx],
-                                 v["motor_density" + motor_sfx], self.steady.model.params)
-        new = depth + h * out["bit_velocity"]
-        law = (max(v["bit_speed" + motor_sfx], 0.0) if stuck else v["bit_speed" + motor_sfx], on_bottom, ctx)
-        return out, new, max(hole, new), law
+        return float(rock_energy(m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
+                                 bool(self.parameters["follow_scenario_schedules"]),
+                                 self.values["intrinsic_energy"], t, self.values["hole_depth"]))
 
     def step(self, t, h):
         self.check_step(t, h)
-        v = self.values
-        e = self._energy(t)
-        depth0, hole0 = v["bit_depth"], v["hole_depth"]
-        first, depth1, hole1, law1 = self._stage("", "_predictor", depth0, hole0, e, h)
-        second, depth2, _hole2, law2 = self._stage("_predicted", "", depth1, hole1, e, h)
-        v["bit_depth"] = 0.5 * (depth0 + depth2)
-        v["hole_depth"] = max(hole0, v["bit_depth"])
-        # the torque law again at the next step's rock, for a motor that steps before the bit
-        e_next = self._energy(t + h)
-        params = self.steady.model.params
-        for out, (omega, on_bottom, ctx) in ((first, law1), (second, law2)):
-            out["bit_torque_time"] = t
-            if e_next != e:
-                out["bit_torque_next"] = float(bit_response(omega, False, on_bottom, ctx, e_next, params)[3])
-        v.update({k + "_predictor": first[k] for k in self._LAWS})
-        v.update(second)
+        m = self.steady.model
+        x = self._x
+        x[:] = self._read(self.values)
+        bit_step(x, m.params, m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
+                 bool(self.parameters["follow_scenario_schedules"]), t, h, self._out)
+        self.values.update(zip(BIT_OUTPUTS, self._out.tolist()))
 
 
 # ----------------------------------------------------------------------------- system

@@ -1,0 +1,290 @@
+"""The partner units' Heun steps, compiled: the two stages of a drawworks, motor or bit step in
+one call each, over flat arrays of the unit's named values (docs/cosimulation.md).
+
+Each unit reads its inputs and state in the order of a name tuple (`*_INPUTS`) into one float64
+array and gets its outputs and new state back in the order of another (`*_OUTPUTS`); the laws
+are the shared solver's (drillsim.solver.boundary). What a stage does is told in the units'
+docstrings (drillsim.cosim.units); here it is the same arithmetic, compiled, so that a
+co-simulated step costs one call per unit instead of a few hundred Python operations.
+"""
+
+import math
+
+import numpy as np
+
+from drillsim.jit import jit
+from drillsim.physics.bit import cutting_coefficients
+from drillsim.solver.boundary import (
+    bit_on_bottom, bit_response, drum_step, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
+)
+from drillsim.solver.layout import (
+    BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, K_AREA_IN, K_AREA_OUT, K_CA, K_CI, K_CO,
+    K_CT, K_DEPTH, K_RHO_IN, K_ZA, K_ZI, K_ZO, K_ZT, N_BITLAW, N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR,
+    NZ_Q0, NZ_SLOPE, P_JR, P_JW, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB, P_RW, P_WEAR, P_ZETA,
+)
+from drillsim.solver.stepper import KIND_DEPTH, S_E, schedule_value
+
+TWO_PI = 2.0 * math.pi
+
+
+def _predicted(names):
+    return tuple(n + "_predicted" for n in names)
+
+
+def _predictor(names):
+    return tuple(n + "_predictor" for n in names)
+
+
+def _positions(names, of):
+    """Where each of `names` stands in `of`."""
+    return tuple(of.index(n) for n in names)
+
+
+# ----------------------------------------------------------------------------- drawworks
+
+DRAWWORKS_WAVES = ("top_axial_invariant", "top_axial_impedance")
+DRAWWORKS_STATE = ("state.drum_velocity", "brake_torque", "block_position")
+DRAWWORKS_INPUTS = DRAWWORKS_WAVES + _predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE
+DRAWWORKS_LAW = ("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant")
+DRAWWORKS_OUTPUTS = DRAWWORKS_LAW + _predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE
+
+
+@jit
+def _drawworks_stage(invariant, impedance, u_old, brake_old, block_old, target, h, params):
+    """One backward-Euler stage of the drum against the top waves (C, Z). Returns the new
+    velocity, brake torque and block position, the velocity's slope against C, and the hook load."""
+    ctx = np.zeros(N_CONTEXT)
+    ctx[K_CA] = invariant
+    ctx[K_ZA] = impedance
+    u, brake = drum_step(ctx, u_old, brake_old, target, h, params)
+    m_eq = params[P_JW] / params[P_RW] ** 2
+    return u, brake, block_old + h * u, 1.0 / (m_eq / h + impedance), invariant - impedance * u
+
+
+@jit
+def drawworks_step(x, params, target, h, out):
+    """A drawworks step from x (DRAWWORKS_INPUTS) with control torque `target`: out
+    (DRAWWORKS_OUTPUTS) gets the corrector's law, the predictor's, the hook load and the state
+    moved to the mean of start and corrector."""
+    u0, brake0, block0 = x[4], x[5], x[6]
+    u1, brake1, block1, slope1, _hook = _drawworks_stage(x[0], x[1], u0, brake0, block0, target, h, params)
+    u2, brake2, block2, slope2, hook = _drawworks_stage(x[2], x[3], u1, brake1, block1, target, h, params)
+    out[0], out[1], out[2] = u2, slope2, x[2]
+    out[3], out[4], out[5] = u1, slope1, x[0]
+    out[6] = hook
+    out[7] = 0.5 * (u0 + u2)
+    out[8] = 0.5 * (brake0 + brake2)
+    out[9] = 0.5 * (block0 + block2)
+
+
+# ----------------------------------------------------------------------------- motor
+
+# the string's waves at the bit, and where each goes in a context (layout K_*)
+PDM_CONTEXT = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_impedance", K_ZI),
+               ("annulus_impedance", K_ZO), ("torsional_invariant", K_CT),
+               ("torsional_impedance", K_ZT), ("bit_bore_area", K_AREA_IN),
+               ("bit_annulus_area", K_AREA_OUT), ("bit_tvd", K_DEPTH), ("bit_pipe_density", K_RHO_IN),
+               ("axial_invariant", K_CA))
+PDM_WAVES = tuple(n for n, _k in PDM_CONTEXT)
+# the bit's linearised laws, in this order in each of the two blocks of the input
+PDM_BIT_LAW = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
+               "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
+               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+PDM_INPUTS = (PDM_WAVES + _predicted(PDM_WAVES) + _predictor(PDM_BIT_LAW) + PDM_BIT_LAW
+              + ("state.rotor_speed", "motor_torque"))
+# what a stage gives, and of it what the predictor stage publishes
+PDM_STAGE = ("bit_speed", "motor_torque", "transmitted_torque", "stator_speed", "motor_mass_flow",
+             "motor_flow", "motor_flow_rel", "pdm_pressure_drop", "motor_density", "stalled",
+             "motor_mass_flow_slope", "motor_mass_flow_invariant", "stator_speed_slope",
+             "stator_speed_invariant")
+PDM_PREDICTOR = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow",
+                 "motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
+                 "stator_speed_slope", "stator_speed_invariant")
+PDM_OUTPUTS = PDM_STAGE + _predictor(PDM_PREDICTOR) + ("state.rotor_speed",)
+
+_PDM_SLOTS = tuple(k for _n, k in PDM_CONTEXT)
+_PDM_PREDICTOR_OF_STAGE = _positions(PDM_PREDICTOR, PDM_STAGE)
+_N_WAVES = len(PDM_WAVES)
+_N_LAW = len(PDM_BIT_LAW)
+(_LAW_ON_BOTTOM, _LAW_TORQUE, _LAW_SLOPE, _LAW_SPEED, _LAW_INVARIANT, _LAW_INVARIANT_SLOPE, _LAW_NEXT,
+ _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW) = range(11)
+_PDM_ROTOR = 2 * (_N_WAVES + _N_LAW)
+
+
+@jit
+def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
+    """One backward-Euler stage of the rotor against the waves at x[waves:] and the bit's laws
+    at x[law:]. Returns the stage's values in PDM_STAGE order."""
+    ctx = np.zeros(N_CONTEXT)
+    for j in range(_N_WAVES):
+        ctx[_PDM_SLOTS[j]] = x[waves + j]
+    bitlaw = np.zeros(N_BITLAW)
+    bitlaw[BL_LINEAR] = 1.0
+    bitlaw[BL_ON_BOTTOM] = 1.0 if x[law + _LAW_ON_BOTTOM] >= 0.5 else 0.0
+    # the bit's law moved to this step's rock (if it was made in an earlier step) and to this
+    # stage's axial wave: exact at a converged exchange, and in a single Gauss–Seidel pass a
+    # one-step lag of second order instead of first
+    earlier = x[law + _LAW_TIME] + 0.5 * h <= t
+    tob0 = x[law + _LAW_NEXT] if earlier else x[law + _LAW_TORQUE]
+    bitlaw[BL_TOB0] = tob0 + x[law + _LAW_INVARIANT_SLOPE] * (ctx[K_CA] - x[law + _LAW_INVARIANT])
+    bitlaw[BL_SLOPE] = x[law + _LAW_SLOPE]
+    bitlaw[BL_OMEGA0] = x[law + _LAW_SPEED]
+    nozzle = np.zeros(N_NOZZLE)
+    nozzle[NZ_LINEAR] = 1.0
+    nozzle[NZ_DP0] = x[law + _LAW_NOZZLE_DP]
+    nozzle[NZ_SLOPE] = x[law + _LAW_NOZZLE_SLOPE]
+    nozzle[NZ_Q0] = x[law + _LAW_NOZZLE_FLOW]
+    omega, bm, stuck = rotor_solve(omega_old, h, bm_guess, ctx, bitlaw, nozzle, params)
+    w, rho, q, dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
+    dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
+    return (omega, bm, bm - params[P_JR] * (omega - omega_old) / h, (-bm - ctx[K_CT]) / ctx[K_ZT], w,
+            q, q / params[P_QNOM], dpi + params[P_KP] * bm, rho, 1.0 if stuck else 0.0,
+            dw, ctx[K_CI] - ctx[K_CO], domega, ctx[K_CT])
+
+
+@jit
+def pdm_step(x, params, t, h, out):
+    """A motor step from x (PDM_INPUTS): out (PDM_OUTPUTS) gets the corrector stage's values,
+    the predictor's laws and the rotor speed moved to the mean of start and corrector. The
+    predictor starts from the last corrector's motor torque."""
+    omega0 = x[_PDM_ROTOR]
+    first = _pdm_stage(x, 0, 2 * _N_WAVES, omega0, x[_PDM_ROTOR + 1], t, h, params)
+    second = _pdm_stage(x, _N_WAVES, 2 * _N_WAVES + _N_LAW, first[0], first[1], t, h, params)
+    n = len(second)
+    for j in range(n):
+        out[j] = second[j]
+    for j in range(len(_PDM_PREDICTOR_OF_STAGE)):
+        out[n + j] = first[_PDM_PREDICTOR_OF_STAGE[j]]
+    out[n + len(_PDM_PREDICTOR_OF_STAGE)] = 0.5 * (omega0 + second[0])
+
+
+# ----------------------------------------------------------------------------- bit
+
+BIT_WAVES = ("axial_invariant", "axial_impedance")
+BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
+BIT_STATE = ("bit_depth", "hole_depth")
+BIT_INPUTS = (BIT_WAVES + _predicted(BIT_WAVES) + _predictor(BIT_MOTOR) + BIT_MOTOR + BIT_STATE
+              + ("intrinsic_energy",))
+# what the bit's laws give at a bit speed (bit_linearisation), and of it what the predictor
+# stage publishes
+BIT_LINEARISATION = ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
+                     "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom",
+                     "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity",
+                     "bit_velocity_slope", "bit_velocity_invariant", "rop", "depth_of_cut")
+BIT_PREDICTOR = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
+                 "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
+                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop",
+                 "nozzle_slope", "nozzle_flow")
+BIT_OUTPUTS = BIT_LINEARISATION + _predictor(BIT_PREDICTOR) + BIT_STATE
+
+_N_LIN = len(BIT_LINEARISATION)
+_BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
+(_LIN_TORQUE, _LIN_NEXT, _LIN_TIME, _LIN_SLOPE, _LIN_SPEED, _LIN_INVARIANT, _LIN_INVARIANT_SLOPE,
+ _LIN_ON_BOTTOM, _LIN_NOZZLE_DP, _LIN_NOZZLE_SLOPE, _LIN_NOZZLE_FLOW, _LIN_WOB, _LIN_TOB, _LIN_VELOCITY,
+ _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT) = range(18)
+_BIT_MOTOR_AT = 2 * len(BIT_WAVES)
+_BIT_DEPTH = _BIT_MOTOR_AT + 2 * len(BIT_MOTOR)
+
+
+@jit
+def bit_linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rho, params, out, at):
+    """The bit's outputs for the motor, in BIT_LINEARISATION order at out[at:]: the cutting law's
+    TOB and its slope at Ω against the axial wave (at Ω → 0⁺ while stuck: the torque that would
+    start the bit), and the nozzle loss with its slope at Q. Stuck, the reported TOB is the
+    torque the rotor transmits."""
+    h, u, wob, tob, dtob = bit_response(max(omega, 0.0) if stuck else omega, False, on_bottom, ctx, e, params)
+    law_tob = tob
+    dtob_dc = 0.0
+    a1 = 0.0
+    w = 0.0
+    if on_bottom and -ctx[K_CA] > 0.0:
+        a1, _a2, b1, _b2 = cutting_coefficients(h, params[P_RB], e, params[P_ZETA], params[P_KAPPA],
+                                                params[P_WEAR], params[P_MUG])
+        w = max(omega, 0.0) / TWO_PI
+        dtob_dc = -b1 / (a1 + ctx[K_ZA] * w)   # h = (−C_a − a2)/(a1 + ZΩ/2π)
+    if not on_bottom:
+        du = -1.0 / ctx[K_ZA]
+    elif stuck:
+        h, u, wob, tob, du = 0.0, 0.0, -ctx[K_CA], transmitted_torque, 0.0
+    else:
+        du = -w / (a1 + ctx[K_ZA] * w) if -ctx[K_CA] > 0.0 else 0.0
+    nz = np.zeros(N_NOZZLE)
+    dph, dph_dq = nozzle_law(q, rho, nz, params)
+    out[at + _LIN_TORQUE] = law_tob
+    out[at + _LIN_NEXT] = law_tob
+    out[at + _LIN_TIME] = 0.0
+    out[at + _LIN_SLOPE] = dtob
+    out[at + _LIN_SPEED] = omega
+    out[at + _LIN_INVARIANT] = ctx[K_CA]
+    out[at + _LIN_INVARIANT_SLOPE] = dtob_dc
+    out[at + _LIN_ON_BOTTOM] = 1.0 if on_bottom else 0.0
+    out[at + _LIN_NOZZLE_DP] = dph
+    out[at + _LIN_NOZZLE_SLOPE] = dph_dq
+    out[at + _LIN_NOZZLE_FLOW] = q
+    out[at + _LIN_WOB] = wob
+    out[at + _LIN_TOB] = tob
+    out[at + _LIN_VELOCITY] = u
+    out[at + _LIN_VELOCITY_SLOPE] = du
+    out[at + _LIN_VELOCITY_INVARIANT] = ctx[K_CA]
+    out[at + _LIN_ROP] = u if on_bottom else 0.0
+    out[at + _LIN_DEPTH_OF_CUT] = h
+
+
+@jit
+def _axial_context(x, waves):
+    ctx = np.zeros(N_CONTEXT)
+    ctx[K_CA] = x[waves]
+    ctx[K_ZA] = x[waves + 1]
+    return ctx
+
+
+@jit
+def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at):
+    """One stage of the bit from (depth, hole) against the axial wave at x[waves:] and the
+    motor's answers at x[motor:]: its linearisation at out[at:]. Returns the new depth and hole,
+    and the bit speed and contact its torque law was made for."""
+    ctx = _axial_context(x, waves)
+    on_bottom = bit_on_bottom(ctx, depth, hole, h)
+    omega = x[motor]
+    stuck = on_bottom and x[motor + 2] >= 0.5
+    bit_linearisation(ctx, omega, on_bottom, stuck, e, x[motor + 1], x[motor + 3], x[motor + 4], params, out, at)
+    new = depth + h * out[at + _LIN_VELOCITY]
+    return new, max(hole, new), max(omega, 0.0) if stuck else omega, on_bottom
+
+
+@jit
+def rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t, hole_depth):
+    """The intrinsic specific energy e at time t and hole depth: the scenario's table (by time
+    or by depth) when `follow`, else the input `fixed`."""
+    if not follow:
+        return fixed
+    x = hole_depth if sched_kind[S_E] == KIND_DEPTH else t
+    return schedule_value(sched_keys[S_E], sched_values[S_E], sched_len[S_E], x)
+
+
+@jit
+def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow, t, h, out):
+    """A bit step from x (BIT_INPUTS), the rock from the scenario's table when `follow` (else
+    x's intrinsic_energy): out (BIT_OUTPUTS) gets the corrector stage's linearisation, the
+    predictor's laws and the bit depth moved to the mean of start and corrector. Both stages'
+    torque laws are stamped with the step's start t and offered again at the rock of the step
+    that follows (bit_torque_next), for a motor that steps before the bit."""
+    depth0, hole0 = x[_BIT_DEPTH], x[_BIT_DEPTH + 1]
+    fixed = x[_BIT_DEPTH + 2]
+    e = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t, hole0)
+    first = np.empty(_N_LIN)
+    depth1, hole1, omega1, on1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0)
+    depth2, _hole2, omega2, on2 = _bit_stage(x, 2, _BIT_MOTOR_AT + len(BIT_MOTOR), depth1, hole1, e, h,
+                                             params, out, 0)
+    depth = 0.5 * (depth0 + depth2)
+    hole = max(hole0, depth)
+    e_next = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + h, hole)
+    first[_LIN_TIME] = t
+    out[_LIN_TIME] = t
+    if e_next != e:
+        first[_LIN_NEXT] = bit_response(omega1, False, on1, _axial_context(x, 0), e_next, params)[3]
+        out[_LIN_NEXT] = bit_response(omega2, False, on2, _axial_context(x, 2), e_next, params)[3]
+    for j in range(len(_BIT_PREDICTOR_OF_LIN)):
+        out[_N_LIN + j] = first[_BIT_PREDICTOR_OF_LIN[j]]
+    out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN)] = depth
+    out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN) + 1] = hole
