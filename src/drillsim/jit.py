@@ -65,3 +65,6 @@ def _defer_blas_probe():
 _defer_blas_probe()
 
 jit = numba.njit(cache=True, error_model="numpy", fastmath=False)
+# for a kernel that takes many arrays and is called from one place per stage: inlined into its
+# caller (numba IR), so that passing its arrays costs no reference counts
+jit_inline = numba.njit(cache=True, error_model="numpy", fastmath=False, inline="always")

@@ -182,9 +182,10 @@ class Instance:
     def get_outputs(self, t):
         """fmi2GetReal of the bound outputs into their place; a non-finite output is refused."""
         self.call(t, "fmi2GetReal", self.fmu.component, self._get_vr, self._get_n, self._get_buf)
-        total = float(np.add.reduce(self.outputs))
+        got = self.outputs.tolist()
+        total = sum(got)
         if total - total != 0.0:
-            self._refuse_nonfinite(t, "output", self._get_names, self.outputs.tolist())
+            self._refuse_nonfinite(t, "output", self._get_names, got)
 
     def refused(self):
         """Messages the FMU logged with fmi2Error status or worse."""
@@ -311,7 +312,7 @@ class Coordinator:
         np.subtract(start, before, out=ahead)
         ahead *= h / h_before
         ahead += start
-        total = float(np.add.reduce(ahead))
+        total = sum(ahead.tolist())
         if total - total != 0.0:
             raise CosimError(f"the string's waves extrapolated to t = {t + h:.6g} s are not finite")
         return True
@@ -322,7 +323,7 @@ class Coordinator:
         `extrapolated`, else the string's own."""
         inst = self.instances[name]
         raw, ext = self._gather[name]
-        np.take(self.flat, ext if extrapolated else raw, out=inst.inputs)
+        self.flat.take(ext if extrapolated else raw, out=inst.inputs)
         inst.set_inputs(t)
 
     def _advance(self, t, h, name):

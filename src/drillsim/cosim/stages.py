@@ -259,7 +259,7 @@ def rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, 
     if not follow:
         return fixed
     x = hole_depth if sched_kind[S_E] == KIND_DEPTH else t
-    return schedule_value(sched_keys[S_E], sched_values[S_E], sched_len[S_E], x)
+    return schedule_value(sched_keys, sched_values, sched_len, S_E, x)
 
 
 @jit

@@ -398,7 +398,7 @@ def _flat(inputs, outputs):
 
 
 def _schedule_at(model, row, x):
-    return float(schedule_value(model.sched_keys[row], model.sched_values[row], model.sched_len[row], x))
+    return float(schedule_value(model.sched_keys, model.sched_values, model.sched_len, row, x))
 
 
 class _SolverUnit(Unit):

@@ -10,7 +10,7 @@ the step the interior waves allow.
 
 import numpy as np
 
-from drillsim.jit import jit
+from drillsim.jit import jit, jit_inline
 from drillsim.solver.boundary import (
     bottom_closure, bottom_context, bottom_faces, bottomhole_pressure, top_axial_from_velocity,
     top_closure, top_context, top_fluid_and_rotation,
@@ -68,7 +68,7 @@ class Workspace:
                 self.totals, self.ctx_top, self.ctx_bottom, self.bitlaw, self.nozzle)
 
 
-@jit
+@jit_inline
 def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, law, cells, faces, params, aux, q, slope,
                    sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag,
                    ctx_top, ctx_bottom, bitlaw, nozzle):
@@ -134,23 +134,26 @@ def step(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, s
 
 
 @jit
-def schedule_value(keys, values, length, x):
-    """Piecewise-linear table; a repeated key is a jump (the later value holds from it on)."""
-    if length == 1 or x <= keys[0]:
-        if length > 1 and x == keys[0]:
+def schedule_value(keys, values, lengths, row, x):
+    """Row `row` of the tables (keys, values; lengths[row] entries) at x: piecewise linear, a
+    repeated key a jump (the later value holds from it on). Rows are indexed in place, not
+    taken as views: a view costs two atomic reference counts."""
+    length = lengths[row]
+    if length == 1 or x <= keys[row, 0]:
+        if length > 1 and x == keys[row, 0]:
             i = 0
-            while i + 1 < length and keys[i + 1] == keys[0]:
+            while i + 1 < length and keys[row, i + 1] == keys[row, 0]:
                 i += 1
-            return values[i]
-        return values[0]
+            return values[row, i]
+        return values[row, 0]
     i = 0
-    while i + 1 < length and keys[i + 1] <= x:
+    while i + 1 < length and keys[row, i + 1] <= x:
         i += 1
     if i == length - 1:
-        return values[i]
-    k0 = keys[i]
-    k1 = keys[i + 1]
-    return values[i] + (values[i + 1] - values[i]) * (x - k0) / (k1 - k0)
+        return values[row, i]
+    k0 = keys[row, i]
+    k1 = keys[row, i + 1]
+    return values[row, i] + (values[row, i + 1] - values[row, i]) * (x - k0) / (k1 - k0)
 
 
 @jit
@@ -160,7 +163,7 @@ def evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, 
     slots = (IN_QG, IN_PG, IN_OMG, IN_BWG, IN_E)
     for r in range(5):
         x = t if sched_kind[rows[r]] == KIND_TIME else bstate[B_HOLE_DEPTH]
-        inputs[slots[r]] = schedule_value(sched_keys[rows[r]], sched_values[rows[r]], sched_len[rows[r]], x)
+        inputs[slots[r]] = schedule_value(sched_keys, sched_values, sched_len, rows[r], x)
     inputs[IN_BWG] += control_base
 
 
