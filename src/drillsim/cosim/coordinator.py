@@ -31,7 +31,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Real
-from fmpy.fmi2 import fmi2ValueReference
+from fmpy.fmi2 import fmi2True, fmi2ValueReference, fmi2Warning
 from fmpy import calloc, free
 
 from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
@@ -81,18 +81,32 @@ class Instance:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.instantiated = False
+        self._raw = {}
 
     def _log(self, env, instance, status, category, message):
         self.messages.append((status, (category or b"").decode(errors="replace"),
                               (message or b"").decode(errors="replace")))
 
+    # the stepping loop's FMI functions, called as fmpy loaded them (argument and result types
+    # set) but without its Python wrapper around each call: the status is tested here
+    STEPPING = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
+
     def call(self, t, function, *args):
+        raw = self._raw.get(function)
+        if raw is not None:
+            status = raw(*args)
+            if status > fmi2Warning:
+                self._failed(t, function, status)
+            return status
         try:
             return getattr(self.fmu, function)(*args)
         except FMICallException as err:
-            said = "; ".join(m[2] for m in self.messages[-3:])
-            raise CosimError(f"{self.name}: {function} failed with status {err.status} at t = {t:.6g} s"
-                             + (f": {said}" if said else "")) from None
+            self._failed(t, function, err.status)
+
+    def _failed(self, t, function, status):
+        said = "; ".join(m[2] for m in self.messages[-3:])
+        raise CosimError(f"{self.name}: {function} failed with status {status} at t = {t:.6g} s"
+                         + (f": {said}" if said else "")) from None
 
     def instantiate(self):
         try:
@@ -100,6 +114,8 @@ class Instance:
         except Exception as err:
             raise CosimError(f"{self.name}: fmi2Instantiate failed: {err}") from None
         self.instantiated = True
+        self.component = self.fmu.component
+        self._raw = {name: getattr(self.fmu.dll, name) for name in self.STEPPING}
 
     def _buffer(self, names):
         """(value references, values, count) as ctypes arrays for this tuple of Real variables,
@@ -177,11 +193,11 @@ class Instance:
     def set_inputs(self, t):
         """fmi2SetReal of the bound inputs as they stand in self.inputs."""
         if self._set_n:
-            self.call(t, "fmi2SetReal", self.fmu.component, self._set_vr, self._set_n, self._set_buf)
+            self.call(t, "fmi2SetReal", self.component, self._set_vr, self._set_n, self._set_buf)
 
     def get_outputs(self, t):
         """fmi2GetReal of the bound outputs into their place; a non-finite output is refused."""
-        self.call(t, "fmi2GetReal", self.fmu.component, self._get_vr, self._get_n, self._get_buf)
+        self.call(t, "fmi2GetReal", self.component, self._get_vr, self._get_n, self._get_buf)
         got = self.outputs.tolist()
         total = sum(got)
         if total - total != 0.0:
@@ -329,12 +345,17 @@ class Coordinator:
     def _advance(self, t, h, name):
         """doStep of `name` from t to t + h, and its outputs read back."""
         inst = self.instances[name]
-        inst.call(t, "doStep", t, h)
+        inst.call(t, "fmi2DoStep", inst.component, t, h, fmi2True)
         inst.get_outputs(t + h)
 
     def _step_one(self, t, h, name, extrapolated):
-        self._feed(t, name, extrapolated)
-        self._advance(t, h, name)
+        """_feed and _advance of `name`, written out (the stepping loop's own cost)."""
+        inst = self.instances[name]
+        raw, ext = self._gather[name]
+        self.flat.take(ext if extrapolated else raw, out=inst.inputs)
+        inst.set_inputs(t)
+        inst.call(t, "fmi2DoStep", inst.component, t, h, fmi2True)
+        inst.get_outputs(t + h)
 
     def _motor_and_bit(self, t, h, extrapolated):
         """The stiff motor–bit exchange iterated to a fixed point of both stages' bit speeds,
