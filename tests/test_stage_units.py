@@ -187,3 +187,18 @@ def test_a_compiled_step_reads_the_units_inputs_and_writes_every_output(name, in
     moved = {n for n in written if unit.values[n] != before[n]}
     assert written - moved == unmoved
     assert all(math.isfinite(unit.values[n]) for n in outputs)
+
+
+def test_the_string_publishes_every_output_once():
+    """stages.STRING_PUBLISHED, what the string writes after every step, is its declared Real
+    outputs, each once; the end contexts it starts from come first."""
+    declared = {v.name for v in UNITS["StringHydraulics"].VARIABLES if v.causality == "output" and v.kind == "real"}
+    assert len(set(stages.STRING_PUBLISHED)) == len(stages.STRING_PUBLISHED)
+    assert set(stages.STRING_PUBLISHED) == declared
+    unit = UNITS["StringHydraulics"]()
+    unit.initialise()
+    ends = stages.STRING_PUBLISHED[:stages.STRING_ENDS]
+    assert all(not n.endswith("_predicted") for n in ends) and "hook_load" not in ends
+    for n in ends:  # at the steady state the predicted waves are the waves
+        if n + "_predicted" in declared:
+            assert unit.get(n + "_predicted") == unit.get(n)

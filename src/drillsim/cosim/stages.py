@@ -1,5 +1,6 @@
-"""The partner units' Heun steps, compiled: the two stages of a drawworks, motor or bit step in
-one call each, over flat arrays of the unit's named values (docs/cosimulation.md).
+"""The units' steps, compiled: the two stages of a drawworks, motor or bit step in one call each,
+over flat arrays of the unit's named values, and what the string publishes after its step
+(docs/cosimulation.md).
 
 Each unit reads its inputs and state in the order of a name tuple (`*_INPUTS`) into one float64
 array and gets its outputs and new state back in the order of another (`*_OUTPUTS`); the laws
@@ -18,11 +19,12 @@ from drillsim.solver.boundary import (
     bit_on_bottom, bit_response, drum_step, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
 )
 from drillsim.solver.layout import (
-    BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, K_AREA_IN, K_AREA_OUT, K_CA, K_CI, K_CO,
-    K_CT, K_DEPTH, K_RHO_IN, K_ZA, K_ZI, K_ZO, K_ZT, N_BITLAW, N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR,
-    NZ_Q0, NZ_SLOPE, P_JR, P_JW, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB, P_RW, P_WEAR, P_ZETA,
+    BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
+    K_AREA_OUT, K_CA, K_CI, K_CO, K_CT, K_DEPTH, K_RHO_IN, K_RHO_OUT, K_ZA, K_ZI, K_ZO, K_ZT, N_BITLAW,
+    N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR, NZ_Q0, NZ_SLOPE, P_JR, P_JW, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB,
+    P_RW, P_WEAR, P_ZETA,
 )
-from drillsim.solver.stepper import KIND_DEPTH, S_E, schedule_value
+from drillsim.solver.stepper import KIND_DEPTH, S_E, end_contexts, schedule_value
 
 TWO_PI = 2.0 * math.pi
 
@@ -288,3 +290,51 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
         out[_N_LIN + j] = first[_BIT_PREDICTOR_OF_LIN[j]]
     out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN)] = depth
     out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN) + 1] = hole
+
+
+# ----------------------------------------------------------------------------- string
+
+# the string's waves at its ends (each also at its predicted state U¹), the bottom annulus
+# density, and the surface readings
+STRING_TOP = (("top_axial_invariant", K_CA), ("top_axial_impedance", K_ZA))
+STRING_BOTTOM = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_impedance", K_ZI),
+                 ("annulus_impedance", K_ZO), ("axial_invariant", K_CA), ("axial_impedance", K_ZA),
+                 ("torsional_invariant", K_CT), ("torsional_impedance", K_ZT),
+                 ("bit_bore_area", K_AREA_IN), ("bit_annulus_area", K_AREA_OUT), ("bit_tvd", K_DEPTH),
+                 ("bit_pipe_density", K_RHO_IN))
+STRING_ANNULUS_DENSITY = ("bit_annulus_density", K_RHO_OUT)
+STRING_READINGS = (("hook_load", D_HOOK), ("standpipe_pressure", D_SPP), ("surface_torque", D_SURF_TORQUE),
+                   ("bottomhole_pressure", D_BHP))
+_ENDS = STRING_TOP + STRING_BOTTOM + (STRING_ANNULUS_DENSITY,)
+# in this order: the end contexts at the state reached (what a unit starts from too), the
+# readings, the contexts at the last predicted state
+STRING_PUBLISHED = (tuple(n for n, _k in _ENDS) + tuple(n for n, _k in STRING_READINGS)
+                    + _predicted(n for n, _k in STRING_TOP + STRING_BOTTOM))
+STRING_ENDS = len(_ENDS)
+
+_TOP_SLOTS = tuple(k for _n, k in STRING_TOP)
+_BOTTOM_SLOTS = tuple(k for _n, k in STRING_BOTTOM) + (STRING_ANNULUS_DENSITY[1],)
+_READING_SLOTS = tuple(k for _n, k in STRING_READINGS)
+
+
+@jit
+def _end_values(ctx_top, ctx_bottom, n_bottom, out, at):
+    for j in range(len(_TOP_SLOTS)):
+        out[at + j] = ctx_top[_TOP_SLOTS[j]]
+    for j in range(n_bottom):
+        out[at + len(_TOP_SLOTS) + j] = ctx_bottom[_BOTTOM_SLOTS[j]]
+
+
+@jit
+def publish_string_ends(U, rho, cells, faces, params, diag, ctx_top, ctx_bottom, out):
+    """What the string publishes after a step, into out in STRING_PUBLISHED order: the contexts
+    the last corrector stage left in ctx_top / ctx_bottom (those of the predicted state U¹), the
+    surface readings of diag, and the contexts of the state reached (end_contexts, written into
+    ctx_top / ctx_bottom)."""
+    readings = STRING_ENDS
+    predicted = readings + len(_READING_SLOTS)
+    _end_values(ctx_top, ctx_bottom, len(STRING_BOTTOM), out, predicted)
+    for j in range(len(_READING_SLOTS)):
+        out[readings + j] = diag[_READING_SLOTS[j]]
+    end_contexts(U, rho, cells, faces, params, ctx_top, ctx_bottom)
+    _end_values(ctx_top, ctx_bottom, len(_BOTTOM_SLOTS), out, 0)

@@ -26,13 +26,14 @@ import numpy as np
 
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
-    PDM_INPUTS, PDM_OUTPUTS, bit_linearisation, bit_step, drawworks_step, pdm_step, rock_energy,
+    PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, bit_linearisation, bit_step, drawworks_step,
+    pdm_step, publish_string_ends, rock_energy,
 )
 from drillsim.monolithic import Simulation
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError
-from drillsim.solver.stepper import MODE_STRING, S_BWG, boundary_contexts, end_contexts, schedule_value
+from drillsim.solver.stepper import MODE_STRING, S_BWG, boundary_contexts, schedule_value
 from drillsim.steady import SteadyStateError, steady_state
 
 
@@ -445,16 +446,6 @@ class StringHydraulicsUnit(_SolverUnit):
                 "_predicted"),
         Var("bit_annulus_density", "output", "kg/m3", "Mud density in the annulus's last cell", minimum=0.0),
     )
-    _BOTTOM = (("pipe_invariant", L.K_CI), ("annulus_invariant", L.K_CO), ("pipe_impedance", L.K_ZI),
-               ("annulus_impedance", L.K_ZO), ("axial_invariant", L.K_CA), ("axial_impedance", L.K_ZA),
-               ("torsional_invariant", L.K_CT), ("torsional_impedance", L.K_ZT),
-               ("bit_bore_area", L.K_AREA_IN), ("bit_annulus_area", L.K_AREA_OUT),
-               ("bit_tvd", L.K_DEPTH), ("bit_pipe_density", L.K_RHO_IN),
-               ("bit_annulus_density", L.K_RHO_OUT))
-    _BOTTOM_NAMES = tuple(name for name, _k in _BOTTOM)
-    _BOTTOM_AT = np.array([k for _name, k in _BOTTOM], dtype=np.intp)
-    _BOTTOM_PREDICTED = tuple(name + "_predicted" for name, _k in _BOTTOM if name in PREDICTED)
-    _BOTTOM_PREDICTED_AT = np.array([k for name, k in _BOTTOM if name in PREDICTED], dtype=np.intp)
     # the partners' velocity laws, by stage (predictor, corrector), into the solver's bvel slots
     _BVEL = tuple((law + slot + j, name + part + sfx)
                   for law, sfx in ((0, "_predictor"), (L.N_BVEL_LAW, ""))
@@ -463,10 +454,6 @@ class StringHydraulicsUnit(_SolverUnit):
                   for j, part in enumerate(("", "_slope", "_invariant")))
     _BVEL_AT = np.array([slot for slot, _name in _BVEL], dtype=np.intp)
     _read_bvel = staticmethod(operator.itemgetter(*(name for _slot, name in _BVEL)))
-    _DIAG = (("hook_load", L.D_HOOK), ("standpipe_pressure", L.D_SPP), ("surface_torque", L.D_SURF_TORQUE),
-             ("bottomhole_pressure", L.D_BHP))
-    _DIAG_NAMES = tuple(name for name, _k in _DIAG)
-    _DIAG_AT = np.array([k for _name, k in _DIAG], dtype=np.intp)
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)
@@ -483,23 +470,23 @@ class StringHydraulicsUnit(_SolverUnit):
             "hook_load": p["hook_load_N"], "standpipe_pressure": p["standpipe_pressure_Pa"],
             "surface_torque": p["surface_torque_Nm"], "bottomhole_pressure": p["bottomhole_pressure_Pa"],
         })
-        self._publish_contexts(predicted=False)
+        self._published = np.empty(len(STRING_PUBLISHED))
+        self._publish(stepped=False)
         self.values["surface_velocity_invariant"] = self.values["top_axial_invariant"]
         self.values["motor_mass_flow_invariant"] = self.values["pipe_invariant"] - self.values["annulus_invariant"]
         self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
         self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
 
-    def _publish_contexts(self, predicted=True):
+    def _publish(self, stepped=True):
+        """The string's published values (stages.publish_string_ends); at the start only its end
+        contexts (the readings are the steady state's, its predicted state is the same)."""
         s, m, ws = self.sim, self.sim.model, self.sim.ws
-        v = self.values
-        if predicted:  # the last corrector stage left the contexts of its predicted state U¹ here
-            v["top_axial_invariant_predicted"] = float(ws.ctx_top[L.K_CA])
-            v["top_axial_impedance_predicted"] = float(ws.ctx_top[L.K_ZA])
-            v.update(zip(self._BOTTOM_PREDICTED, ws.ctx_bottom[self._BOTTOM_PREDICTED_AT].tolist()))
-        end_contexts(s.U, s.rho, m.cells, m.faces, m.params, ws.ctx_top, ws.ctx_bottom)
-        v["top_axial_invariant"] = float(ws.ctx_top[L.K_CA])
-        v["top_axial_impedance"] = float(ws.ctx_top[L.K_ZA])
-        v.update(zip(self._BOTTOM_NAMES, ws.ctx_bottom[self._BOTTOM_AT].tolist()))
+        out = self._published
+        publish_string_ends(s.U, s.rho, m.cells, m.faces, m.params, ws.diag, ws.ctx_top, ws.ctx_bottom, out)
+        if stepped:
+            self.values.update(zip(STRING_PUBLISHED, out.tolist()))
+        else:
+            self.values.update(zip(STRING_PUBLISHED[:STRING_ENDS], out[:STRING_ENDS].tolist()))
 
     def step(self, t, h):
         n = self.solver_steps(t, h)
@@ -512,8 +499,7 @@ class StringHydraulicsUnit(_SolverUnit):
             s.ws.inputs[L.IN_OMG] = v["rotary_speed"]
         s.ws.bvel[self._BVEL_AT] = self._read_bvel(v)
         s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
-        v.update(zip(self._DIAG_NAMES, s.ws.diag[self._DIAG_AT].tolist()))
-        self._publish_contexts()
+        self._publish()
 
 
 # ----------------------------------------------------------------------------- drawworks
