@@ -197,3 +197,21 @@ def test_the_densities_in_passes_are_the_one_cell_newton_to_the_bit():
             assert (aux[K.A_RHOI, j], aux[K.A_RHOO, j]) == want, j
         moved.append(float(np.max(np.abs(rho - guess) / guess)))
     assert moved[0] > 0.0 and moved[1] > 1e-3   # both kinds of guess were iterated
+
+
+@pytest.mark.parametrize("name", ["fig9", "fig13"])
+def test_end_contexts_are_the_whole_strings_at_its_ends_and_leave_it_untouched(name):
+    """end_contexts (what a co-simulated string publishes, from its two end cells alone, both
+    through one set of one-cell arrays) equals boundary_contexts over the whole string to the
+    bit, at a running state, and changes none of the solver's arrays."""
+    from drillsim.solver.stepper import boundary_contexts, end_contexts
+    sim = Simulation(load_scenario(name))
+    sim.advance(int(round(0.5 / sim.model.dt)), last_only=True)
+    m, ws = sim.model, sim.ws
+    before = [a.copy() for a in (sim.U, sim.rho)]
+    top, bottom = np.full(L.N_CONTEXT, np.nan), np.full(L.N_CONTEXT, np.nan)
+    end_contexts(sim.U, sim.rho, m.cells, m.faces, m.params, top, bottom)
+    assert all(np.array_equal(a, b) for a, b in zip(before, (sim.U, sim.rho)))
+    boundary_contexts(sim.U, sim.rho.copy(), m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma,
+                      ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)
+    assert np.array_equal(top, ws.ctx_top) and np.array_equal(bottom, ws.ctx_bottom)

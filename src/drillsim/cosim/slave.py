@@ -206,7 +206,7 @@ class _SlaveMethods:
         plan = self._input_plan(tuple(vrs))
         if plan is not None:
             names, pick, lowest, highest = plan
-            floats = list(map(float, values))
+            floats = values  # pythonfmu's list of floats (any numbers pass the tests below alike)
             total = sum(floats)
             # all within bounds and finite (a sum of finite numbers less itself is 0; nan and
             # ±inf fail a comparison or give nan): the whole set at once

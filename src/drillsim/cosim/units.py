@@ -300,6 +300,7 @@ class Unit:
             except (SteadyStateError, CourantError) as err:
                 raise UnitError(f"scenario {self.parameters['scenario']!r} with these parameters: {err}") from None
             self.dt = self.steady.model.dt
+            self._checked_step = (None, 0)  # (h, solver steps in it) of check_step, for this dt
             self.values = {}
             self._start()
             for v in self.VARIABLES:  # a steady state: both stages of a step see the same values
@@ -321,13 +322,17 @@ class Unit:
             raise UnitError("do_step after terminate")
         if not self.initialised:
             raise UnitError("do_step before initialisation")
+        checked = self._checked_step
+        if h == checked[0]:  # the communication step of the last step, and the same solver step
+            return checked[1]
         if not (h > 0.0 and math.isfinite(h)):
             raise UnitError(f"communication step {h!r} s: must be a finite number > 0")
         n = h / self.dt
         if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
             raise UnitError(f"communication step {h!r} s: must be a whole multiple of the solver "
                             f"step {self.dt!r} s")
-        return int(round(n))
+        self._checked_step = (h, int(round(n)))
+        return self._checked_step[1]
 
     MAX_SOLVER_STEPS = 2 ** 53   # past this h/dt is no longer a whole number a float can tell
 

@@ -207,30 +207,21 @@ def boundary_contexts(U, rho, cells, faces, params, aux, q, slope, sigma, q_left
 
 
 @jit
-def _end_context(U, rho, cells, faces, params, column, ctx, top):
+def _end_context(U, rho, cells, faces, params, column, ctx, top, u, r, c, f, aux, q, slope, sigma, q_left,
+                 q_right):
     """The context of one string end from its own cell alone: at both ends the reconstruction is
-    first order (no limited slope), so the end cell fixes its face values. Works on copies: the
-    solver's arrays, its density guesses included, stay untouched."""
-    nf = U.shape[0]
-    u = np.empty((nf, 1))
-    for k in range(nf):
+    first order (no limited slope), so the end cell fixes its face values. Works on copies (the
+    one-cell arrays u … q_right): the solver's arrays, its density guesses included, stay
+    untouched."""
+    for k in range(U.shape[0]):
         u[k, 0] = U[k, column]
-    r = np.empty((2, 1))
     r[0, 0] = rho[0, column]
     r[1, 0] = rho[1, column]
-    c = np.empty((cells.shape[0], 1))
     for k in range(cells.shape[0]):
         c[k, 0] = cells[k, column]
-    f = np.empty((faces.shape[0], 2))
     for k in range(faces.shape[0]):
         f[k, 0] = faces[k, column]
         f[k, 1] = faces[k, column + 1]
-    aux = np.zeros((N_AUX, 1))
-    q = np.zeros((N_RECON, 1))
-    slope = np.zeros((N_RECON, 1))
-    sigma = np.zeros((N_RECON, 1))
-    q_left = np.zeros((N_RECON, 1))
-    q_right = np.zeros((N_RECON, 1))
     reconstruct(u, r, c, f, params, aux, q, slope, sigma, q_left, q_right)
     if top:
         top_context(u, q_left, aux, c, f, ctx)
@@ -241,7 +232,20 @@ def _end_context(U, rho, cells, faces, params, column, ctx, top):
 @jit
 def end_contexts(U, rho, cells, faces, params, ctx_top, ctx_bottom):
     """boundary_contexts' answer from the two end cells only (what a co-simulated string
-    publishes after every step), without touching the solver's state."""
+    publishes after every step), without touching the solver's state. Both ends share one set of
+    one-cell arrays (the reconstruction writes every entry it reads)."""
     n = U.shape[1]
-    _end_context(U, rho, cells, faces, params, 0, ctx_top, True)
-    _end_context(U, rho, cells, faces, params, n - 1, ctx_bottom, False)
+    u = np.empty((U.shape[0], 1))
+    r = np.empty((2, 1))
+    c = np.empty((cells.shape[0], 1))
+    f = np.empty((faces.shape[0], 2))
+    aux = np.zeros((N_AUX, 1))
+    q = np.zeros((N_RECON, 1))
+    slope = np.zeros((N_RECON, 1))
+    sigma = np.zeros((N_RECON, 1))
+    q_left = np.zeros((N_RECON, 1))
+    q_right = np.zeros((N_RECON, 1))
+    _end_context(U, rho, cells, faces, params, 0, ctx_top, True, u, r, c, f, aux, q, slope, sigma, q_left,
+                 q_right)
+    _end_context(U, rho, cells, faces, params, n - 1, ctx_bottom, False, u, r, c, f, aux, q, slope, sigma,
+                 q_left, q_right)
