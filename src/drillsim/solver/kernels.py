@@ -262,18 +262,21 @@ def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, faces, p
 
 @jit
 def limited_slope(a, b, limiter):
-    if a * b <= 0.0:
-        return 0.0
-    s = 1.0 if a > 0.0 else -1.0
-    a = abs(a)
-    b = abs(b)
+    """The limited slope of the one-sided slopes a and b: 0 where they differ in sign, else the
+    limiter's magnitude with their sign (NaN stays NaN). Written as selects, not early returns,
+    so that the loop over the cells vectorises."""
+    aa = abs(a)
+    bb = abs(b)
     if limiter == LIMITER_MINMOD:
-        return s * min(a, b)
-    if limiter == LIMITER_MC:
-        return s * min(2.0 * a, 2.0 * b, 0.5 * (a + b))
-    if limiter == LIMITER_SUPERBEE:
-        return s * max(min(2.0 * a, b), min(a, 2.0 * b))
-    return s * 2.0 * a * b / (a + b)  # van Leer
+        mag = min(aa, bb)
+    elif limiter == LIMITER_MC:
+        mag = min(2.0 * aa, 2.0 * bb, 0.5 * (aa + bb))
+    elif limiter == LIMITER_SUPERBEE:
+        mag = max(min(2.0 * aa, bb), min(aa, 2.0 * bb))
+    else:  # van Leer
+        mag = 2.0 * aa * bb / (aa + bb)
+    p = a * b
+    return math.copysign(mag, a) if p > 0.0 else (0.0 if p <= 0.0 else p)
 
 
 @jit
