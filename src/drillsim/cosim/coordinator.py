@@ -138,23 +138,6 @@ class Instance:
             if not math.isfinite(v):
                 raise CosimError(f"{self.name}: {what} {k} = {v!r} is not finite at t = {t:.6g} s")
 
-    def set_values(self, t, values):
-        """Set Real variables {name: value} through fmi2SetReal; a non-finite value is refused
-        before anything is set."""
-        self.set_list(t, tuple(values), list(values.values()))
-
-    def set_list(self, t, names, floats):
-        """set_values for a tuple of names and a list of their values (the stepping loop's form)."""
-        floats = [float(v) for v in floats]
-        total = sum(floats)
-        if total - total != 0.0:  # inf or nan somewhere (or an overflowing sum): find it
-            self._refuse_nonfinite(t, "input", names, floats)
-        if not names:
-            return
-        vr, buf, n = self._buffer(names)
-        buf[:] = floats
-        self.call(t, "fmi2SetReal", self.fmu.component, vr, n, buf)
-
     def set_parameter(self, t, name, value):
         if name not in self.vr:
             raise CosimError(f"{self.name}: has no parameter {name!r}")
@@ -349,13 +332,8 @@ class Coordinator:
         inst.get_outputs(t + h)
 
     def _step_one(self, t, h, name, extrapolated):
-        """_feed and _advance of `name`, written out (the stepping loop's own cost)."""
-        inst = self.instances[name]
-        raw, ext = self._gather[name]
-        self.flat.take(ext if extrapolated else raw, out=inst.inputs)
-        inst.set_inputs(t)
-        inst.call(t, "fmi2DoStep", inst.component, t, h, fmi2True)
-        inst.get_outputs(t + h)
+        self._feed(t, name, extrapolated)
+        self._advance(t, h, name)
 
     def _motor_and_bit(self, t, h, extrapolated):
         """The stiff motor–bit exchange iterated to a fixed point of both stages' bit speeds,

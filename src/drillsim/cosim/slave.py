@@ -206,7 +206,8 @@ class _SlaveMethods:
         plan = self._input_plan(tuple(vrs))
         if plan is not None:
             names, pick, lowest, highest = plan
-            floats = values  # pythonfmu's list of floats (any numbers pass the tests below alike)
+            # pythonfmu's list of floats as it is (any numbers pass the tests below alike)
+            floats = values if type(values) is list else list(values)
             total = sum(floats)
             # all within bounds and finite (a sum of finite numbers less itself is 0; nan and
             # ±inf fail a comparison or give nan): the whole set at once
