@@ -42,7 +42,7 @@ from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure
 from drillsim.solver.kernels import (
     A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIL_STAR, A_PIR, A_PIR_STAR, A_PO,
     A_INV_MI, A_INV_MO, A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE,
-    A_ZI, A_ZO, N_AUX_CELL,
+    A_ZI, A_ZO, N_AUX_CELL, _newton_correction as _newton_correction_jit,
 )
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
@@ -61,6 +61,7 @@ _bottom_context = bottom_context.py_func
 _top_closure = top_closure.py_func
 _bottom_closure = bottom_closure.py_func
 _evaluate_inputs = evaluate_inputs.py_func
+_newton_correction = _newton_correction_jit.py_func  # plain arithmetic: it takes arrays as they are
 
 N_OUT = 1 + N_DIAG + N_BSTATE
 
@@ -122,19 +123,8 @@ def _densities(m_in, m_out, strain, rho_in, rho_out, cells, p):
     rho_out = rho_out.copy()
     active = np.ones(rho_in.shape, dtype=bool)
     for _ in range(8):
-        p_in = _pressure(rho_in, p)
-        p_out = _pressure(rho_out, p)
-        a_in = ai0 + aipi * p_in + aipo * p_out + aieps * strain
-        a_out = ao0 + aopi * p_in + aopo * p_out + aoeps * strain
-        f1 = rho_in * a_in - m_in
-        f2 = rho_out * a_out - m_out
-        j11 = a_in + rho_in * aipi * c2
-        j12 = rho_in * aipo * c2
-        j21 = rho_out * aopi * c2
-        j22 = a_out + rho_out * aopo * c2
-        det = j11 * j22 - j12 * j21
-        d_in = (f1 * j22 - f2 * j12) / det
-        d_out = (j11 * f2 - j21 * f1) / det
+        d_in, d_out = _newton_correction(m_in, m_out, strain, rho_in, rho_out, ai0, aipi, aipo, aieps,
+                                         ao0, aopi, aopo, aoeps, c2, p[P_RHO0], p[P_P0])
         rho_in = np.where(active, rho_in - d_in, rho_in)
         rho_out = np.where(active, rho_out - d_out, rho_out)
         active &= ~((np.abs(d_in) <= 1e-15 * rho_in) & (np.abs(d_out) <= 1e-15 * rho_out))
