@@ -258,3 +258,56 @@ def test_fmus_that_disagree_on_the_solver_step_are_refused(system, monkeypatch):
     with pytest.raises(co.CosimError, match=r"disagree on the solver step: .*bit 0\.00125 s"):
         co.Coordinator(system, scenario="fig9")
     assert created and all(not inst.instantiated for inst in created[0].instances.values())
+
+
+def test_cosim_profile_script_sees_the_slaves_inside_the_fmus(system):
+    """scripts/profile_cosim.py (docs/performance.md) line-profiles a co-simulated step: the
+    coordinator, pythonfmu's calls into each slave and each unit's step are all traced (the FMUs
+    run in the host's interpreter), and the string's solver is found as one line of its step.
+    The times are measurements, not asserted; only that each is a positive finite number."""
+    import json
+    import subprocess
+    pytest.importorskip("line_profiler")
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "profile_cosim.py"), "--models",
+                           str(system.parent), "--t", "0.05", "--warm", "0.02", "--repeat", "1", "--json"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(proc.stdout)
+    assert res["scenario"] == "fig9" and res["algorithm"] == "gauss-seidel" and res["steps"] == 30
+    traced = res["traced_us_per_step"]
+    for name in ("Coordinator.step", "slave.set_real", "slave.get_real", "slave.do_step",
+                 "StringHydraulicsUnit.step", "DrawworksUnit.step", "PdmUnit.step", "BitUnit.step",
+                 "Simulation.advance"):
+        assert name in traced and math.isfinite(traced[name]) and traced[name] > 0.0, name
+    assert 0.0 < res["traced_string_solver_us"] < traced["StringHydraulicsUnit.step"]
+    assert 0.0 < res["string_solver_us"] and math.isfinite(res["step_us"])
+
+
+BENCH_KEYS = ("cell_steps_per_s", "realtime_factor", "jit_cold_s", "jit_warm_s", "cosim_wall_ratio",
+              "cosim_realtime_factor", "fmu_instantiate_cold_s", "fmu_instantiate_warm_s",
+              "scaling_exponent", "numpy_speedup")
+
+
+@pytest.mark.slow
+def test_bench_json_has_every_key_measured(system):
+    """`drillsim bench --quick --json` on the built system: one JSON object with every key the
+    benchmark promises, each measured (a finite positive number, none left out because the FMUs
+    were not found), and its table prints a value for each. ≈ 1 min: it measures a cold JIT and
+    a cold FMU start in fresh processes. The numbers are not asserted: speed is the benchmark's
+    to report (docs/performance.md), not a unit test's to judge."""
+    import json
+    import subprocess
+    from drillsim.bench import format_table
+    cli = str(Path(sys.executable).parent / "drillsim")
+    proc = subprocess.run([cli, "bench", "--quick", "--json", "--models", str(system.parent)],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(proc.stdout)
+    for key in BENCH_KEYS + ("cosim_iterative_wall_ratio", "fmu_instantiate_warm_max_s"):
+        assert isinstance(res[key], float) and math.isfinite(res[key]) and res[key] > 0.0, (key, res[key])
+    assert "note" not in res  # the FMUs were found
+    assert res["scaling"]["cell_length_m"] == [10.0, 5.0]
+    assert set(res["fmu_instantiate_warm_by_fmu_s"]) == {"Bit", "Pdm", "StringHydraulics"}
+    rows = format_table(res).splitlines()
+    assert len(rows) == 12
+    assert not [row for row in rows if " — " in row], rows  # "—" stands for a value not measured
