@@ -20,6 +20,7 @@ the co-simulation's overhead. docs/performance.md has a run.
 """
 
 import argparse
+import importlib.util
 import inspect
 import json
 import sys
@@ -155,9 +156,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if not (Path(args.models) / "DrillingSystem.ssd").exists():
         sys.exit(f"{args.models}/DrillingSystem.ssd not found: build the FMUs first (python build_fmu.py)")
-    try:
-        import line_profiler  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("line_profiler") is None:
         sys.exit("line_profiler is not installed: pip install -e '.[profile]'")
     res = profile(args.models, args.scenario, args.t, args.warm, args.repeat,
                   lines_out=sys.stdout if args.lines and not args.json else None)
