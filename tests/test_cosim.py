@@ -309,5 +309,26 @@ def test_bench_json_has_every_key_measured(system):
     assert res["scaling"]["cell_length_m"] == [10.0, 5.0]
     assert set(res["fmu_instantiate_warm_by_fmu_s"]) == {"Bit", "Pdm", "StringHydraulics"}
     rows = format_table(res).splitlines()
-    assert len(rows) == 12
-    assert not [row for row in rows if " — " in row], rows  # "—" stands for a value not measured
+    assert len(rows) == 12 + 5 and rows[12] == "  targets:"
+    assert not [row for row in rows[:12] if " — " in row], rows  # "—" stands for a value not measured
+    # a --quick run is not fig9's 60 s: that target alone is not measured
+    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[13:]] == [True, False, True, True]
+    assert res["targets"]["monolithic_wall_s"]["met"] is None
+    assert all(isinstance(res["targets"][k]["met"], bool) for k in
+               ("cell_steps_per_s", "cosim_wall_ratio", "fmu_instantiate_warm_max_s"))
+
+
+def test_targets_are_judged_by_their_bounds():
+    """bench.against_targets: a bound reached exactly is met, one missed by a hair is not, a value
+    not measured is neither, and the 60 s wall time is judged only on a 60 s run."""
+    from drillsim.bench import TARGETS, against_targets
+    res = {"cell_steps_per_s": 15e6, "monolithic_wall_s": 0.6, "monolithic_simulated_s": 60.0,
+           "cosim_wall_ratio": 4.0, "fmu_instantiate_warm_max_s": 0.5}
+    assert {k: v["met"] for k, v in against_targets(res).items()} == {k: True for k in TARGETS}
+    missed = {"cell_steps_per_s": 15e6 * (1 - 1e-12), "monolithic_wall_s": 0.6 * (1 + 1e-12),
+              "monolithic_simulated_s": 60.0, "cosim_wall_ratio": 4.0 * (1 + 1e-12),
+              "fmu_instantiate_warm_max_s": 0.5 * (1 + 1e-12)}
+    assert {k: v["met"] for k, v in against_targets(missed).items()} == {k: False for k in TARGETS}
+    judged = against_targets({**res, "monolithic_simulated_s": 5.0, "cosim_wall_ratio": None})
+    assert judged["monolithic_wall_s"] == {"target": "<= 0.6", "value": None, "met": None}
+    assert judged["cosim_wall_ratio"]["met"] is None and judged["cell_steps_per_s"]["met"] is True

@@ -211,7 +211,32 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
                     "fmu_instantiate_cold_s", "fmu_instantiate_warm_s", "fmu_instantiate_warm_max_s"):
             res[key] = None
         res["note"] = f"{ssd} not found: build the FMUs (python build_fmu.py) to measure co-simulation"
+    res["targets"] = against_targets(res)
     return res
+
+
+# the performance targets the solver and the co-simulation are measured against
+# (docs/performance.md, "Against the targets"): key → (comparison, bound)
+TARGETS = {
+    "cell_steps_per_s": (">=", 15e6),
+    "monolithic_wall_s": ("<=", 0.6),        # fig9, 60 s simulated, after warm-up
+    "cosim_wall_ratio": ("<=", 4.0),
+    "fmu_instantiate_warm_max_s": ("<=", 0.5),
+}
+
+
+def against_targets(res):
+    """{key: {"target": "<= 0.5", "value": measured, "met": bool or None}} for TARGETS; None
+    where the value was not measured (the FMUs not built, or a --quick span that is not the
+    target's: the monolithic wall time is for fig9's 60 s)."""
+    out = {}
+    for key, (op, bound) in TARGETS.items():
+        value = res.get(key)
+        if key == "monolithic_wall_s" and res.get("monolithic_simulated_s") != 60.0:
+            value = None
+        met = None if value is None else (value >= bound if op == ">=" else value <= bound)
+        out[key] = {"target": f"{op} {bound:g}", "value": value, "met": met}
+    return out
 
 
 def format_table(res):
@@ -239,7 +264,19 @@ def format_table(res):
          f"× (numpy {ms(res.get('numpy_step_s'))} / numba {ms(res.get('numba_step_s'))} ms per step, fig9)"),
     ]
     width = max(len(r[0]) for r in rows)
-    return "\n".join(f"  {name:<{width}}  {value:>10} {unit}" for name, value, unit in rows)
+    table = [f"  {name:<{width}}  {value:>10} {unit}" for name, value, unit in rows]
+    shown = {"cell_steps_per_s": ("≥ 15 M cell-steps/s", 1e-6, ".3f", "M"),
+             "monolithic_wall_s": ("fig9, 60 s simulated, ≤ 0.6 s wall", 1.0, ".2f", "s"),
+             "cosim_wall_ratio": ("co-simulated ≤ 4 × monolithic", 1.0, ".2f", "×"),
+             "fmu_instantiate_warm_max_s": ("every FMU's warm start ≤ 0.5 s", 1.0, ".2f", "s")}
+    targets = res.get("targets") or against_targets(res)
+    table.append("  targets:")
+    for key, (what, scale, spec, unit) in shown.items():
+        t = targets[key]
+        status = "not measured" if t["met"] is None else ("met" if t["met"] else "not met")
+        value = "" if t["value"] is None else f"{format(t['value'] * scale, spec)} {unit}"
+        table.append(f"    {what:<{width - 2}}  {value:>12}  {status}")
+    return "\n".join(table)
 
 
 def dumps(res):
