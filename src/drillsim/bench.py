@@ -265,17 +265,20 @@ def format_table(res):
     ]
     width = max(len(r[0]) for r in rows)
     table = [f"  {name:<{width}}  {value:>10} {unit}" for name, value, unit in rows]
-    shown = {"cell_steps_per_s": ("≥ 15 M cell-steps/s", 1e-6, ".3f", "M"),
-             "monolithic_wall_s": ("fig9, 60 s simulated, ≤ 0.6 s wall", 1.0, ".2f", "s"),
-             "cosim_wall_ratio": ("co-simulated ≤ 4 × monolithic", 1.0, ".2f", "×"),
-             "fmu_instantiate_warm_max_s": ("every FMU's warm start ≤ 0.5 s", 1.0, ".2f", "s")}
+    # each target as "what ≥ bound unit", the bound from TARGETS, and this run's value
+    shown = {"cell_steps_per_s": ("monolithic throughput", 1e-6, ".3f", "M cell-steps/s"),
+             "monolithic_wall_s": ("fig9, 60 s simulated, wall", 1.0, ".2f", "s"),
+             "cosim_wall_ratio": ("co-simulated / monolithic wall", 1.0, ".2f", "×"),
+             "fmu_instantiate_warm_max_s": ("slowest warm FMU start", 1.0, ".2f", "s")}
     targets = res.get("targets") or against_targets(res)
     table.append("  targets:")
     for key, (what, scale, spec, unit) in shown.items():
+        op, bound = TARGETS[key]
+        label = f"{what} {'≥' if op == '>=' else '≤'} {bound * scale:g} {unit}"
         t = targets[key]
         status = "not measured" if t["met"] is None else ("met" if t["met"] else "not met")
-        value = "" if t["value"] is None else f"{format(t['value'] * scale, spec)} {unit}"
-        table.append(f"    {what:<{width - 2}}  {value:>12}  {status}")
+        value = "" if t["value"] is None else format(t["value"] * scale, spec)
+        table.append(f"    {label:<{width - 2}}  {value:>10}  {status}")
     return "\n".join(table)
 
 
