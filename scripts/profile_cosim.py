@@ -10,7 +10,9 @@ The four FMUs run in this process (pythonfmu loads the slaves into the host's in
 line_profiler sees the coordinator's Python, pythonfmu's calls into the slaves, and the units'
 steps down to the compiled calls. It runs `--warm` simulated seconds unprofiled (kernels
 loaded, buffers made), times `--t` seconds of steps plain (fastest of `--repeat`), then the
-same steps under line_profiler.
+same steps under line_profiler. The solver alone is timed on the monolithic solver (its closures
+also solve the partners' laws, so it is if anything dearer than the string's own), one call a
+step as the string's unit makes them.
 
 The profiler's own cost is about a microsecond per traced line, so its totals overstate the
 Python against the compiled calls it cannot look into (one line each); the plain timing is the
@@ -87,8 +89,9 @@ def profile(models, scenario, t_span, warm, repeat, lines_out=None):
         for _ in range(repeat):
             plain.append(_steps(coord, t, n, h))
             t += n * h
-        # the string's solver alone on as many steps, one call a step as the unit makes them: a
-        # twin of the solver (the unit's own lives behind its FMU), from the same time on
+        # the solver alone on as many steps from the same time on, one call a step as the
+        # string's unit makes them: the monolithic solver (the unit's own lives behind its FMU),
+        # whose closures also solve the partners' laws, so if anything it costs more per step
         sim = Simulation(load_scenario(scenario))
         sim.advance(int(round(t / sim.dt)), last_only=True)
         solver = []
