@@ -4,6 +4,7 @@ the units, and the same step timed without it.
     python scripts/profile_cosim.py                  # fig9, 2 s of Gauss–Seidel steps, a table
     python scripts/profile_cosim.py --lines          # and line_profiler's per-line report
     python scripts/profile_cosim.py --json
+    python scripts/profile_cosim.py --algorithm iterative
 
 Needs the FMUs (`python build_fmu.py`) and line_profiler (`pip install -e '.[profile]'`).
 The four FMUs run in this process (pythonfmu loads the slaves into the host's interpreter), so
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _functions():
-    """(label, function) for every Python function on a Gauss–Seidel step's path."""
+    """(label, function) for every Python function on a co-simulated step's path (every algorithm)."""
     from drillsim.cosim import coordinator as C
     from drillsim.cosim import slave as S
     from drillsim.cosim import units as U
@@ -44,17 +45,22 @@ def _functions():
         ("Coordinator._step_one", C.Coordinator._step_one),
         ("Coordinator._feed", C.Coordinator._feed),
         ("Coordinator._advance", C.Coordinator._advance),
+        ("Coordinator._motor_and_bit", C.Coordinator._motor_and_bit),
         ("Instance.call", C.Instance.call),
         ("Instance.set_inputs", C.Instance.set_inputs),
         ("Instance.get_outputs", C.Instance.get_outputs),
         ("slave.set_real", S._SlaveMethods.set_real),
         ("slave.get_real", S._SlaveMethods.get_real),
         ("slave.do_step", S._SlaveMethods.do_step),
+        ("slave._get_fmu_state", S._SlaveMethods._get_fmu_state),
+        ("slave._set_fmu_state", S._SlaveMethods._set_fmu_state),
         ("Unit.check_step", U.Unit.check_step),
         ("Unit.solver_steps", U.Unit.solver_steps),
         ("Unit.nonfinite_outputs", U.Unit.nonfinite_outputs),
         ("Unit.snapshot", U.Unit.snapshot),
         ("_SolverUnit.snapshot", U._SolverUnit.snapshot),
+        ("Unit.restore", U.Unit.restore),
+        ("_SolverUnit.restore", U._SolverUnit.restore),
         ("StringHydraulicsUnit.step", U.StringHydraulicsUnit.step),
         ("StringHydraulicsUnit._publish", U.StringHydraulicsUnit._publish),
         ("DrawworksUnit.step", U.DrawworksUnit.step),
@@ -62,6 +68,7 @@ def _functions():
         ("BitUnit.step", U.BitUnit.step),
         ("Simulation.advance", Simulation.advance),
         ("Simulation.snapshot", Simulation.snapshot),
+        ("Simulation.restore", Simulation.restore),
     ]
 
 
@@ -72,14 +79,14 @@ def _steps(coord, t0, n, h):
     return time.perf_counter() - t_start
 
 
-def profile(models, scenario, t_span, warm, repeat, lines_out=None):
+def profile(models, scenario, t_span, warm, repeat, lines_out=None, algorithm="gauss-seidel"):
     from line_profiler import LineProfiler
 
     from drillsim.cosim.coordinator import Coordinator
     from drillsim.monolithic import Simulation
     from drillsim.scenario import load_scenario
 
-    coord = Coordinator(Path(models) / "DrillingSystem.ssd", scenario=scenario)
+    coord = Coordinator(Path(models) / "DrillingSystem.ssd", scenario=scenario, algorithm=algorithm)
     try:
         h = coord.step_size
         n_warm, n = int(round(warm / h)), int(round(t_span / h))
@@ -137,7 +144,7 @@ def profile(models, scenario, t_span, warm, repeat, lines_out=None):
     if lines_out is not None:
         lp.print_stats(stream=lines_out, stripzeros=True)
     return {
-        "scenario": scenario, "algorithm": "gauss-seidel", "step_s": h, "steps": n,
+        "scenario": scenario, "algorithm": algorithm, "step_s": h, "steps": n,
         "step_us": min(plain) / n * 1e6,
         "string_solver_us": min(solver) / n * 1e6,
         "overhead_us": (min(plain) - min(solver)) / n * 1e6,
@@ -151,6 +158,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", default=str(ROOT / "models"))
     ap.add_argument("--scenario", default="fig9")
+    ap.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "iterative", "jacobi"))
     ap.add_argument("--t", type=float, default=2.0, help="simulated seconds timed and traced (default 2)")
     ap.add_argument("--warm", type=float, default=0.5, help="simulated seconds run first, untimed")
     ap.add_argument("--repeat", type=int, default=3)
@@ -162,7 +170,7 @@ def main(argv=None):
     if importlib.util.find_spec("line_profiler") is None:
         sys.exit("line_profiler is not installed: pip install -e '.[profile]'")
     res = profile(args.models, args.scenario, args.t, args.warm, args.repeat,
-                  lines_out=sys.stdout if args.lines and not args.json else None)
+                  lines_out=sys.stdout if args.lines and not args.json else None, algorithm=args.algorithm)
     if args.json:
         print(json.dumps(res, indent=2))
         return

@@ -22,6 +22,7 @@ solver steps); iterate it instead.
 """
 
 import math
+from ctypes import byref
 import shutil
 import time
 from pathlib import Path
@@ -31,7 +32,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Real
-from fmpy.fmi2 import fmi2True, fmi2ValueReference, fmi2Warning
+from fmpy.fmi2 import fmi2FMUstate, fmi2True, fmi2ValueReference, fmi2Warning
 from fmpy import calloc, free
 
 from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
@@ -89,7 +90,8 @@ class Instance:
 
     # the stepping loop's FMI functions, called as fmpy loaded them (argument and result types
     # set) but without its Python wrapper around each call: the status is tested here
-    STEPPING = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
+    STEPPING = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep", "fmi2GetFMUstate", "fmi2SetFMUstate",
+                "fmi2FreeFMUstate")
 
     def call(self, t, function, *args):
         raw = self._raw.get(function)
@@ -102,6 +104,21 @@ class Instance:
             return getattr(self.fmu, function)(*args)
         except FMICallException as err:
             self._failed(t, function, err.status)
+
+    # the rollbacks of the iterative algorithm, through the raw functions as the stepping is
+    def get_state(self, t):
+        """fmi2GetFMUstate: a new FMU state of this instance."""
+        state = fmi2FMUstate()
+        self.call(t, "fmi2GetFMUstate", self.component, byref(state))
+        return state
+
+    def set_state(self, t, state):
+        """fmi2SetFMUstate."""
+        self.call(t, "fmi2SetFMUstate", self.component, state)
+
+    def free_state(self, t, state):
+        """fmi2FreeFMUstate."""
+        self.call(t, "fmi2FreeFMUstate", self.component, byref(state))
 
     def _failed(self, t, function, status):
         said = "; ".join(m[2] for m in self.messages[-3:])
@@ -340,13 +357,13 @@ class Coordinator:
         bit and pdm rolled back through their FMU state between iterations. The first bit step
         takes the pdm's latest outputs as its guess (in a second pass, the first pass's)."""
         pdm, bit = self.instances["pdm"], self.instances["bit"]
-        saved = (pdm.call(t, "getFMUstate"), bit.call(t, "getFMUstate"))
+        saved = (pdm.get_state(t), bit.get_state(t))
         try:
             previous = None
             for k in range(self.iterations):
                 if k:
-                    pdm.call(t, "setFMUstate", saved[0])
-                    bit.call(t, "setFMUstate", saved[1])
+                    pdm.set_state(t, saved[0])
+                    bit.set_state(t, saved[1])
                 self._step_one(t, h, "bit", extrapolated)
                 self._step_one(t, h, "pdm", extrapolated)
                 speeds = (self.value("pdm", "bit_speed"), self.value("pdm", "bit_speed_predictor"))
@@ -355,11 +372,11 @@ class Coordinator:
                     break
                 previous = speeds
             else:  # not converged: the bit's final step takes the last speeds
-                bit.call(t, "setFMUstate", saved[1])
+                bit.set_state(t, saved[1])
                 self._step_one(t, h, "bit", extrapolated)
         finally:
-            pdm.call(t, "freeFMUstate", saved[0])
-            bit.call(t, "freeFMUstate", saved[1])
+            pdm.free_state(t, saved[0])
+            bit.free_state(t, saved[1])
 
     def step(self, t, h):
         """One communication step from t to t + h."""
@@ -376,12 +393,12 @@ class Coordinator:
                 self._step_one(t, h, name, extrapolated)
         else:
             # pass 1 learns the string's predicted waves; pass 2 repeats the step with them
-            saved = {n: inst.call(t, "getFMUstate") for n, inst in self.instances.items()}
+            saved = {n: inst.get_state(t) for n, inst in self.instances.items()}
             try:
                 for again in (False, True):
                     if again:
                         for n, inst in self.instances.items():
-                            inst.call(t, "setFMUstate", saved[n])
+                            inst.set_state(t, saved[n])
                         restart = self._string_restart
                         self.flat[s0:s1][restart] = start[restart]
                     self._step_one(t, h, "drawworks", extrapolated and not again)
@@ -389,7 +406,7 @@ class Coordinator:
                     self._step_one(t, h, "string", extrapolated and not again)
             finally:
                 for n, inst in self.instances.items():
-                    inst.call(t, "freeFMUstate", saved[n])
+                    inst.free_state(t, saved[n])
         self._string_before = (start, h)
 
     def row(self, t):
