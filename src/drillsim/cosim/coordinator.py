@@ -22,9 +22,9 @@ solver steps); iterate it instead.
 """
 
 import math
-from ctypes import byref
 import shutil
 import time
+from ctypes import byref
 from pathlib import Path
 
 import numpy as np
