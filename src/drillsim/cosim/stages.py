@@ -42,6 +42,16 @@ def _positions(names, of):
     return tuple(of.index(n) for n in names)
 
 
+# the string's waves at its two ends as it publishes them, and where each stands in a context
+# (layout K_*): what the partners read
+STRING_TOP = (("top_axial_invariant", K_CA), ("top_axial_impedance", K_ZA))
+STRING_BOTTOM = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_impedance", K_ZI),
+                 ("annulus_impedance", K_ZO), ("axial_invariant", K_CA), ("axial_impedance", K_ZA),
+                 ("torsional_invariant", K_CT), ("torsional_impedance", K_ZT),
+                 ("bit_bore_area", K_AREA_IN), ("bit_annulus_area", K_AREA_OUT), ("bit_tvd", K_DEPTH),
+                 ("bit_pipe_density", K_RHO_IN))
+
+
 # ----------------------------------------------------------------------------- drawworks
 
 DRAWWORKS_WAVES = ("top_axial_invariant", "top_axial_impedance")
@@ -81,12 +91,9 @@ def drawworks_step(x, params, target, h, out):
 
 # ----------------------------------------------------------------------------- motor
 
-# the string's waves at the bit, and where each goes in a context (layout K_*)
-PDM_CONTEXT = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_impedance", K_ZI),
-               ("annulus_impedance", K_ZO), ("torsional_invariant", K_CT),
-               ("torsional_impedance", K_ZT), ("bit_bore_area", K_AREA_IN),
-               ("bit_annulus_area", K_AREA_OUT), ("bit_tvd", K_DEPTH), ("bit_pipe_density", K_RHO_IN),
-               ("axial_invariant", K_CA))
+# the string's waves at the bit the motor needs (all it publishes there but the axial
+# impedance), and where each goes in a context
+PDM_CONTEXT = tuple(entry for entry in STRING_BOTTOM if entry[0] != "axial_impedance")
 PDM_WAVES = tuple(n for n, _k in PDM_CONTEXT)
 # the bit's linearised laws, in this order in each of the two blocks of the input
 PDM_BIT_LAW = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
@@ -294,14 +301,8 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
 
 # ----------------------------------------------------------------------------- string
 
-# the string's waves at its ends (each also at its predicted state U¹), the bottom annulus
-# density, and the surface readings
-STRING_TOP = (("top_axial_invariant", K_CA), ("top_axial_impedance", K_ZA))
-STRING_BOTTOM = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_impedance", K_ZI),
-                 ("annulus_impedance", K_ZO), ("axial_invariant", K_CA), ("axial_impedance", K_ZA),
-                 ("torsional_invariant", K_CT), ("torsional_impedance", K_ZT),
-                 ("bit_bore_area", K_AREA_IN), ("bit_annulus_area", K_AREA_OUT), ("bit_tvd", K_DEPTH),
-                 ("bit_pipe_density", K_RHO_IN))
+# the bottom annulus density and the surface readings, beside the waves (STRING_TOP,
+# STRING_BOTTOM; each also at its predicted state U¹)
 STRING_ANNULUS_DENSITY = ("bit_annulus_density", K_RHO_OUT)
 STRING_READINGS = (("hook_load", D_HOOK), ("standpipe_pressure", D_SPP), ("surface_torque", D_SURF_TORQUE),
                    ("bottomhole_pressure", D_BHP))
