@@ -122,17 +122,16 @@ def profile(models, scenario, t_span, warm, repeat, lines_out=None, algorithm="g
         coord.free()
 
     by_code = {}
-    for (filename, first_line, name), timings in stats.timings.items():
-        by_code[(Path(filename).name, name)] = (first_line, timings)
+    for (filename, _first_line, name), timings in stats.timings.items():
+        by_code[(Path(filename).name, name)] = timings
     unit = stats.unit
     per_step = {}
     advance_line = None
     for label, fn in funcs:
         code = fn.__code__
-        entry = by_code.get((Path(code.co_filename).name, getattr(code, "co_qualname", code.co_name)))
-        if entry is None:
+        timings = by_code.get((Path(code.co_filename).name, getattr(code, "co_qualname", code.co_name)))
+        if timings is None:
             continue
-        _first, timings = entry
         total = sum(t for _ln, _hits, t in timings) * unit
         if total:
             per_step[label] = total / n * 1e6
