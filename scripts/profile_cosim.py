@@ -36,6 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def _functions():
     """(label, function) for every Python function on a co-simulated step's path (every algorithm)."""
     from drillsim.cosim import coordinator as C
+    from drillsim.cosim import master as M
     from drillsim.cosim import slave as S
     from drillsim.cosim import units as U
     from drillsim.monolithic import Simulation
@@ -44,7 +45,8 @@ def _functions():
         ("Coordinator._extrapolate", C.Coordinator._extrapolate),
         ("Coordinator._step_one", C.Coordinator._step_one),
         ("Coordinator._feed", C.Coordinator._feed),
-        ("Coordinator._advance", C.Coordinator._advance),
+        ("Master.feed", M.Master.feed),
+        ("Master.advance", M.Master.advance),
         ("Coordinator._motor_and_bit", C.Coordinator._motor_and_bit),
         ("Instance.call", C.Instance.call),
         ("Instance.set_inputs", C.Instance.set_inputs),

@@ -240,20 +240,20 @@ def test_fmus_that_disagree_on_the_solver_step_are_refused(system, monkeypatch):
     """The communication step comes from the FMUs' calculated `solver_step`; an SSP that binds
     a different Courant number on one of them is refused at set-up, naming the steps, and every
     instance is freed."""
-    real = co.read_ssd
+    import drillsim.cosim.master as master
+    real = master.read_system
     created = []
     original_free = co.Coordinator.free
 
     def one_differs(path):
-        components, connections, bound = real(path)
-        bound = {name: dict(values) for name, values in bound.items()}
-        bound["bit"]["numerics.courant"] = 0.7
-        return components, connections, bound
+        desc = real(path)
+        desc.components["bit"].parameters["numerics.courant"] = 0.7
+        return desc
 
     def spy_free(self):
         created.append(self)
         original_free(self)
-    monkeypatch.setattr(co, "read_ssd", one_differs)
+    monkeypatch.setattr(master, "read_system", one_differs)
     monkeypatch.setattr(co.Coordinator, "free", spy_free)
     with pytest.raises(co.CosimError, match=r"disagree on the solver step: .*bit 0\.00125 s"):
         co.Coordinator(system, scenario="fig9")

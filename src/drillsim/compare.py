@@ -64,16 +64,14 @@ def observed_order(steps, errors):
 def fmu_parameters(overrides):
     """`--set` overrides as FMU parameter values (list indices in FMI's structured form)."""
     import re
-    import tomllib
+
+    from drillsim.scenario.loader import _parse_value
 
     params = {}
     for text in overrides:
         key, _, value = text.partition("=")
         name = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", key.strip())
-        try:
-            params[name] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            params[name] = value
+        params[name] = _parse_value(value)  # the loader's reading of a --set value (tomllib or tomli)
     return params
 
 

@@ -1,6 +1,8 @@
-"""The co-simulation master: instantiates the four subsystem FMUs of the SSP system through
-fmpy's FMU2Slave API, initialises them from the shared steady state, advances them with a fixed
-communication step and exchanges the boundary variables of the system's connections.
+"""The drilling policy on top of the generic SSP master (drillsim.cosim.master): how the
+drilling FMUs — the instances whose model is StringHydraulics, Drawworks, Pdm or Bit and which
+declare the solver's stage variables — are advanced together. Any other FMU in the system is
+stepped by the master's own rule, before the drilling instances (Gauss–Seidel) or beside them
+(Jacobi), and is not rolled back by the iterative algorithm.
 
 Algorithms (docs/cosimulation.md):
 - "jacobi": every FMU steps with the outputs of the previous communication point;
@@ -21,29 +23,24 @@ The motor–bit exchange is never extrapolated (it is stiff: extrapolating it is
 solver steps); iterate it instead.
 """
 
-import math
-import shutil
 import time
-from ctypes import byref
-from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Real
-from fmpy.fmi2 import fmi2FMUstate, fmi2True, fmi2ValueReference, fmi2Warning
-from fmpy import calloc, free
 
 from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
-from drillsim.cosim.system import read_ssd
+from drillsim.cosim.fmi import CosimError, Instance  # noqa: F401  (the FMI layer, re-exported)
+from drillsim.cosim.master import Master
 from drillsim.results import RESULT_COLUMNS, RPM
 
-EXTRAPOLATED_SOURCE = "string"
 PREDICTED = "_predicted"
-ORDER = ("drawworks", "pdm", "bit", "string")
+PREDICTOR = "_predictor"
 
-# results column → (instance, variable, scale to drilling units)
+# a drilling subsystem's role, by the FMU's model identifier
+ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "Bit": "bit"}
+ORDER = ("drawworks", "pdm", "bit", "string")   # Gauss–Seidel: the partners, then the string
+EXTRAPOLATED_SOURCE = "string"
+
+# results column → (role, variable, scale to drilling units)
 RESULT_SOURCES = {
     "rop_m_per_h": ("bit", "rop", 3600.0),
     "srp_m_per_h": ("drawworks", "surface_velocity", 3600.0),
@@ -61,263 +58,106 @@ RESULT_SOURCES = {
 }
 
 
-class CosimError(RuntimeError):
-    """A co-simulation failure, naming the instance, the FMI function and the time."""
+def drilling_roles(instances):
+    """{role: instance name} of the instances the drilling policy drives: a drilling model that
+    declares its stage variables (the string `_predicted` outputs, a partner `_predictor` ones)."""
+    roles = {}
+    for name, inst in instances.items():
+        role = ROLES.get(inst.model_identifier)
+        suffix = PREDICTED if role == "string" else PREDICTOR
+        if role is None or not any(n.endswith(suffix) for n in inst.outputs_of_type("Real")):
+            continue
+        if role in roles:
+            raise CosimError(f"two {inst.model_identifier} instances ({roles[role]}, {name}): the drilling "
+                             f"policy couples one string to one set of partners")
+        roles[role] = name
+    return roles
 
 
-class Instance:
-    """One FMU instance: value references by name, typed get/set, and the messages it logged."""
+class Coordinator(Master):
+    """The drilling system's communication step (the algorithms above) over the master's
+    instances and exchange; with fewer than all four drilling roles the master's plain step."""
 
-    def __init__(self, name, fmu_path, unzip_dir):
-        self.name = name
-        self.md = read_model_description(str(fmu_path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.messages = []
-        self._buffers = {}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip_dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.instantiated = False
-        self._raw = {}
-
-    def _log(self, env, instance, status, category, message):
-        self.messages.append((status, (category or b"").decode(errors="replace"),
-                              (message or b"").decode(errors="replace")))
-
-    # the stepping loop's FMI functions, called as fmpy loaded them (argument and result types
-    # set) but without its Python wrapper around each call: the status is tested here
-    STEPPING = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep", "fmi2GetFMUstate", "fmi2SetFMUstate",
-                "fmi2FreeFMUstate")
-
-    def call(self, t, function, *args):
-        raw = self._raw.get(function)
-        if raw is not None:
-            status = raw(*args)
-            if status > fmi2Warning:
-                self._failed(t, function, status)
-            return status
-        try:
-            return getattr(self.fmu, function)(*args)
-        except FMICallException as err:
-            self._failed(t, function, err.status)
-
-    # the rollbacks of the iterative algorithm, through the raw functions as the stepping is
-    def get_state(self, t):
-        """fmi2GetFMUstate: a new FMU state of this instance."""
-        state = fmi2FMUstate()
-        self.call(t, "fmi2GetFMUstate", self.component, byref(state))
-        return state
-
-    def set_state(self, t, state):
-        """fmi2SetFMUstate."""
-        self.call(t, "fmi2SetFMUstate", self.component, state)
-
-    def free_state(self, t, state):
-        """fmi2FreeFMUstate."""
-        self.call(t, "fmi2FreeFMUstate", self.component, byref(state))
-
-    def _failed(self, t, function, status):
-        said = "; ".join(m[2] for m in self.messages[-3:])
-        raise CosimError(f"{self.name}: {function} failed with status {status} at t = {t:.6g} s"
-                         + (f": {said}" if said else "")) from None
-
-    def instantiate(self):
-        try:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-        except Exception as err:
-            raise CosimError(f"{self.name}: fmi2Instantiate failed: {err}") from None
-        self.instantiated = True
-        self.component = self.fmu.component
-        self._raw = {name: getattr(self.fmu.dll, name) for name in self.STEPPING}
-
-    def _buffer(self, names):
-        """(value references, values, count) as ctypes arrays for this tuple of Real variables,
-        made once: fmpy's setReal/getReal build both arrays on every call, and the stepping
-        loop sets and gets the same variables every step."""
-        entry = self._buffers.get(names)
-        if entry is None:
-            for k in names:
-                if k not in self.types:
-                    raise CosimError(f"{self.name}: has no variable {k!r}")
-                if self.types[k] != "Real":
-                    raise CosimError(f"{self.name}: {k!r} is a {self.types[k]} variable, not a Real one")
-            n = len(names)
-            entry = ((fmi2ValueReference * n)(*[self.vr[k] for k in names]), (fmi2Real * n)(), n)
-            self._buffers[names] = entry
-        return entry
-
-    def _refuse_nonfinite(self, t, what, names, values):
-        for k, v in zip(names, values):
-            if not math.isfinite(v):
-                raise CosimError(f"{self.name}: {what} {k} = {v!r} is not finite at t = {t:.6g} s")
-
-    def set_parameter(self, t, name, value):
-        if name not in self.vr:
-            raise CosimError(f"{self.name}: has no parameter {name!r}")
-        kind = self.types[name]
-        if kind == "String":
-            self.call(t, "setString", [self.vr[name]], [str(value)])
-        elif kind == "Boolean":
-            self.call(t, "setBoolean", [self.vr[name]], [bool(value)])
-        else:
-            self.call(t, "setReal", [self.vr[name]], [float(value)])
-
-    def get_values(self, t, names):
-        """{name: value} of Real variables through fmi2GetReal; a non-finite output is refused."""
-        names = tuple(names)
-        vr, buf, n = self._buffer(names)
-        self.call(t, "fmi2GetReal", self.fmu.component, vr, n, buf)
-        got = buf[:]
-        total = sum(got)
-        if total - total != 0.0:
-            self._refuse_nonfinite(t, "output", names, got)
-        return dict(zip(names, got))
-
-    def bind(self, inputs, outputs, flat, start):
-        """The stepping loop's exchange: `inputs` (names) set from self.inputs, an array the
-        coordinator fills, and `outputs` (names) read by fmi2GetReal straight into
-        flat[start:start + len(outputs)]."""
-        self._set_names = tuple(inputs)
-        self._set_vr, buf, self._set_n = self._buffer(self._set_names)
-        self.inputs = np.frombuffer(buf, dtype=np.float64)
-        self._set_buf = buf
-        self._get_names = tuple(outputs)
-        self._get_vr, _unused, self._get_n = self._buffer(self._get_names)
-        self.outputs = flat[start:start + self._get_n]
-        self._get_buf = (fmi2Real * self._get_n).from_buffer(flat, start * flat.itemsize)
-
-    def set_inputs(self, t):
-        """fmi2SetReal of the bound inputs as they stand in self.inputs."""
-        if self._set_n:
-            self.call(t, "fmi2SetReal", self.component, self._set_vr, self._set_n, self._set_buf)
-
-    def get_outputs(self, t):
-        """fmi2GetReal of the bound outputs into their place; a non-finite output is refused."""
-        self.call(t, "fmi2GetReal", self.component, self._get_vr, self._get_n, self._get_buf)
-        got = self.outputs.tolist()
-        total = sum(got)
-        if total - total != 0.0:
-            self._refuse_nonfinite(t, "output", self._get_names, got)
-
-    def refused(self):
-        """Messages the FMU logged with fmi2Error status or worse."""
-        return [m for m in self.messages if m[0] >= 3]
-
-    def free(self):
-        if self.instantiated:
-            try:
-                self.fmu.terminate()
-            except Exception:
-                pass
-            try:
-                self.fmu.freeInstance()
-            except Exception:
-                pass
-            self.instantiated = False
-
-
-class Coordinator:
-    """The four instances of an SSP system, their connections and one communication step."""
+    ALGORITHMS = ALGORITHMS
 
     def __init__(self, ssd_path, *, scenario=None, parameters=None, algorithm="gauss-seidel",
-                 extrapolation="linear", iterations=4, tolerance=1e-10):
-        if algorithm not in ALGORITHMS:
-            raise CosimError(f"unknown algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
+                 extrapolation="linear", iterations=4, tolerance=1e-10, watch=()):
         if extrapolation not in EXTRAPOLATIONS:
             raise CosimError(f"unknown extrapolation {extrapolation!r}: choose one of {', '.join(EXTRAPOLATIONS)}")
-        self.algorithm = algorithm
         self.extrapolation = extrapolation
         self._string_before = None  # (values, step) of the string's previous communication point
         self.iterations = iterations
         self.tolerance = tolerance
-        ssd_path = Path(ssd_path)
-        components, self.connections, bound = read_ssd(ssd_path)
-        self.instances = {}
-        self._unzipped = []
+        values = {} if scenario is None else {"scenario": scenario}
+        values.update(parameters or {})
+        super().__init__(ssd_path, parameters=values, algorithm=algorithm, watch=watch)
         try:
-            for name, source in components.items():
-                fmu = (ssd_path.parent / source) if not Path(source).is_absolute() else Path(source)
-                if not fmu.exists():
-                    fmu = ssd_path.parent / Path(source).name
-                unzip = extract(str(fmu))
-                self._unzipped.append(unzip)
-                self.instances[name] = Instance(name, fmu, unzip)
-            for inst in self.instances.values():
-                inst.instantiate()
-                inst.call(0.0, "setupExperiment", None, 0.0)
-                inst.call(0.0, "enterInitializationMode")
-                values = dict(bound.get(inst.name, {}))
-                if scenario is not None:
-                    values["scenario"] = scenario
-                values.update(parameters or {})
-                for k, v in values.items():
-                    inst.set_parameter(0.0, k, v)
-                inst.call(0.0, "exitInitializationMode")
-                if inst.refused():
-                    raise CosimError(f"{inst.name}: refused at initialisation: {inst.refused()[-1][2]}")
-            self.inputs = {name: [] for name in self.instances}
-            for a, av, b, bv in self.connections:
-                self.inputs[b].append((a, av, bv))
-            self.outputs = {name: sorted({av for a, av, b, bv in self.connections if a == name})
-                            for name in self.instances}
-            for name, (inst, var, _scale) in RESULT_SOURCES.items():
-                if var not in self.outputs[inst]:
-                    self.outputs[inst].append(var)
-            self.outputs = {name: tuple(names) for name, names in self.outputs.items()}
-            self._bind()
-            for name, inst in self.instances.items():
-                inst.get_outputs(0.0)
-            # the solver step for these parameters, as every unit computed it (one scenario, so
-            # one step: a disagreement means the SSP bound different parameters on them)
-            solver_steps = {name: inst.get_values(0.0, ["solver_step"])["solver_step"]
-                            for name, inst in self.instances.items()}
-            if len(set(solver_steps.values())) != 1:
-                raise CosimError("the FMUs disagree on the solver step: " + ", ".join(
-                    f"{n} {v!r} s" for n, v in solver_steps.items()))
-            self.step_size = solver_steps["string"]
+            self.step_size = self._solver_step()
         except BaseException:
             self.free()
             raise
 
+    # -- the master's hooks
+    def _adopt(self):
+        self.roles = drilling_roles(self.instances)
+        self.drilling = len(self.roles) == len(ROLES)
+        if self.algorithm == "iterative" and not self.drilling:
+            raise CosimError("the iterative algorithm needs the four drilling FMUs (StringHydraulics, Drawworks, "
+                             "Pdm, Bit); this system has " + (", ".join(sorted(self.roles)) or "none of them"))
+        named = set(self.roles.values())
+        self.foreign = [n for n in self.order if n not in named]
+
+    def _watched(self):
+        watched = list(self.watch)
+        if self.drilling:
+            watched += [(self.roles[role], var) for role, var, _scale in RESULT_SOURCES.values()]
+        return watched
+
+    def _extra_slots(self):
+        return len(self.outputs.get(self.roles.get(EXTRAPOLATED_SOURCE), ())) if self.drilling else 0
+
     def _bind(self):
-        """The exchange as arrays: every instance's outputs side by side in self.flat, the
-        string's extrapolated to the end of the step after them, and per instance the places
-        in self.flat its inputs come from (as they are, and with the string's `_predicted`
-        waves taken from the extrapolated ones)."""
-        start, at = 0, {}
+        """The master's exchange, and the drilling policy's view of it: the string's outputs
+        extrapolated to the end of the step after every output in self.flat, and per instance
+        the places its inputs come from with the string's `_predicted` waves taken from the
+        extrapolated ones."""
+        super()._bind()
+        if not self.drilling:
+            return
+        string = self.roles[EXTRAPOLATED_SOURCE]
+        source = self.outputs[string]
+        at = self.offset[string]
+        self._string = (at, at + len(source))
+        self._extrapolated = len(self.flat) - len(source)
+        self._gather_ext = {}
         for name in self.instances:
-            at[name] = start
-            start += len(self.outputs[name])
-        source = self.outputs.get(EXTRAPOLATED_SOURCE, ())
-        self._string = (at.get(EXTRAPOLATED_SOURCE, 0), at.get(EXTRAPOLATED_SOURCE, 0) + len(source))
-        self._extrapolated = start
-        self.flat = np.zeros(start + len(source))
-        self._at = {(name, var): at[name] + i for name, names in self.outputs.items() for i, var in enumerate(names)}
-        self._gather = {}
-        for name, inst in self.instances.items():
-            ins = self.inputs[name]
-            raw = np.array([self._at[(a, av)] for a, av, _bv in ins], dtype=np.intp)
-            ext = raw.copy()
-            for k, (a, av, _bv) in enumerate(ins):
-                if a == EXTRAPOLATED_SOURCE and av.endswith(PREDICTED) and av[:-len(PREDICTED)] in source:
-                    ext[k] = start + source.index(av[:-len(PREDICTED)])
-            self._gather[name] = (raw, ext)
-            inst.bind([bv for _a, _av, bv in ins], self.outputs[name], self.flat, at[name])
+            ext = self.gather[name].copy()
+            for k, (a, av, _bv) in enumerate(self.inputs[name]):
+                if a == string and av.endswith(PREDICTED) and av[:-len(PREDICTED)] in source:
+                    ext[k] = self._extrapolated + source.index(av[:-len(PREDICTED)])
+            self._gather_ext[name] = ext
         # the string's outputs a repeated pass starts from: all but its `_predicted` waves
         self._string_restart = np.array([i for i, v in enumerate(source) if not v.endswith(PREDICTED)],
                                         dtype=np.intp)
-        self._result = (np.array([self._at[(inst, var)] for inst, var, _s in
+        self._result = (np.array([self.slot[(self.roles[role], var)] for role, var, _s in
                                   (RESULT_SOURCES[c] for c in RESULT_COLUMNS[1:])], dtype=np.intp),
                         np.array([RESULT_SOURCES[c][2] for c in RESULT_COLUMNS[1:]]))
+        self._order = [self.roles[r] for r in ORDER]
 
-    def value(self, name, var):
-        """The latest output `var` of instance `name`."""
-        return float(self.flat[self._at[(name, var)]])
+    def _solver_step(self):
+        """The communication step the drilling FMUs ask for: their calculated `solver_step`, one
+        for all (a disagreement means the SSP bound different parameters on them); else the
+        system file's step, else None (the caller must give one)."""
+        steps = {name: inst.get_values(0.0, ["solver_step"])["solver_step"]
+                 for name, inst in self.instances.items() if inst.types.get("solver_step") == "Real"}
+        if len(set(steps.values())) > 1:
+            raise CosimError("the FMUs disagree on the solver step: " + ", ".join(
+                f"{n} {v!r} s" for n, v in steps.items()))
+        if steps:
+            return next(iter(steps.values()))
+        return self.system.step_size
 
+    # -- the drilling step
     def _extrapolate(self, t, h, start):
         """The string's waves extrapolated to t + h from its last two communication points,
         v(t) + h (v(t) − v(t − h_prev)) / h_prev; False where there is nothing to extrapolate."""
@@ -337,26 +177,18 @@ class Coordinator:
         """Set the inputs of `name` for the step from t: the string's waves at the step's start
         as they are; its waves at its predicted state (`_predicted`) the extrapolated ones when
         `extrapolated`, else the string's own."""
-        inst = self.instances[name]
-        raw, ext = self._gather[name]
-        self.flat.take(ext if extrapolated else raw, out=inst.inputs)
-        inst.set_inputs(t)
-
-    def _advance(self, t, h, name):
-        """doStep of `name` from t to t + h, and its outputs read back."""
-        inst = self.instances[name]
-        inst.call(t, "fmi2DoStep", inst.component, t, h, fmi2True)
-        inst.get_outputs(t + h)
+        self.feed(t, name, self._gather_ext[name] if extrapolated else None)
 
     def _step_one(self, t, h, name, extrapolated):
         self._feed(t, name, extrapolated)
-        self._advance(t, h, name)
+        self.advance(t, h, name)
 
     def _motor_and_bit(self, t, h, extrapolated):
         """The stiff motor–bit exchange iterated to a fixed point of both stages' bit speeds,
         bit and pdm rolled back through their FMU state between iterations. The first bit step
         takes the pdm's latest outputs as its guess (in a second pass, the first pass's)."""
-        pdm, bit = self.instances["pdm"], self.instances["bit"]
+        pdm_name, bit_name = self.roles["pdm"], self.roles["bit"]
+        pdm, bit = self.instances[pdm_name], self.instances[bit_name]
         saved = (pdm.get_state(t), bit.get_state(t))
         try:
             previous = None
@@ -364,49 +196,61 @@ class Coordinator:
                 if k:
                     pdm.set_state(t, saved[0])
                     bit.set_state(t, saved[1])
-                self._step_one(t, h, "bit", extrapolated)
-                self._step_one(t, h, "pdm", extrapolated)
-                speeds = (self.value("pdm", "bit_speed"), self.value("pdm", "bit_speed_predictor"))
+                self._step_one(t, h, bit_name, extrapolated)
+                self._step_one(t, h, pdm_name, extrapolated)
+                speeds = (self.value(pdm_name, "bit_speed"), self.value(pdm_name, "bit_speed_predictor"))
                 if previous is not None and all(abs(a - b) <= self.tolerance * (abs(a) + 1.0)
                                                 for a, b in zip(speeds, previous)):
                     break
                 previous = speeds
             else:  # not converged: the bit's final step takes the last speeds
                 bit.set_state(t, saved[1])
-                self._step_one(t, h, "bit", extrapolated)
+                self._step_one(t, h, bit_name, extrapolated)
         finally:
             pdm.free_state(t, saved[0])
             bit.free_state(t, saved[1])
 
     def step(self, t, h):
         """One communication step from t to t + h."""
+        if not self.drilling:
+            return Master.step(self, t, h)
         s0, s1 = self._string
         start = self.flat[s0:s1].copy()
         extrapolated = self._extrapolate(t, h, start)
+        order = self._order
         if self.algorithm == "jacobi":
-            for name in ORDER:
+            for name in self.foreign:
+                self.feed(t, name)
+            for name in order:
                 self._feed(t, name, extrapolated)
-            for name in ORDER:
-                self._advance(t, h, name)
+            for name in self.foreign:
+                self.advance(t, h, name)
+            for name in order:
+                self.advance(t, h, name)
         elif self.algorithm == "gauss-seidel":
-            for name in ("drawworks", "pdm", "bit", "string"):
+            if self.foreign:
+                Master.step(self, t, h, self.foreign)
+            for name in order:
                 self._step_one(t, h, name, extrapolated)
         else:
+            if self.foreign:
+                Master.step(self, t, h, self.foreign)
             # pass 1 learns the string's predicted waves; pass 2 repeats the step with them
-            saved = {n: inst.get_state(t) for n, inst in self.instances.items()}
+            drilling = [self.instances[n] for n in order]
+            saved = [inst.get_state(t) for inst in drilling]
             try:
                 for again in (False, True):
                     if again:
-                        for n, inst in self.instances.items():
-                            inst.set_state(t, saved[n])
+                        for inst, state in zip(drilling, saved):
+                            inst.set_state(t, state)
                         restart = self._string_restart
                         self.flat[s0:s1][restart] = start[restart]
-                    self._step_one(t, h, "drawworks", extrapolated and not again)
+                    self._step_one(t, h, order[0], extrapolated and not again)
                     self._motor_and_bit(t, h, extrapolated and not again)
-                    self._step_one(t, h, "string", extrapolated and not again)
+                    self._step_one(t, h, order[3], extrapolated and not again)
             finally:
-                for n, inst in self.instances.items():
-                    inst.free_state(t, saved[n])
+                for inst, state in zip(drilling, saved):
+                    inst.free_state(t, state)
         self._string_before = (start, h)
 
     def row(self, t):
@@ -414,45 +258,60 @@ class Coordinator:
         where, scale = self._result
         return [t] + (self.flat[where] * scale).tolist()
 
-    def free(self):
-        for inst in getattr(self, "instances", {}).values():
-            inst.free()
-        for d in getattr(self, "_unzipped", []):
-            shutil.rmtree(d, ignore_errors=True)
-        self._unzipped = []
 
-
-def cosimulate(ssd_path, *, scenario, t_end, step=None, algorithm="gauss-seidel", extrapolation="linear",
-               parameters=None, output_interval=0.01, on_rows=None, progress=None):
-    """Run the system of ssd_path on a scenario to t_end with communication step `step`
-    (default: the solver's step). Rows go to on_rows as they are made. Returns a summary."""
+def cosimulate(ssd_path, *, scenario=None, t_end, step=None, algorithm="gauss-seidel", extrapolation="linear",
+               parameters=None, output_interval=0.01, on_rows=None, on_outputs=None, progress=None):
+    """Run the system of ssd_path (an .ssd or .ssp; a shipped scenario bound on every instance
+    that takes one, unless None) to t_end with communication step `step` (default: the
+    drilling FMUs' solver step, else the system file's). Results rows (RESULT_COLUMNS; only for a
+    system with the four drilling FMUs) go to on_rows as they are made; every output by
+    `instance.variable` to on_outputs (an OutputsCsv or anything with columns() and write()).
+    Returns a summary."""
     t0 = time.perf_counter()
     coord = Coordinator(ssd_path, scenario=scenario, parameters=parameters, algorithm=algorithm,
                         extrapolation=extrapolation)
     try:
         h = coord.step_size if step is None else float(step)
+        if h is None:
+            raise CosimError("no communication step: none of the system's FMUs declares a solver_step and "
+                             "the system file gives none; give one (--step)")
+        if on_rows is not None and not coord.drilling:
+            raise CosimError("results rows need the four drilling FMUs (StringHydraulics, Drawworks, Pdm, Bit); "
+                             f"this system has {', '.join(sorted(coord.roles)) or 'none of them'}")
         n = int(round(t_end / h))
         every = max(1, int(round(output_interval / h)))
         if on_rows is not None:
             on_rows(np.array([coord.row(0.0)]))
-        chunk = []
+        if on_outputs is not None:
+            on_outputs.columns(["time"] + coord.recorded_names())
+            on_outputs.write([[0.0] + coord.record(0.0)])
+        chunk, recorded = [], []
         t_start = time.perf_counter()
         for k in range(n):
             t = k * h
             coord.step(t, h)
             if (k + 1) % every == 0:
-                chunk.append(coord.row((k + 1) * h))
-                if len(chunk) >= 50 and on_rows is not None:
+                t_out = (k + 1) * h
+                if on_rows is not None:
+                    chunk.append(coord.row(t_out))
+                if on_outputs is not None:
+                    recorded.append([t_out] + coord.record(t_out))
+                if len(chunk) >= 50:
                     on_rows(np.array(chunk))
                     chunk = []
+                if len(recorded) >= 50:
+                    on_outputs.write(recorded)
+                    recorded = []
                 if progress is not None:
-                    progress((k + 1) * h)
-        if chunk and on_rows is not None:
+                    progress(t_out)
+        if chunk:
             on_rows(np.array(chunk))
+        if recorded:
+            on_outputs.write(recorded)
         wall = time.perf_counter() - t0
         return {"scenario": scenario, "algorithm": algorithm, "extrapolation": extrapolation, "step_s": h, "steps": n,
                 "wall_time_s": wall, "wall_time_stepping_s": time.perf_counter() - t_start,
-                "t_end_s": n * h}
+                "t_end_s": n * h, "instances": {name: inst.model_identifier for name, inst in coord.instances.items()},
+                "stepping_order": list(coord.order)}
     finally:
         coord.free()
-

@@ -108,21 +108,12 @@ def write_ssp(path, models_dir, ssd_path):
 
 def read_ssd(path):
     """(components {instance: fmu source}, connections [(a, av, b, bv)], parameters {instance:
-    {name: value}}) from an SSD file."""
-    tree = ET.parse(path)
-    ns = {"ssd": SSD_NS, "ssv": SSV_NS}
-    system = tree.getroot().find("ssd:System", ns)
-    components, parameters = {}, {}
-    for comp in system.find("ssd:Elements", ns).findall("ssd:Component", ns):
-        name = comp.get("name")
-        components[name] = comp.get("source")
-        values = {}
-        for p in comp.iterfind(".//ssv:Parameter", ns):
-            child = list(p)[0]
-            tag = child.tag.split("}")[1]
-            raw = child.get("value")
-            values[p.get("name")] = {"String": raw, "Boolean": raw == "true"}.get(tag, raw) if tag != "Real" else float(raw)
-        parameters[name] = values
-    connections = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-                   for c in system.find("ssd:Connections", ns).findall("ssd:Connection", ns)]
-    return components, connections, parameters
+    {name: value}}) from an SSD file (drillsim.cosim.ssp reads it)."""
+    from drillsim.cosim.ssp import read_system
+
+    desc = read_system(path)
+    try:
+        return ({name: c.source for name, c in desc.components.items()}, list(desc.connections),
+                {name: dict(c.parameters) for name, c in desc.components.items()})
+    finally:
+        desc.close()
