@@ -143,9 +143,11 @@ def _models_ssd(models):
     return ssd
 
 
-def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolation, writer, bar):
+def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolation, writer, bar,
+               outputs=None, output_interval=0.01):
     from drillsim.compare import fmu_parameters
     from drillsim.cosim.coordinator import CosimError, cosimulate
+    from drillsim.cosim.ssp import SystemFileError
 
     def progress(t):
         bar.n = round(min(t, t_end), 6)
@@ -153,8 +155,12 @@ def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolati
     try:
         return cosimulate(ssd, scenario=scenario, t_end=t_end, step=step, algorithm=algorithm,
                           extrapolation=extrapolation, parameters=fmu_parameters(overrides),
-                          output_interval=sc["numerics"]["output_interval"], on_rows=writer.write,
+                          output_interval=sc["numerics"]["output_interval"] if sc else output_interval,
+                          on_rows=None if writer is None else writer.write, on_outputs=outputs,
                           progress=progress)
+    except SystemFileError as err:
+        bar.close()
+        fail(str(err))
     except CosimError as err:
         bar.close()
         raise click.ClickException(str(err))
@@ -175,23 +181,36 @@ _models_option = click.option("--models", default="models", show_default=True,
 
 
 @main.command()
-@click.argument("scenario")
+@click.argument("scenario", required=False)
 @_set_option
 @click.option("--t-end", type=float, default=None, help="Simulated time (s); default numerics.t_end.")
 @click.option("--step", type=float, default=None, help="Communication step (s); default the solver's step.")
 @_algorithm_option
 @_models_option
+@click.option("--system", "system_file", default=None, type=click.Path(dir_okay=False),
+              help="An SSP system (.ssd or .ssp) to run instead of MODELS/DrillingSystem.ssd; without "
+                   "SCENARIO it runs with the scenario its file binds.")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 @click.option("--no-plot", is_flag=True, help="Skip transients.png.")
-def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, out_dir, no_plot):
-    """Co-simulate SCENARIO with the four subsystem FMUs through fmpy."""
+def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, system_file, out_dir, no_plot):
+    """Co-simulate SCENARIO with the four subsystem FMUs (or the FMUs of --system) through fmpy.
+
+    Writes results.csv (the paper's outputs, when the system holds the four drilling FMUs),
+    outputs.csv (every output of every FMU, a column per instance.variable) and summary.json."""
     from tqdm import tqdm
 
+    from drillsim.cosim.master import OutputsCsv
     from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
 
-    sc = _load(scenario, overrides)
-    ssd = _models_ssd(models)
-    total = sc["numerics"]["t_end"] if t_end is None else t_end
+    if scenario is None and system_file is None:
+        fail("give a SCENARIO, or a --system file that binds one")
+    if overrides and scenario is None:
+        fail("--set changes a scenario: give the SCENARIO it changes")
+    sc = None if scenario is None else _load(scenario, overrides)
+    ssd = system_file if system_file is not None else _models_ssd(models)
+    if not os.path.isfile(ssd):
+        fail(f"--system {ssd}: no such file")
+    total = t_end if t_end is not None else (sc["numerics"]["t_end"] if sc else _system_stop_time(ssd))
     if not (total > 0 and math.isfinite(total)):
         fail(f"--t-end = {total}: must be a finite number > 0")
     if step is not None and not (step > 0 and math.isfinite(step)):
@@ -200,21 +219,64 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, ou
     csv_path = os.path.join(out_dir, "results.csv")
     bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+    drilling = _has_drilling_fmus(ssd)
     try:
-        with ResultsWriter(csv_path) as writer:
-            summary = _run_cosim(ssd, scenario, sc, overrides, total, step, algorithm, extrapolation, writer, bar)
+        with OutputsCsv(os.path.join(out_dir, "outputs.csv")) as outputs:
+            if drilling:
+                with ResultsWriter(csv_path) as writer:
+                    summary = _run_cosim(ssd, scenario, sc, overrides, total, step, algorithm, extrapolation,
+                                         writer, bar, outputs)
+            else:
+                summary = _run_cosim(ssd, scenario, sc, overrides, total, step, algorithm, extrapolation,
+                                     None, bar, outputs)
     except KeyboardInterrupt:
         bar.close()
-        click.echo(f"interrupted: the rows computed so far are in {csv_path}", err=True)
+        click.echo(f"interrupted: the rows computed so far are in {out_dir}", err=True)
         sys.exit(130)
     bar.close()
+    summary["system"] = os.path.abspath(ssd)
     summary["scenario_as_run"] = sc
     write_summary(os.path.join(out_dir, "summary.json"), summary)
-    if not no_plot:
+    name = sc["meta"]["name"] if sc else os.path.basename(ssd)
+    if drilling and not no_plot:
         plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
-                        title=f"{sc['meta']['name']} co-simulated ({algorithm})")
-    click.echo(f"{sc['meta']['name']}: {summary['steps']} communication steps of {summary['step_s']:.4g} s "
+                        title=f"{name} co-simulated ({algorithm})")
+    click.echo(f"{name}: {summary['steps']} communication steps of {summary['step_s']:.4g} s "
                f"({algorithm}) in {summary['wall_time_s']:.2f} s wall → {out_dir}")
+
+
+def _system_stop_time(ssd):
+    from drillsim.cosim.ssp import SystemFileError, read_system
+    try:
+        desc = read_system(ssd)
+    except SystemFileError as err:
+        fail(str(err))
+    desc.close()
+    if desc.stop_time is None:
+        fail(f"{ssd} gives no stop time (DefaultExperiment stopTime): give --t-end")
+    return desc.stop_time
+
+
+def _has_drilling_fmus(ssd):
+    """Whether the system holds the four drilling FMUs (then results.csv is written)."""
+    from fmpy import read_model_description
+
+    from drillsim.cosim.coordinator import ROLES
+    from drillsim.cosim.ssp import SystemFileError, read_system
+    try:
+        desc = read_system(ssd)
+    except SystemFileError as err:
+        fail(str(err))
+    try:
+        models = set()
+        for comp in desc.components.values():
+            try:
+                models.add(read_model_description(str(comp.fmu)).coSimulation.modelIdentifier)
+            except Exception as err:
+                fail(f"component {comp.name!r}: {comp.fmu} is not a readable FMU: {err}")
+        return set(ROLES) <= models
+    finally:
+        desc.close()
 
 
 @main.command()
