@@ -45,6 +45,21 @@ def test_fmu_validates(models, name):
 
 
 @pytest.mark.parametrize("name", build_fmu.FMU_NAMES)
+def test_model_variables_are_those_kept_on_record(models, name):
+    """Every FMU's variables — name, type, causality, variability, unit, display unit, in
+    modelDescription order — as tests/data/model_variables.json keeps them (written from the
+    FMUs built before the subsystem declarations were reorganised): a change of an FMU's
+    interface shows here and must be made on purpose, in that file too."""
+    import json
+    kept = json.loads((Path(__file__).parent / "data" / "model_variables.json").read_text())[name]
+    md = read_model_description(str(models[name]))
+    now = [[v.name, v.type, v.causality, v.variability,
+            v.unit or (v.declaredType.unit if v.declaredType else None), v.displayUnit]
+           for v in md.modelVariables]
+    assert now == kept
+
+
+@pytest.mark.parametrize("name", build_fmu.FMU_NAMES)
 def test_model_description_is_complete(models, name):
     md = read_model_description(str(models[name]))
     assert md.coSimulation.modelIdentifier == name
