@@ -264,3 +264,23 @@ def test_cli_runs_a_system_file_and_refuses_a_broken_one(foreign_system, fmus, t
                            "--t-end", "0.05", "--out", str(tmp_path / "no")], capture_output=True, text=True)
     assert done.returncode == 2
     assert "units differ (string.hook_load in N, drawworks.control_torque_offset in N.m)" in done.stderr
+
+
+def test_connections_are_matched_by_port_name():
+    """The four-FMU system's 86 connections come from the units' declarations alone: every
+    input a partner outputs under the same name, each a Heun-stage value or its twin."""
+    from drillsim.cosim.system import COMPONENTS, CONNECTIONS, connections_by_port_name
+    from drillsim.cosim.units import UNITS
+    assert len(CONNECTIONS) == 86 and len(set(CONNECTIONS)) == 86
+    assert all(av == bv for _a, av, _b, bv in CONNECTIONS)
+    twins = {(a, av) for a, av, _b, _bv in CONNECTIONS}
+    for a, av, b, bv in CONNECTIONS:
+        base = av.removesuffix("_predicted").removesuffix("_predictor")
+        twin = av if base != av else av + ("_predicted" if a == "string" else "_predictor")
+        assert (a, base) in twins and (a, twin) in twins, av
+    unconnected = {(b, v.name) for b, m in COMPONENTS.items() for v in UNITS[m].VARIABLES
+                   if v.causality == "input"} - {(b, bv) for _a, _av, b, bv in CONNECTIONS}
+    assert unconnected == {("string", "pump_rate"), ("string", "back_pressure"), ("string", "rotary_speed"),
+                           ("drawworks", "control_torque_offset"), ("bit", "intrinsic_energy")}
+    with pytest.raises(ValueError, match="bit_speed: output by pdm and twin"):
+        connections_by_port_name({"pdm": UNITS["Pdm"], "twin": UNITS["Pdm"], "bit": UNITS["Bit"]})

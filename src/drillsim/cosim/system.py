@@ -18,40 +18,41 @@ COMPONENTS = {
     "bit": "Bit",
 }
 
-_STRING_TO_PDM = ("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
-                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
-                  "bit_tvd", "bit_pipe_density", "axial_invariant")
-_BIT_TO_PDM = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-               "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
-_PDM_TO_BIT = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
+
+def connections_by_port_name(units):
+    """The system's connections, matched by port name: every input of a unit that another unit
+    of the system outputs under the same name (the declarations use one name for one crossing
+    value on both ends, docs/fmus.md). An input two units output is refused; inputs no unit
+    outputs (the surface controls and the rock, set from the scenario's schedules or by the
+    master) stay unconnected. units: {instance: Unit class}, in the system's order."""
+    sources = {}
+    for inst, unit in units.items():
+        for v in unit.VARIABLES:
+            if v.causality == "output":
+                sources.setdefault(v.name, []).append(inst)
+    connections = []
+    for inst, unit in units.items():
+        for v in unit.VARIABLES:
+            if v.causality != "input":
+                continue
+            src = [a for a in sources.get(v.name, ()) if a != inst]
+            if len(src) > 1:
+                raise ValueError(f"{inst}.{v.name}: output by {' and '.join(src)}; a port name must have one source")
+            if src:
+                connections.append((src[0], v.name, inst, v.name))
+    return tuple(connections)
 
 
-def _velocity(src, name):
-    return [(src, name, "string", name), (src, f"{name}_slope", "string", f"{name}_slope"),
-            (src, f"{name}_invariant", "string", f"{name}_invariant")]
+def _system_connections():
+    from drillsim.cosim.units import UNITS
+    return connections_by_port_name({inst: UNITS[model] for inst, model in COMPONENTS.items()})
 
 
-# (start instance, start variable, end instance, end variable): the values of one Heun stage
-_STAGE_CONNECTIONS = (
-    [("string", v, "drawworks", v) for v in ("top_axial_invariant", "top_axial_impedance")]
-    + [("string", v, "pdm", v) for v in _STRING_TO_PDM]
-    + [("string", v, "bit", v) for v in ("axial_invariant", "axial_impedance")]
-    + [("bit", v, "pdm", v) for v in _BIT_TO_PDM]
-    + [("pdm", v, "bit", v) for v in _PDM_TO_BIT]
-    + _velocity("drawworks", "surface_velocity")
-    + _velocity("pdm", "motor_mass_flow")
-    + _velocity("bit", "bit_velocity")
-    + _velocity("pdm", "stator_speed")
-)
-
-# Every connection twice (docs/cosimulation.md, "stage-exact coupling"): as named, the string's
-# waves at the end of the step and the partners' answers of their corrector stage; with the
-# suffix, the string's waves at its predicted state U¹ (`_predicted`) and the partners' answers
-# of their predictor stage (`_predictor`).
-CONNECTIONS = tuple(_STAGE_CONNECTIONS) + tuple(
-    (a, av + sfx, b, bv + sfx) for a, av, b, bv in _STAGE_CONNECTIONS
-    for sfx in ["_predicted" if a == "string" else "_predictor"])
+# Every crossing value twice (docs/cosimulation.md, "stage-exact coupling"): as named, the
+# string's waves at the end of the step and the partners' answers of their corrector stage;
+# with the suffix, the string's waves at its predicted state U¹ (`_predicted`) and the
+# partners' answers of their predictor stage (`_predictor`) — both declared by the units.
+CONNECTIONS = _system_connections()
 
 
 def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None):
