@@ -22,8 +22,9 @@ from drillsim.cosim.units import UNITS  # noqa: E402
 from drillsim.monolithic import Simulation  # noqa: E402
 from drillsim.scenario import load_scenario  # noqa: E402
 from drillsim.solver import layout as L  # noqa: E402
-from drillsim.solver.boundary import bit_on_bottom, bit_response, drum_step  # noqa: E402
-from drillsim.solver.stepper import MODE_STRING  # noqa: E402
+from drillsim.physics.drawworks import brake_torque_update, drum_velocity_implicit  # noqa: E402
+from drillsim.solver.boundary import bit_on_bottom, bit_response  # noqa: E402
+from drillsim.solver.ports import string_alone_ports  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -153,12 +154,14 @@ def test_drawworks_fmu_equals_shared_drum_law(models, tmp_path):
     params = unit.steady.model.params
     u, brake = unit.get("surface_velocity"), unit.get("brake_torque")
     base = unit.get("brake_torque")
-    ctx = np.zeros(L.N_CONTEXT)
+
+    def drum_step(invariant, u_old, brake_old):  # eqs. 28 and 30 over one stage
+        return (drum_velocity_implicit(u_old, dt, invariant, z, brake_old, params[L.P_BA], params[L.P_JW],
+                                       params[L.P_RW]),
+                brake_torque_update(brake_old, base, params[L.P_TW], dt))
     for k in range(n):
-        ctx[L.K_CA], ctx[L.K_ZA] = inv[k], z
-        u1, brake1 = drum_step(ctx, u, brake, base, dt, params)
-        ctx[L.K_CA] = predicted[k]
-        u2, brake2 = drum_step(ctx, u1, brake1, base, dt, params)
+        u1, brake1 = drum_step(inv[k], u, brake)
+        u2, brake2 = drum_step(predicted[k], u1, brake1)
         u, brake = 0.5 * (u + u2), 0.5 * (brake + brake2)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
         assert abs(data["surface_velocity_predictor"][row] - u1) <= 1e-12 * max(abs(u1), 1e-3)
@@ -235,7 +238,7 @@ def test_string_fmu_equals_string_stepper(models, tmp_path):
     """StringHydraulics through fmpy with a bit-velocity history equals the shared stepper in
     string mode driven the same way."""
     sim = Simulation(load_scenario("paper"))
-    sim.mode = MODE_STRING
+    sim.ports = string_alone_ports()
     dt = sim.dt
     n = 60
     t = np.arange(n + 1) * dt

@@ -9,7 +9,8 @@ from drillsim import modal
 from drillsim.monolithic import Simulation
 from drillsim.scenario import load_scenario
 from drillsim.solver import layout as L
-from drillsim.solver.stepper import MODE_STRING, boundary_contexts
+from drillsim.solver.ports import string_alone_ports
+from drillsim.solver.stepper import boundary_contexts
 
 
 def _string_only(sc):
@@ -17,7 +18,7 @@ def _string_only(sc):
     rotary speed held at the top, the surface velocity held, the mud flux through the bit held,
     and at the bit a constant axial and torsional load (free ends for the waves)."""
     sim = Simulation(sc)
-    sim.mode = MODE_STRING
+    sim.ports = string_alone_ports()
     m, ws, p = sim.model, sim.ws, sim.steady.point
     boundary_contexts(sim.U, sim.rho, m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma,
                       ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)

@@ -11,7 +11,8 @@ import numpy as np
 
 from drillsim.results import row_from_output, RESULT_COLUMNS
 from drillsim.solver import layout as L
-from drillsim.solver.stepper import MODE_SYSTEM, Workspace, advance
+from drillsim.solver.ports import system_ports
+from drillsim.solver.stepper import Workspace, advance
 from drillsim.steady import SteadyState, steady_state
 
 N_OUT = 1 + L.N_DIAG + L.N_BSTATE
@@ -44,7 +45,7 @@ class Simulation:
         self.ws.inputs[:] = self.steady.inputs
         self.ws.diag[:] = 0.0
         self.step_index = 0
-        self.mode = MODE_SYSTEM
+        self.ports = system_ports()   # the port laws closing the string's ends (solver.ports)
         self.follow_schedules = True
         self.last_row = self._initial_row()
 
@@ -94,7 +95,7 @@ class Simulation:
         out = np.zeros((max(n_rows, 1), N_OUT))
         ws = self.ws
         rows = advance(self.U, self.rho, self.bstate, 0.0, self.step_index, n_steps, m.dt, every,
-                       self.mode, ws.bvel, self.follow_schedules, m.cells, m.faces, m.params,
+                       self.ports, ws.bvel, self.follow_schedules, m.cells, m.faces, m.params,
                        m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
                        self.steady.control_base, ws.inputs, *ws.arrays(), out)
         if rows < 0:

@@ -28,7 +28,8 @@ from drillsim.physics.pdm import idle_pressure_drop, motor_torque, pumping_slope
 from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
 from drillsim.solver.model import Model, build_model
-from drillsim.solver.stepper import MODE_SYSTEM, N_INPUT, Workspace, evaluate_inputs, evaluate_stage
+from drillsim.solver.ports import system_ports
+from drillsim.solver.stepper import N_INPUT, Workspace, evaluate_inputs, evaluate_stage
 
 
 class SteadyStateError(RuntimeError):
@@ -266,7 +267,7 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
 
     # one evaluation of the scheme at this state: its rates are the steady residual
     b_new = np.zeros(L.N_BSTATE)
-    evaluate_stage(U, rho, bstate, inputs, model.dt, MODE_SYSTEM, ws.bvel, 0, cells, faces, params,
+    evaluate_stage(U, rho, bstate, inputs, model.dt, system_ports(), ws.bvel, 0, cells, faces, params,
                    ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
                    ws.face_top, ws.face_bottom, b_new, ws.diag, ws.ctx_top, ws.ctx_bottom,
                    ws.bitlaw, ws.nozzle)

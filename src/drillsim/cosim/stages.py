@@ -16,14 +16,15 @@ import numpy as np
 from drillsim.jit import jit
 from drillsim.physics.bit import cutting_coefficients
 from drillsim.solver.boundary import (
-    bit_on_bottom, bit_response, drum_step, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
+    bit_on_bottom, bit_response, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
 )
 from drillsim.solver.layout import (
-    BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
+    B_BLOCK, B_BRAKE, B_DRUM_U, IN_BWG, N_BSTATE, N_INPUT, BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
     K_AREA_OUT, K_CA, K_CI, K_CO, K_CT, K_DEPTH, K_RHO_IN, K_RHO_OUT, K_ZA, K_ZI, K_ZO, K_ZT, N_BITLAW,
-    N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR, NZ_Q0, NZ_SLOPE, P_JR, P_JW, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB,
-    P_RW, P_WEAR, P_ZETA,
+    N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR, NZ_Q0, NZ_SLOPE, P_JR, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB,
+    P_WEAR, P_ZETA,
 )
+from drillsim.solver.ports import drum_law
 from drillsim.solver.stepper import KIND_DEPTH, S_E, end_contexts, schedule_value
 
 TWO_PI = 2.0 * math.pi
@@ -63,14 +64,18 @@ DRAWWORKS_OUTPUTS = DRAWWORKS_LAW + _predictor(DRAWWORKS_LAW) + ("hook_load",) +
 
 @jit
 def _drawworks_stage(invariant, impedance, u_old, brake_old, block_old, target, h, params):
-    """One backward-Euler stage of the drum against the top waves (C, Z). Returns the new
-    velocity, brake torque and block position, the velocity's slope against C, and the hook load."""
-    ctx = np.zeros(N_CONTEXT)
-    ctx[K_CA] = invariant
-    ctx[K_ZA] = impedance
-    u, brake = drum_step(ctx, u_old, brake_old, target, h, params)
-    m_eq = params[P_JW] / params[P_RW] ** 2
-    return u, brake, block_old + h * u, 1.0 / (m_eq / h + impedance), invariant - impedance * u
+    """One stage of the drum's port law (ports.drum_law) against the top waves (C, Z). Returns
+    the new velocity, brake torque and block position, the velocity's slope against C, and the
+    hook load."""
+    bstate = np.zeros(N_BSTATE)
+    bstate[B_DRUM_U] = u_old
+    bstate[B_BRAKE] = brake_old
+    bstate[B_BLOCK] = block_old
+    inputs = np.zeros(N_INPUT)
+    inputs[IN_BWG] = target
+    new = np.empty(N_BSTATE)
+    u, slope = drum_law(invariant, impedance, bstate, new, inputs, params, h)
+    return u, new[B_BRAKE], new[B_BLOCK], slope, invariant - impedance * u
 
 
 @jit

@@ -33,7 +33,8 @@ from drillsim.monolithic import Simulation
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError
-from drillsim.solver.stepper import MODE_STRING, S_BWG, boundary_contexts, schedule_value
+from drillsim.solver.ports import string_alone_ports
+from drillsim.solver.stepper import S_BWG, boundary_contexts, schedule_value
 from drillsim.steady import SteadyStateError, steady_state
 
 
@@ -462,7 +463,7 @@ class StringHydraulicsUnit(_SolverUnit):
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)
-        self.sim.mode = MODE_STRING
+        self.sim.ports = string_alone_ports()
         p = self.steady.point
         inp = self.steady.inputs
         self.values.update({

@@ -21,7 +21,6 @@ import math
 
 from drillsim.jit import jit
 from drillsim.physics.bit import cutting_coefficients, depth_of_cut_against_string, torque_on_bit
-from drillsim.physics.drawworks import brake_torque_update, drum_velocity_implicit
 from drillsim.physics.nozzle import nozzle_pressure_drop, nozzle_pressure_drop_dq
 from drillsim.physics.pdm import idle_pressure_drop, motor_torque, pumping_slope
 from drillsim.solver.kernels import (
@@ -86,8 +85,8 @@ def bottom_context(U, q_right, aux, cells, faces, ctx):
 # ----------------------------------------------------------------------------- surface
 
 @jit
-def top_fluid_and_rotation(ctx, q_pump, p_back, omega_table, params, face, diag):
-    """Pump rate Q_g and back-pressure P_g (eqs. 31–32), rotary speed ω_g at s = 0."""
+def top_fluid(ctx, q_pump, p_back, params, face, diag):
+    """Pump rate Q_g and back-pressure P_g at s = 0 (eqs. 31–32)."""
     c2 = params[P_C] * params[P_C]
     rho0 = params[P_RHO0]
     g = params[P_G]
@@ -118,9 +117,13 @@ def top_fluid_and_rotation(ctx, q_pump, p_back, omega_table, params, face, diag)
     face[Q_WO] = w_out
     face[Q_RO] = ctx[K_CO] + z_out * w_out
     diag[D_FLOW_OUT] = -w_out / rho_out
-    # torsion: rotary table speed prescribed
-    face[Q_W] = omega_table
-    face[Q_B] = ctx[K_CT] - ctx[K_ZT] * omega_table
+
+
+@jit
+def top_torsion_from_velocity(ctx, omega, face, diag):
+    """Torsional face at s = 0 for a given top speed: B = C − Z_t ω(0); the surface torque −B(0)."""
+    face[Q_W] = omega
+    face[Q_B] = ctx[K_CT] - ctx[K_ZT] * omega
     diag[D_SURF_TORQUE] = -face[Q_B]
 
 
@@ -131,26 +134,6 @@ def top_axial_from_velocity(ctx, surface_velocity, face, diag):
     face[Q_T] = ctx[K_CA] - ctx[K_ZA] * surface_velocity
     diag[D_HOOK] = face[Q_T]
     diag[D_SRP] = surface_velocity
-
-
-@jit
-def drum_step(ctx, drum_velocity, brake, control_torque, dt, params):
-    """Drum (eq. 28) by backward Euler against T_e + Zu = C, brake (eq. 30) exactly.
-    Returns (new surface velocity, new brake torque)."""
-    u_new = drum_velocity_implicit(drum_velocity, dt, ctx[K_CA], ctx[K_ZA], brake, params[P_BA],
-                                   params[P_JW], params[P_RW])
-    return u_new, brake_torque_update(brake, control_torque, params[P_TW], dt)
-
-
-@jit
-def top_closure(ctx, params, inputs, bstate, dt, bstate_new, face, diag):
-    """The whole surface: pump, choke, rotary table and drawworks."""
-    top_fluid_and_rotation(ctx, inputs[IN_QG], inputs[IN_PG], inputs[IN_OMG], params, face, diag)
-    u_new, brake_new = drum_step(ctx, bstate[B_DRUM_U], bstate[B_BRAKE], inputs[IN_BWG], dt, params)
-    top_axial_from_velocity(ctx, u_new, face, diag)
-    bstate_new[B_DRUM_U] = u_new
-    bstate_new[B_BRAKE] = brake_new
-    bstate_new[B_BLOCK] = bstate[B_BLOCK] + dt * u_new
 
 
 # ----------------------------------------------------------------------------- bit laws

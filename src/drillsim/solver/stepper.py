@@ -11,22 +11,14 @@ the step the interior waves allow.
 import numpy as np
 
 from drillsim.jit import jit, jit_inline
-from drillsim.solver.boundary import (
-    bottom_closure, bottom_context, bottom_faces, bottomhole_pressure, top_axial_from_velocity,
-    top_closure, top_context, top_fluid_and_rotation,
-)
+from drillsim.solver.boundary import bottom_context, top_context
 from drillsim.solver.kernels import N_AUX, cell_rates, interface_fluxes, reconstruct
 from drillsim.solver.layout import (
-    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_REF,
-    BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_U, BV_BOTTOM_U_REF, BV_BOTTOM_U_SLOPE, BV_BOTTOM_W,
-    BV_BOTTOM_W_REF, BV_BOTTOM_W_SLOPE, BV_TOP_U, BV_TOP_U_REF, BV_TOP_U_SLOPE, D_BHP, K_CA,
-    K_CI, K_CO, K_CT, IN_BWG, IN_E, IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT,
-    N_BVEL_LAW, N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO,
+    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, D_BIT_SPEED, D_HOOK, D_QREL, D_WOB, IN_BWG, IN_E,
+    IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT, N_BVEL_LAW, N_DIAG, N_INPUT,
+    N_NOZZLE, N_RECON, Q_WI, Q_WO, U_AX, V_I,
 )
-
-# what closes the two ends of the string
-MODE_SYSTEM = 0   # every boundary law inside the stage (monolithic)
-MODE_STRING = 1   # surface controls inside; drum, motor and bit velocities prescribed (co-simulation)
+from drillsim.solver.ports import close_bottom, close_top
 
 # schedule rows
 S_QG, S_PG, S_OMG, S_BWG, S_E = range(5)
@@ -69,36 +61,21 @@ class Workspace:
 
 
 @jit_inline
-def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, law, cells, faces, params, aux, q, slope,
+def evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, params, aux, q, slope,
                    sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag,
                    ctx_top, ctx_bottom, bitlaw, nozzle):
-    """L(U): reconstruct, close both ends (advancing the boundary ODEs into bstate_new), solve
-    the interior Riemann problems and form dU/dt. Returns the net mass flux into the well.
-    In MODE_STRING the prescribed velocities are the set of bvel starting at `law` (0: the
-    predictor stage's, N_BVEL_LAW: the corrector stage's)."""
+    """L(U): reconstruct, close both ends with the port laws registered in `ports` (advancing
+    the boundary ODEs into bstate_new), solve the interior Riemann problems and form dU/dt.
+    Returns the net mass flux into the well. A partner's velocity law is the set of bvel
+    starting at `law` (0: the predictor stage's, N_BVEL_LAW: the corrector stage's)."""
     for k in range(bstate.shape[0]):
         bstate_new[k] = bstate[k]
     reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right)
     top_context(U, q_left, aux, cells, faces, ctx_top)
     bottom_context(U, q_right, aux, cells, faces, ctx_bottom)
-    if mode == MODE_SYSTEM:
-        top_closure(ctx_top, params, inputs, bstate, dt, bstate_new, face_top, diag)
-        bottom_closure(ctx_bottom, params, inputs, bstate, dt, bstate_new, face_bottom, diag,
-                       bitlaw, nozzle)
-    else:
-        top_fluid_and_rotation(ctx_top, inputs[IN_QG], inputs[IN_PG], inputs[IN_OMG], params,
-                               face_top, diag)
-        b = law
-        u_top = bvel[b + BV_TOP_U] + bvel[b + BV_TOP_U_SLOPE] * (ctx_top[K_CA] - bvel[b + BV_TOP_U_REF])
-        top_axial_from_velocity(ctx_top, u_top, face_top, diag)
-        w = bvel[b + BV_BOTTOM_W] + bvel[b + BV_BOTTOM_W_SLOPE] * (
-            ctx_bottom[K_CI] - ctx_bottom[K_CO] - bvel[b + BV_BOTTOM_W_REF])
-        u_bit = bvel[b + BV_BOTTOM_U] + bvel[b + BV_BOTTOM_U_SLOPE] * (
-            ctx_bottom[K_CA] - bvel[b + BV_BOTTOM_U_REF])
-        omega_s = bvel[b + BV_BOTTOM_OMEGA] + bvel[b + BV_BOTTOM_OMEGA_SLOPE] * (
-            ctx_bottom[K_CT] - bvel[b + BV_BOTTOM_OMEGA_REF])
-        bottom_faces(ctx_bottom, w, u_bit, omega_s, face_bottom)
-        diag[D_BHP] = bottomhole_pressure(ctx_bottom, face_bottom, params)
+    close_top(ports, ctx_top, params, inputs, bstate, dt, bstate_new, face_top, diag, bvel, law)
+    close_bottom(ports, ctx_bottom, params, inputs, bstate, dt, bstate_new, face_bottom, diag, bitlaw,
+                 nozzle, bvel, law)
     interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, face_bottom, flux)
     cell_rates(U, flux, slope, aux, cells, faces, params, dudt)
     n = U.shape[1]
@@ -106,19 +83,20 @@ def evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, law, cells, faces, pa
 
 
 @jit
-def step(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, slope, sigma,
+def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
          q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals, ctx_top,
          ctx_bottom, bitlaw, nozzle):
-    """One Heun step of the whole system (mode MODE_SYSTEM) or of the string alone with its
-    boundary velocities prescribed (MODE_STRING), in place on U and bstate."""
+    """One Heun step, in place on U and bstate, of the string closed by the port laws registered
+    in `ports` (ports.system_ports: the whole system; ports.string_alone_ports: the string with
+    its partners' velocity laws)."""
     nf, n = U.shape
-    f1 = evaluate_stage(U, rho, bstate, inputs, dt, mode, bvel, 0, cells, faces, params, aux, q,
+    f1 = evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, 0, cells, faces, params, aux, q,
                         slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
                         ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
         for j in range(n):
             u1[k, j] = U[k, j] + dt * dudt[k, j]
-    f2 = evaluate_stage(u1, rho, b1, inputs, dt, mode, bvel, N_BVEL_LAW, cells, faces, params, aux, q,
+    f2 = evaluate_stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, cells, faces, params, aux, q,
                         slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
                         ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
@@ -168,7 +146,7 @@ def evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, 
 
 
 @jit
-def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, mode, bvel, follow_schedules,
+def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel, follow_schedules,
             cells, faces, params, sched_keys, sched_values, sched_len, sched_kind, control_base,
             inputs, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom,
             b1, b2, diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, out):
@@ -181,10 +159,10 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, mode, bvel, 
         t = t0 + (step_index + k) * dt
         if follow_schedules:
             evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
-        step(U, rho, bstate, inputs, dt, mode, bvel, cells, faces, params, aux, q, slope, sigma,
+        step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
              q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
              ctx_top, ctx_bottom, bitlaw, nozzle)
-        if not np.isfinite(diag[0] + diag[4] + diag[8] + diag[14] + U[0, 0] + U[4, 0]):
+        if not np.isfinite(diag[D_WOB] + diag[D_QREL] + diag[D_HOOK] + diag[D_BIT_SPEED] + U[V_I, 0] + U[U_AX, 0]):
             return -1 - rows
         if (step_index + k + 1) % out_every == 0:
             out[rows, 0] = t0 + (step_index + k + 1) * dt

@@ -1,6 +1,6 @@
 """The solver's scheme in plain numpy: what a Python user would write without numba.
 
-The same discrete scheme as `drillsim.solver.stepper.step` in MODE_SYSTEM — the two-stage Heun
+The same discrete scheme as `drillsim.solver.stepper.step` with the system's port laws (ports.system_ports) — the two-stage Heun
 step over the well-balanced MUSCL reconstruction, the two end closures, the interior Riemann
 solutions and the cell rates — with every per-cell loop of `kernels.reconstruct`,
 `kernels.interface_fluxes` and `kernels.cell_rates` (and the laws they call per cell: the
@@ -14,8 +14,8 @@ masks, the per-cell Newton as at most the same 8 passes with a mask of the cells
 No numba in the per-cell work. The two end closures and the input schedules are O(1) per
 stage: they are the pure-Python originals (`.py_func`) of the jitted `top_context`,
 `bottom_context`, `top_closure`, `bottom_closure` and `evaluate_inputs`. Their bodies run in
-the interpreter, but the jitted functions they call (`bore_area`, `top_fluid_and_rotation`,
-`drum_step`, `_rotor_newton`, `bit_response`, `schedule_value`, ...) are the compiled ones —
+the interpreter, but the jitted functions they call (`bore_area`, `top_fluid`,
+`drum_law`, `_rotor_newton`, `bit_response`, `schedule_value`, ...) are the compiled ones —
 numba's dispatchers called from Python — so the bit's motor/rotor root-finding, the costliest
 scalar part, runs compiled here too. That is a constant per step, independent of the cells.
 
@@ -38,7 +38,8 @@ import numpy as np
 
 from drillsim import vector_math
 from drillsim.physics import rheology as _R
-from drillsim.solver.boundary import bottom_closure, bottom_context, top_closure, top_context
+from drillsim.solver.boundary import bottom_closure, bottom_context, top_context
+from drillsim.solver.ports import top_closure
 from drillsim.solver.kernels import (
     A_B, A_FC, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIL_STAR, A_PIR, A_PIR_STAR, A_PO,
     A_INV_MI, A_INV_MO, A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE,
@@ -376,7 +377,7 @@ def cell_rates(U, flux, slope, aux, cells, faces, p):
 
 
 class VectorisedStepper:
-    """The monolithic solver (stepper.advance in MODE_SYSTEM, inputs following the scenario's
+    """The monolithic solver (stepper.advance with the system's port laws, inputs following the scenario's
     schedules) in plain numpy, started from a Simulation's current state.
 
     The state (U, rho, bstate, inputs, diag, totals, step_index) is copied from the
@@ -428,7 +429,7 @@ class VectorisedStepper:
         return dudt, bstate_new, net
 
     def step(self):
-        """One Heun step in place (stepper.step, MODE_SYSTEM)."""
+        """One Heun step in place (stepper.step, the system's port laws)."""
         dt = self.dt
         U = self.U
         dudt, b1, f1 = self.evaluate_stage(U, self.bstate)

@@ -1,0 +1,152 @@
+"""Port laws: what closes each end of the string, one law per end and wave family.
+
+A string end exposes, per wave family, the invariant its waves carry to the boundary and the
+impedance (drillsim.solver.boundary, layout K_*). A port law takes the invariant C and the
+impedance Z (with its own state, the inputs, the parameters and the step) and returns the
+velocity it imposes with that velocity's slope against C; it advances its own state into the
+stage's new boundary state and writes its diagnostics. The face then follows from the
+characteristic relation alone (T_e = C − Z u at the top, …), so the stepper never names a law:
+it calls `close_top` / `close_bottom`, which dispatch on the law each end has registered in a
+PORTS array (one entry per port, PortSlot order).
+
+    port            laws                                   velocity returned
+    top axial       DRUM (drawworks, eqs. 28, 30)          u(0)
+                    VELOCITY_LAW (a partner's, linear)
+    top torsion     ROTARY_TABLE (ω_g prescribed)          ω(0)
+    bottom          MOTOR_AND_BIT (eqs. 20–27, 33–35)      W, u(L), ω_s(L) together
+                    VELOCITY_LAWS (a partner's, linear)
+
+The top fluid (pump Q_g and choke P_g, eqs. 31–32) has one law. A VELOCITY_LAW is the
+co-simulation's: a partner solved its own law against the string's waves and sent the velocity
+it found v at the invariant C_ref it solved for, with the slope s = dv/dC; the string
+re-evaluates v + s (C − C_ref) against its current waves in every stage (layout BV_*).
+"""
+
+from enum import IntEnum
+
+import numpy as np
+
+from drillsim.jit import jit
+from drillsim.physics.drawworks import brake_torque_update, drum_velocity_implicit
+from drillsim.solver.boundary import (
+    bottom_closure, bottom_faces, bottomhole_pressure, top_axial_from_velocity, top_fluid,
+    top_torsion_from_velocity,
+)
+from drillsim.solver.layout import (
+    B_BLOCK, B_BRAKE, B_DRUM_U, BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_U, D_BHP,
+    IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, P_BA, P_JW, P_RW, P_TW,
+)
+
+
+class PortSlot(IntEnum):
+    """Where each port's registered law stands in a PORTS array."""
+    TOP_AXIAL = 0
+    TOP_TORSION = 1
+    BOTTOM = 2
+
+
+N_PORTS = len(PortSlot)
+
+
+class TopAxialLaw(IntEnum):
+    DRUM = 0
+    VELOCITY_LAW = 1
+
+
+class TopTorsionLaw(IntEnum):
+    ROTARY_TABLE = 0
+
+
+class BottomLaw(IntEnum):
+    MOTOR_AND_BIT = 0
+    VELOCITY_LAWS = 1
+
+
+def ports(top_axial=TopAxialLaw.DRUM, top_torsion=TopTorsionLaw.ROTARY_TABLE, bottom=BottomLaw.MOTOR_AND_BIT):
+    """A PORTS array: the law registered at each port."""
+    p = np.zeros(N_PORTS, dtype=np.int64)
+    p[PortSlot.TOP_AXIAL] = top_axial
+    p[PortSlot.TOP_TORSION] = top_torsion
+    p[PortSlot.BOTTOM] = bottom
+    return p
+
+
+def system_ports():
+    """Every law inside the stage: the monolithic system."""
+    return ports()
+
+
+def string_alone_ports():
+    """The string with its partners' velocity laws at both ends (co-simulation); the surface
+    controls stay inside."""
+    return ports(top_axial=TopAxialLaw.VELOCITY_LAW, bottom=BottomLaw.VELOCITY_LAWS)
+
+
+# ----------------------------------------------------------------------------- the laws
+
+@jit
+def velocity_law(bvel, at, invariant):
+    """A partner's linear velocity law v + s (C − C_ref) (bvel[at:at + 3] = v, s, C_ref) at the
+    invariant C. Returns (velocity, slope)."""
+    return bvel[at] + bvel[at + 1] * (invariant - bvel[at + 2]), bvel[at + 1]
+
+
+@jit
+def drum_law(invariant, impedance, bstate, bstate_new, inputs, params, dt):
+    """The drawworks' drum by backward Euler against T_e + Zu = C (eq. 28) and its brake exactly
+    (eq. 30), the block following the drum. Returns (u(0), du(0)/dC)."""
+    u_new = drum_velocity_implicit(bstate[B_DRUM_U], dt, invariant, impedance, bstate[B_BRAKE], params[P_BA],
+                                   params[P_JW], params[P_RW])
+    bstate_new[B_DRUM_U] = u_new
+    bstate_new[B_BRAKE] = brake_torque_update(bstate[B_BRAKE], inputs[IN_BWG], params[P_TW], dt)
+    bstate_new[B_BLOCK] = bstate[B_BLOCK] + dt * u_new
+    m_eq = params[P_JW] / params[P_RW] ** 2
+    return u_new, 1.0 / (m_eq / dt + impedance)
+
+
+@jit
+def rotary_table_law(inputs):
+    """The rotary table's speed ω_g, prescribed. Returns (ω(0), dω(0)/dC) = (ω_g, 0)."""
+    return inputs[IN_OMG], 0.0
+
+
+# ----------------------------------------------------------------------------- dispatch
+
+@jit
+def close_top(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, bvel, law):
+    """The face at s = 0: the pump and choke, then the torsional and the axial port's registered
+    laws against their invariants. `law`: the stage's set of velocity laws in bvel."""
+    top_fluid(ctx, inputs[IN_QG], inputs[IN_PG], params, face, diag)
+    omega, _slope = rotary_table_law(inputs)
+    top_torsion_from_velocity(ctx, omega, face, diag)
+    if ports_[PortSlot.TOP_AXIAL] == TopAxialLaw.DRUM:
+        u, _slope = drum_law(ctx[K_CA], ctx[K_ZA], bstate, bstate_new, inputs, params, dt)
+    else:
+        u, _slope = velocity_law(bvel, law + BV_TOP_U, ctx[K_CA])
+    top_axial_from_velocity(ctx, u, face, diag)
+
+
+@jit
+def close_bottom(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, bitlaw, nozzle, bvel, law):
+    """The face at s = L: the motor, bit and nozzles solved together (every law exact), or the
+    partners' velocity laws for the mass flux W, the bit velocity u(L) and the stator speed
+    ω_s against their invariants C_i − C_o, C_a and C_t."""
+    if ports_[PortSlot.BOTTOM] == BottomLaw.MOTOR_AND_BIT:
+        bottom_closure(ctx, params, inputs, bstate, dt, bstate_new, face, diag, bitlaw, nozzle)
+        return
+    w, _s = velocity_law(bvel, law + BV_BOTTOM_W, ctx[K_CI] - ctx[K_CO])
+    u_bit, _s = velocity_law(bvel, law + BV_BOTTOM_U, ctx[K_CA])
+    omega_s, _s = velocity_law(bvel, law + BV_BOTTOM_OMEGA, ctx[K_CT])
+    bottom_faces(ctx, w, u_bit, omega_s, face)
+    diag[D_BHP] = bottomhole_pressure(ctx, face, params)
+
+
+@jit
+def top_closure(ctx, params, inputs, bstate, dt, bstate_new, face, diag):
+    """The whole surface of the monolithic system (close_top with DRUM and ROTARY_TABLE
+    registered): pump, choke, rotary table and drawworks."""
+    top_fluid(ctx, inputs[IN_QG], inputs[IN_PG], params, face, diag)
+    omega, _slope = rotary_table_law(inputs)
+    top_torsion_from_velocity(ctx, omega, face, diag)
+    u, _slope = drum_law(ctx[K_CA], ctx[K_ZA], bstate, bstate_new, inputs, params, dt)
+    top_axial_from_velocity(ctx, u, face, diag)
