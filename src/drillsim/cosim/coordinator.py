@@ -31,9 +31,8 @@ from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
 from drillsim.cosim.fmi import CosimError, Instance  # noqa: F401  (the FMI layer, re-exported)
 from drillsim.cosim.master import Master
 from drillsim.results import RESULT_COLUMNS, RPM
+from drillsim.solver.heun import PREDICTED, PREDICTOR
 
-PREDICTED = "_predicted"
-PREDICTOR = "_predictor"
 
 # a drilling subsystem's role, by the FMU's model identifier
 ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "Bit": "bit"}

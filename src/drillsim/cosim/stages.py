@@ -24,18 +24,12 @@ from drillsim.solver.layout import (
     N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR, NZ_Q0, NZ_SLOPE, P_JR, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB,
     P_WEAR, P_ZETA,
 )
+from drillsim.solver.heun import heun_state, predicted, predictor
 from drillsim.solver.ports import drum_law
 from drillsim.solver.stepper import KIND_DEPTH, S_E, end_contexts, schedule_value
 
 TWO_PI = 2.0 * math.pi
 
-
-def _predicted(names):
-    return tuple(n + "_predicted" for n in names)
-
-
-def _predictor(names):
-    return tuple(n + "_predictor" for n in names)
 
 
 def _positions(names, of):
@@ -57,9 +51,9 @@ STRING_BOTTOM = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_i
 
 DRAWWORKS_WAVES = ("top_axial_invariant", "top_axial_impedance")
 DRAWWORKS_STATE = ("state.drum_velocity", "brake_torque", "block_position")
-DRAWWORKS_INPUTS = DRAWWORKS_WAVES + _predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE
+DRAWWORKS_INPUTS = DRAWWORKS_WAVES + predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE
 DRAWWORKS_LAW = ("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant")
-DRAWWORKS_OUTPUTS = DRAWWORKS_LAW + _predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE
+DRAWWORKS_OUTPUTS = DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE
 
 
 @jit
@@ -89,9 +83,9 @@ def drawworks_step(x, params, target, h, out):
     out[0], out[1], out[2] = u2, slope2, x[2]
     out[3], out[4], out[5] = u1, slope1, x[0]
     out[6] = hook
-    out[7] = 0.5 * (u0 + u2)
-    out[8] = 0.5 * (brake0 + brake2)
-    out[9] = 0.5 * (block0 + block2)
+    out[7] = heun_state(u0, u2)
+    out[8] = heun_state(brake0, brake2)
+    out[9] = heun_state(block0, block2)
 
 
 # ----------------------------------------------------------------------------- motor
@@ -104,7 +98,7 @@ PDM_WAVES = tuple(n for n, _k in PDM_CONTEXT)
 PDM_BIT_LAW = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
                "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
-PDM_INPUTS = (PDM_WAVES + _predicted(PDM_WAVES) + _predictor(PDM_BIT_LAW) + PDM_BIT_LAW
+PDM_INPUTS = (PDM_WAVES + predicted(PDM_WAVES) + predictor(PDM_BIT_LAW) + PDM_BIT_LAW
               + ("state.rotor_speed", "motor_torque"))
 # what a stage gives, and of it what the predictor stage publishes
 PDM_STAGE = ("bit_speed", "motor_torque", "transmitted_torque", "stator_speed", "motor_mass_flow",
@@ -114,7 +108,7 @@ PDM_STAGE = ("bit_speed", "motor_torque", "transmitted_torque", "stator_speed", 
 PDM_PREDICTOR = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow",
                  "motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant")
-PDM_OUTPUTS = PDM_STAGE + _predictor(PDM_PREDICTOR) + ("state.rotor_speed",)
+PDM_OUTPUTS = PDM_STAGE + predictor(PDM_PREDICTOR) + ("state.rotor_speed",)
 
 _PDM_SLOTS = tuple(k for _n, k in PDM_CONTEXT)
 _PDM_PREDICTOR_OF_STAGE = _positions(PDM_PREDICTOR, PDM_STAGE)
@@ -169,7 +163,7 @@ def pdm_step(x, params, t, h, out):
         out[j] = second[j]
     for j in range(len(_PDM_PREDICTOR_OF_STAGE)):
         out[n + j] = first[_PDM_PREDICTOR_OF_STAGE[j]]
-    out[n + len(_PDM_PREDICTOR_OF_STAGE)] = 0.5 * (omega0 + second[0])
+    out[n + len(_PDM_PREDICTOR_OF_STAGE)] = heun_state(omega0, second[0])
 
 
 # ----------------------------------------------------------------------------- bit
@@ -177,7 +171,7 @@ def pdm_step(x, params, t, h, out):
 BIT_WAVES = ("axial_invariant", "axial_impedance")
 BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
 BIT_STATE = ("bit_depth", "hole_depth")
-BIT_INPUTS = (BIT_WAVES + _predicted(BIT_WAVES) + _predictor(BIT_MOTOR) + BIT_MOTOR + BIT_STATE
+BIT_INPUTS = (BIT_WAVES + predicted(BIT_WAVES) + predictor(BIT_MOTOR) + BIT_MOTOR + BIT_STATE
               + ("intrinsic_energy",))
 # what the bit's laws give at a bit speed (bit_linearisation), and of it what the predictor
 # stage publishes
@@ -189,7 +183,7 @@ BIT_PREDICTOR = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torq
                  "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
                  "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop",
                  "nozzle_slope", "nozzle_flow")
-BIT_OUTPUTS = BIT_LINEARISATION + _predictor(BIT_PREDICTOR) + BIT_STATE
+BIT_OUTPUTS = BIT_LINEARISATION + predictor(BIT_PREDICTOR) + BIT_STATE
 
 _N_LIN = len(BIT_LINEARISATION)
 _BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
@@ -290,7 +284,7 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
     depth1, hole1, omega1, on1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0)
     depth2, _hole2, omega2, on2 = _bit_stage(x, 2, _BIT_MOTOR_AT + len(BIT_MOTOR), depth1, hole1, e, h,
                                              params, out, 0)
-    depth = 0.5 * (depth0 + depth2)
+    depth = heun_state(depth0, depth2)
     hole = max(hole0, depth)
     e_next = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + h, hole)
     first[_LIN_TIME] = t
@@ -315,7 +309,7 @@ _ENDS = STRING_TOP + STRING_BOTTOM + (STRING_ANNULUS_DENSITY,)
 # in this order: the end contexts at the state reached (what a unit starts from too), the
 # readings, the contexts at the last predicted state
 STRING_PUBLISHED = (tuple(n for n, _k in _ENDS) + tuple(n for n, _k in STRING_READINGS)
-                    + _predicted(n for n, _k in STRING_TOP + STRING_BOTTOM))
+                    + predicted(n for n, _k in STRING_TOP + STRING_BOTTOM))
 STRING_ENDS = len(_ENDS)
 
 _TOP_SLOTS = tuple(k for _n, k in STRING_TOP)

@@ -31,6 +31,7 @@ from drillsim.cosim.stages import (
 )
 from drillsim.monolithic import Simulation
 from drillsim.scenario import ScenarioError, load_scenario
+from drillsim.solver import heun
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError
 from drillsim.solver.ports import string_alone_ports
@@ -131,10 +132,10 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
              "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
-    PORTS[_n + "_predicted"] = dict(PORTS[_n], description=PORTS[_n]["description"]
+    PORTS[_n + heun.PREDICTED] = dict(PORTS[_n], description=PORTS[_n]["description"]
                                     + ", at the string's predicted state U¹ (Heun corrector stage)")
 for _n in PREDICTOR:
-    PORTS[_n + "_predictor"] = dict(PORTS[_n], description=PORTS[_n]["description"]
+    PORTS[_n + heun.PREDICTOR] = dict(PORTS[_n], description=PORTS[_n]["description"]
                                     + ", of the predictor stage (Heun stage 1)")
 
 
@@ -305,7 +306,7 @@ class Unit:
             self.values = {}
             self._start()
             for v in self.VARIABLES:  # a steady state: both stages of a step see the same values
-                for sfx in ("_predicted", "_predictor"):
+                for sfx in (heun.PREDICTED, heun.PREDICTOR):
                     if v.name.endswith(sfx) and v.name not in self.values:
                         self.values[v.name] = self.values[v.name[:-len(sfx)]]
             self._started = True
@@ -440,8 +441,8 @@ class StringHydraulicsUnit(_SolverUnit):
         *_ports(("surface_velocity", "motor_mass_flow", "bit_velocity", "stator_speed",
                  "surface_velocity_slope", "surface_velocity_invariant", "motor_mass_flow_slope",
                  "motor_mass_flow_invariant", "bit_velocity_slope", "bit_velocity_invariant",
-                 "stator_speed_slope", "stator_speed_invariant"), "input", "_predictor"),
-        *_ports(("top_axial_invariant", "top_axial_impedance"), "output", "_predicted"),
+                 "stator_speed_slope", "stator_speed_invariant"), "input", heun.PREDICTOR),
+        *_ports(("top_axial_invariant", "top_axial_impedance"), "output", heun.PREDICTED),
         Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
         Var("standpipe_pressure", "output", "Pa", "Pipe pressure at the surface P_i(0)"),
         Var("surface_torque", "output", "N.m", "Torque at the rotary table −B(0)"),
@@ -449,12 +450,12 @@ class StringHydraulicsUnit(_SolverUnit):
         *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
                  "axial_invariant", "axial_impedance", "torsional_invariant", "torsional_impedance",
                  "bit_bore_area", "bit_annulus_area", "bit_tvd", "bit_pipe_density"), "output",
-                "_predicted"),
+                heun.PREDICTED),
         Var("bit_annulus_density", "output", "kg/m3", "Mud density in the annulus's last cell", minimum=0.0),
     )
     # the partners' velocity laws, by stage (predictor, corrector), into the solver's bvel slots
     _BVEL = tuple((law + slot + j, name + part + sfx)
-                  for law, sfx in ((0, "_predictor"), (L.N_BVEL_LAW, ""))
+                  for law, sfx in ((0, heun.PREDICTOR), (L.N_BVEL_LAW, ""))
                   for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
                                      (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed"))
                   for j, part in enumerate(("", "_slope", "_invariant")))
@@ -518,10 +519,10 @@ class DrawworksUnit(Unit):
     predicted state, and the mean of start and corrector as the new state."""
     DESCRIPTION = "Drawworks: drum inertia and brake time constant, solved against the string's top wave."
     VARIABLES = (
-        *_ports(("top_axial_invariant", "top_axial_impedance"), "input", "_predicted"),
+        *_ports(("top_axial_invariant", "top_axial_impedance"), "input", heun.PREDICTED),
         Var("control_torque_offset", "input", "N.m", "Control torque B_wg as a change from the steady brake torque"),
         *_ports(("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant"), "output",
-                "_predictor"),
+                heun.PREDICTOR),
         Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
         Var("brake_torque", "output", "N.m", "Brake torque B_w"),
         Var("block_position", "output", "m", "Travelling-block displacement since the start (down +)"),
@@ -566,17 +567,17 @@ class PdmUnit(Unit):
     VARIABLES = (
         *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
-                 "bit_tvd", "bit_pipe_density", "axial_invariant"), "input", "_predicted"),
+                 "bit_tvd", "bit_pipe_density", "axial_invariant"), "input", heun.PREDICTED),
         *_ports(("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
                  "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-                 "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", "_predictor"),
+                 "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", heun.PREDICTOR),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
-                "output", "_predictor"),
+                "output", heun.PREDICTOR),
         Var("motor_torque", "output", "N.m", "Motor torque B_m"),
         Var("motor_flow_rel", "output", "1", "Relative motor flow Q̄ = Q_i(L)/Q_nom"),
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
         *_ports(("motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
-                 "stator_speed_slope", "stator_speed_invariant"), "output", "_predictor"),
+                 "stator_speed_slope", "stator_speed_invariant"), "output", heun.PREDICTOR),
     )
     _CTX = PDM_CONTEXT
 
@@ -628,20 +629,20 @@ class BitUnit(Unit):
     stage; the bit depth moves to the mean of start and corrector."""
     DESCRIPTION = "PDC bit: cutting and wear-flat law, hole depth, nozzle loss."
     VARIABLES = (
-        *_ports(("axial_invariant", "axial_impedance"), "input", "_predicted"),
+        *_ports(("axial_invariant", "axial_impedance"), "input", heun.PREDICTED),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
-                "_predictor"),
+                heun.PREDICTOR),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
         *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                  "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
-                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant"), "output", "_predictor"),
+                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant"), "output", heun.PREDICTOR),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
         Var("hole_depth", "output", "m", "Measured depth of the hole bottom"),
-        *_ports(("nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "output", "_predictor"),
+        *_ports(("nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "output", heun.PREDICTOR),
     )
 
     @staticmethod

@@ -18,6 +18,7 @@ from drillsim.solver.layout import (
     IN_OMG, IN_PG, IN_QG, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT, N_BVEL_LAW, N_DIAG, N_INPUT,
     N_NOZZLE, N_RECON, Q_WI, Q_WO, U_AX, V_I,
 )
+from drillsim.solver.heun import heun_state
 from drillsim.solver.ports import close_bottom, close_top
 
 # schedule rows
@@ -104,7 +105,7 @@ def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, 
             U[k, j] = 0.5 * (U[k, j] + u1[k, j] + dt * dudt[k, j])
     hole_old = bstate[B_HOLE_DEPTH]
     for k in range(bstate.shape[0]):
-        bstate[k] = 0.5 * (bstate[k] + b2[k])
+        bstate[k] = heun_state(bstate[k], b2[k])
     bstate[B_MOTOR_TORQUE] = b2[B_MOTOR_TORQUE]
     bstate[B_HOLE_DEPTH] = max(hole_old, bstate[B_BIT_DEPTH])
     totals[0] += 0.5 * dt * (f1 + f2)
