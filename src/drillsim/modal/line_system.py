@@ -10,11 +10,14 @@ import numpy as np
 
 from drillsim.modal.bottom_laws import bottom_coefficients
 from drillsim.modal.common import TWO_PI, _steady
-from drillsim.physics.rheology import hb_pressure_gradient_dv
+from drillsim.physics.rheology import hb_pressure_gradient, hb_pressure_gradient_dv
 from drillsim.solver import layout as L
 
 
 LINE_FIELDS = ("u", "q_i", "q_o", "omega", "eps", "p_i", "p_o", "torque")
+STRAIN_LAWS = ("lame", "effective")
+FRICTION_SLOPES = ("tangent", "secant")
+MUD_DENSITIES = ("local", "reference")
 BOTTOM_PRESETS = {
     "motor": {"axial": "bit", "fluid": "motor", "torsion": "motor"},
     "passive": {"axial": "clamped", "fluid": "open", "torsion": "free"},
@@ -41,9 +44,14 @@ class LineSystem:
     options: dict
 
 
-def _line_properties(steady, h, elastic):
+def _line_properties(steady, h, elastic, friction_slope="tangent", mud_density="local"):
     """Per-centre properties of the uniform grid (sampled from the model's cells) and the
-    conduit-area coefficients for the requested wall (elastic or rigid)."""
+    conduit-area coefficients for the requested wall (elastic or rigid).
+
+    friction_slope "tangent": r_k = (∂p_loss/∂v)/A_k, the derivative of the loss at the steady
+    flow; "secant": r_k = (p_loss/v)/A_k, the loss over the speed (a linear-drag reading).
+    mud_density "local": the steady ρ_k(s) in the mud's inertia ρ_k/A_k and compressibility
+    A_k/(ρ_k c²); "reference": ρ0 in both (linear acoustics about the reference density)."""
     from drillsim.physics.conduit import area_coefficients
     model = steady.model
     well, cells, par = model.well, model.cells, model.params
@@ -66,16 +74,30 @@ def _line_properties(steady, h, elastic):
                              steel["youngs_modulus"], steel["poisson_ratio"], elastic=elastic)
     prof = steady.profiles
     tau, kk, nn = par[L.P_TAUY], par[L.P_K], par[L.P_N]
+    if friction_slope not in FRICTION_SLOPES:
+        raise ValueError(f"friction_slope {friction_slope!r}: one of {', '.join(FRICTION_SLOPES)}")
+    if mud_density not in MUD_DENSITIES:
+        raise ValueError(f"mud_density {mud_density!r}: one of {', '.join(MUD_DENSITIES)}")
+
+    def slope(v, rho, dhyd, alpha):
+        if friction_slope == "tangent":
+            return hb_pressure_gradient_dv(v, rho, tau, kk, nn, dhyd, alpha)
+        return hb_pressure_gradient(v, rho, tau, kk, nn, dhyd, alpha) / v
+
     r_i = np.zeros(model.n_cells)
     r_o = np.zeros(model.n_cells)
     for m in range(model.n_cells):
-        r_i[m] = hb_pressure_gradient_dv(float(prof["pipe_velocity_m_s"][m]), float(prof["pipe_density_kg_m3"][m]),
-                                         tau, kk, nn, float(cells[L.C_ID, m]), 0.0) / coef[0, m]
-        r_o[m] = hb_pressure_gradient_dv(float(prof["annulus_velocity_m_s"][m]), float(prof["annulus_density_kg_m3"][m]),
-                                         tau, kk, nn, float(cells[L.C_HOLE, m] - cells[L.C_OD, m]), 1.0) / coef[4, m]
+        r_i[m] = slope(float(prof["pipe_velocity_m_s"][m]), float(prof["pipe_density_kg_m3"][m]),
+                       float(cells[L.C_ID, m]), 0.0) / coef[0, m]
+        r_o[m] = slope(float(prof["annulus_velocity_m_s"][m]), float(prof["annulus_density_kg_m3"][m]),
+                       float(cells[L.C_HOLE, m] - cells[L.C_OD, m]), 1.0) / coef[4, m]
     c = par[L.P_C]
-    rho_i = prof["pipe_density_kg_m3"][j]
-    rho_o = prof["annulus_density_kg_m3"][j]
+    if mud_density == "local":
+        rho_i = prof["pipe_density_kg_m3"][j]
+        rho_o = prof["annulus_density_kg_m3"][j]
+    else:
+        rho_i = np.full(n, par[L.P_RHO0])
+        rho_o = np.full(n, par[L.P_RHO0])
     a_i, a_o = coef[0, j], coef[4, j]
     return {
         "n": n, "h": h, "poisson_ratio": par[L.P_NU],
@@ -94,7 +116,9 @@ def _line_properties(steady, h, elastic):
 def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_walls=None,
                         cross_compliance=True, displacement=False, friction=True, wall_shear=True,
                         rotor=True, top_axial="drum", top_pipe="pump", top_torsion="fixed",
-                        bottom="motor", strain_area_scale=1.0) -> LineSystem:
+                        bottom="motor", strain_area_scale=1.0, strain_law="lame",
+                        friction_slope="tangent", mud_density="local",
+                        motor_torque_lag=0.0) -> LineSystem:
     """Assemble the linear model of the whole system along the string (MODEL.md §2–§8,
     vertical well, perturbations about the steady state).
 
@@ -146,6 +170,21 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
                        {"axial": bit|clamped|free, "fluid": motor|nozzle|open|closed,
                         "torsion": motor|free|fixed}
       strain_area_scale  scales ∂A/∂ε (1: the conduit law). A test hook: ≠ 1 breaks reciprocity.
+
+    Simplifications of an independent implementation of the same model (docs/validation.md,
+    "The first torsional pair against an independent implementation"), each off by default:
+      strain_law       "lame": ε from the true stresses (Hooke + Lamé), the T_e above.
+                       "effective": T_e = EA*ε, i.e. ∂T_e/∂t = EA* ∂u/∂s with no pressure-rate
+                       terms: the string feels A_pi ∂p_i/∂s − A_po ∂p_o/∂s in full along its
+                       length and no shoulder or end force (EA*ε is continuous at the joint,
+                       EA*ε(L) = −G_b); `shoulders` then has no effect. ∂A/∂ε stays the
+                       conduit law's.
+      friction_slope   "tangent" (∂p_loss/∂v) or "secant" (p_loss/v), see _line_properties
+      mud_density      "local" ρ_k(s) or "reference" ρ0 in the mud's inertia and compressibility
+                       (the convective terms, Mach ≈ 0.002, are absent from this analysis either way)
+      motor_torque_lag  τ (s) > 0: the jump through the motor takes the motor torque through a
+                       first-order lag τ dB̃_m/dt = B_m − B̃_m (τ = Δt: an explicit scheme that
+                       uses the previous step's torque in the bottom fluid solve, to O(λΔt))
     """
     from scipy import sparse
     steady = _steady(steady)
@@ -153,7 +192,11 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     if elastic_walls is None:
         elastic_walls = bool(model.scenario["numerics"]["elastic_areas"])
     bot = dict(BOTTOM_PRESETS[bottom]) if isinstance(bottom, str) else dict(bottom)
-    pr = _line_properties(steady, h, elastic_walls)
+    if strain_law not in STRAIN_LAWS:
+        raise ValueError(f"strain_law {strain_law!r}: one of {', '.join(STRAIN_LAWS)}")
+    if motor_torque_lag < 0.0:
+        raise ValueError(f"motor_torque_lag {motor_torque_lag!r}: a time constant ≥ 0 s")
+    pr = _line_properties(steady, h, elastic_walls, friction_slope, mud_density)
     n = pr["n"]
     nu = pr["poisson_ratio"]
     P = 1.0 if poisson else 0.0
@@ -187,6 +230,9 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     extra = {}
     for name in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"):
         extra[name] = k
+        k += 1
+    if motor_torque_lag > 0.0:
+        extra["lagged_motor_torque"] = k
         k += 1
     nx = k
     Erow, Ecol, Eval = [], [], []
@@ -243,8 +289,11 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
         elif nd == 0 and top_axial != "free":
             raise ValueError(f"top_axial {top_axial!r}: 'drum', 'fixed' or 'free'")
         e_(row, U + nd, mass)
-        te_p = S_node[nd] * (1.0 - 2.0 * nu * P)      # pressure part of T_e
-        f_p = S_node[nd] + (1.0 - S_node[nd]) * 2.0 * nu * P   # factor of A ∂p/∂s
+        if strain_law == "lame":
+            te_p = S_node[nd] * (1.0 - 2.0 * nu * P)      # pressure part of T_e
+            f_p = S_node[nd] + (1.0 - S_node[nd]) * 2.0 * nu * P   # factor of A ∂p/∂s
+        else:               # T_e = EA*ε: no pressure part, the full A ∂p/∂s
+            te_p, f_p = 0.0, 1.0
         if nd < n:          # + T_e of the centre below
             a_(row, EPS + nd, ea[nd])
             fp_(nd, PO + nd, te_p * apo[nd])
@@ -309,7 +358,7 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
         if fb in ("motor", "nozzle"):
             a_(rowq, rq, -co.nozzle_motor_resistance)
         if fb == "motor":
-            a_(rowq, extra["motor_torque"], -co.pressure_slope)
+            a_(rowq, extra.get("lagged_motor_torque", extra["motor_torque"]), -co.pressure_slope)
     else:
         raise ValueError(f"bottom fluid {fb!r}: 'motor', 'nozzle', 'open' or 'closed'")
     # ---------------------------------------------------------------- fluid, centres
@@ -386,6 +435,12 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     else:
         for x_ in (xr, xm, xc, xh, xg):
             a_(x_, x_, 1.0)
+    if motor_torque_lag > 0.0:
+        # τ dB̃_m/dt = B_m − B̃_m
+        xl = extra["lagged_motor_torque"]
+        e_(xl, xl, motor_torque_lag)
+        a_(xl, xl, -1.0)
+        a_(xl, xm, 1.0)
     E = sparse.csc_matrix((Eval, (Erow, Ecol)), shape=(nx, nx))
     A = sparse.csc_matrix((Aval, (Arow, Acol)), shape=(nx, nx))
     # symmetric diagonal scaling: x = d y with d = 1/sqrt(E_ii) (unit energy per variable) for the
@@ -418,6 +473,8 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     opts = dict(h=h, poisson=poisson, shoulders=shoulders, elastic_walls=elastic_walls,
                 cross_compliance=cross_compliance, displacement=displacement, friction=friction,
                 wall_shear=wall_shear, rotor=rotor, top_axial=top_axial, top_pipe=top_pipe,
-                top_torsion=top_torsion, bottom=bot, strain_area_scale=strain_area_scale)
+                top_torsion=top_torsion, bottom=bot, strain_area_scale=strain_area_scale,
+                strain_law=strain_law, friction_slope=friction_slope, mud_density=mud_density,
+                motor_torque_lag=motor_torque_lag)
     return LineSystem(E=E, A=A, h=h, n_cells=n, offsets=off, extra=extra, scale=d,
                       energy_blocks=groups, options=opts)
