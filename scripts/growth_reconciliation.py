@@ -7,7 +7,7 @@ combined, towards those of an independent implementation of the same model (docs
 For each switch: the first torsional pair (period, σ: the growing and the damped branch), the
 fastest-growing mode of 1.3–1.7 s and that of 0.53–0.60 s, from drillsim.modal's coupled lines
 on the grids hs, extrapolated to h → 0. --solver adds the finite-volume solver's first
-torsional pair (MUSCL, Δs = 10 m, matrix pencil of the stator speed over 2–30 s after a kick
+torsional pair (MUSCL, Δs = 10 m, matrix pencil of the stator speed over 2–40 s after a kick
 δω = 1e-4 rad/s) for the switches the solver has: rigid conduits (numerics.elastic_areas) and
 the strain law T_e = EA*ε (ν = ½ in the pressure part of T_e only; the steady state recomputed).
 """
@@ -42,6 +42,7 @@ def switches(dt):
         ("  no force at the top", dict(shoulders={"joints", "bit"})),
         ("displaced volume added (the reverse: both omit it)", dict(displacement=True)),
         ("motor torque lagged by Δt", lag),
+        ("rigid + T_e = EA*ε (the solver's two switches)", dict(elastic_walls=False, strain_law="effective")),
         ("combined: rigid + T_e = EA*ε + ρ0 + lag", dict(COMBINED, **lag)),
         ("combined + secant friction slope", dict(COMBINED, friction_slope="secant", **lag)),
         ("combined, no mud friction", dict(COMBINED, friction=False, **lag)),
@@ -66,7 +67,7 @@ def fmt(z):
     return "—" if z is None else f"{TWO_PI / z.imag:.3f} s, {z.real:+.4f}"
 
 
-def solver_pair(variant, t_end=30.0):
+def solver_pair(variant, t_end=40.0):
     """The solver's first torsional pair for 'default', 'rigid', 'effective', 'rigid+effective'."""
     from drillsim import steady as steady_mod
     from drillsim.monolithic import Simulation
