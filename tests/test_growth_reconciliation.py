@@ -122,17 +122,21 @@ def test_paper_point_verdict_and_margin(paper):
 
 # ------------------------------------------------------------------ the solver, same switches
 
-def _solver_run(paper, monkeypatch, variant, t_end=40.0):
-    """The finite-volume solver (MUSCL, Δs = 10 m) kicked by δω = 1e-4 rad/s along the string.
-    'rigid+effective': numerics.elastic_areas off and ν = ½ in the pressure part of T_e only
-    ((1 − 2ν) = 0: T_e = EA*ε), the steady state recomputed for it (not through the cache)."""
+def _solver_run(paper, monkeypatch, variant, t_end=40.0, numerics=()):
+    """The finite-volume solver (MUSCL, Δs = 10 m unless numerics overrides say otherwise) kicked
+    by δω = 1e-4 rad/s along the string. 'rigid+effective': numerics.elastic_areas off and ν = ½
+    in the pressure part of T_e only ((1 − 2ν) = 0: T_e = EA*ε), the steady state recomputed for
+    it (not through the cache)."""
     from drillsim import steady as steady_mod
     from drillsim.monolithic import Simulation
-    if variant == "default":
+    if variant == "default" and not numerics:
         st = paper
         sc = load_scenario("paper")
+    elif variant == "default":
+        sc = load_scenario("paper", overrides=tuple(numerics))
+        st = steady_mod._computed_steady_state(sc)
     else:
-        sc = load_scenario("paper", overrides=("numerics.elastic_areas=false",))
+        sc = load_scenario("paper", overrides=("numerics.elastic_areas=false",) + tuple(numerics))
         build = steady_mod.build_model
 
         def build_effective(*a, **k):
@@ -183,6 +187,27 @@ def test_solver_agrees_with_the_linear_analysis_on_the_first_pair(paper, monkeyp
               f"solver T = {TWO_PI / near.imag:.4f} s, sigma = {near.real:+.4f}")
         assert near.real == pytest.approx(z.real, rel=0.05)
         assert TWO_PI / near.imag == pytest.approx(TWO_PI / z.imag, abs=0.03)
+
+
+@pytest.mark.slow
+def test_first_order_scheme_converges_to_the_same_growth(paper, monkeypatch):
+    """The independent implementation's scheme is first-order Godunov. This solver at first
+    order, with its two structural simplifications (rigid conduits, T_e = EA*ε), approaches the
+    coupled lines' σ from below at first order: measured +0.1132 (Δs 10 m), +0.1193 (5 m),
+    +0.1223 (2.5 m) against +0.1257. A first-order scheme does not halve the growth."""
+    target = _first_pair(paper, elastic_walls=False, strain_law="effective")[0].real
+    sigma = {}
+    for ds in (10.0, 5.0):
+        t, ws = _solver_run(paper, monkeypatch, "rigid+effective", numerics=(
+            "numerics.reconstruction=first_order", f"numerics.cell_length={ds}"))
+        poles = [p for p in _pencil(t, ws) if 2.5 < TWO_PI / p[0].imag < 4.0]
+        grow = max((p[0] for p in sorted(poles, key=lambda p: -p[1])[:2]), key=lambda z: z.real)
+        sigma[ds] = grow.real
+        print(f"first order, Δs = {ds} m: T = {TWO_PI / grow.imag:.4f} s, sigma = {grow.real:+.4f} "
+              f"(coupled lines {target:+.4f})")
+    e10, e5 = target - sigma[10.0], target - sigma[5.0]
+    assert 0.0 < e5 < 0.65 * e10
+    assert e10 < 0.15 * target
 
 
 @pytest.mark.slow
