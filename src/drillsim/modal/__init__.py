@@ -60,7 +60,9 @@ forces (Poisson force and shoulder/end forces, fluid wall shear) and the strain 
 areas, the torsional string, and the bit/PDM/nozzle/drum boundaries above — on a staggered,
 energy-conserving finite-difference grid (h = 10 … 2.5 m; second order, eigenvalues by sparse
 shift-invert Arnoldi, extrapolated to h → 0). It is independent of the finite-volume scheme. With
-all couplings off it reproduces torsional_stability to 4e-6 1/s.
+all couplings off it reproduces torsional_stability to 4e-6 1/s. Options switch it towards the
+simplifications of an independent implementation (strain_law, elastic_walls, mud_density,
+friction_slope, shoulders, displacement, motor_torque_lag; docs/validation.md tabulates them).
 
 Boundary conditions as impedances
 ---------------------------------
