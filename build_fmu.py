@@ -4,7 +4,8 @@
     python build_fmu.py --only Bit Pdm  # some
     python build_fmu.py --out DIR
 
-Each FMU packs the shared solver (src/drillsim) with its thin slave from fmu_src/, then its
+Each FMU packs the shared solver (src/drillsim) with its thin slave, a pythonfmu script written
+from the subsystem's declaration (drillsim.cosim.subsystems) and the loader in fmu_src/, then its
 modelDescription.xml is completed: UnitDefinitions (SI base-unit exponents, display units rpm,
 m/h, kN, kN·m, bar, L/s), unit / displayUnit / min / max on every Real, InitialUnknowns, and the
 DefaultExperiment (0 … 60 s at the solver's natural step). `fmpy validate` is clean on each.
@@ -32,7 +33,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "src"))
 sys.path.insert(0, str(HERE / "fmu_src"))
 
-FMU_NAMES = ("StringHydraulics", "Pdm", "Bit", "Drawworks", "DrillingSystem")
+from drillsim.cosim.subsystems import (  # noqa: E402  (the one list of the subsystems)
+    FMU_NAMES, SYSTEM_COMPONENTS, UNITS as UNIT_CLASSES, fmu_script, subsystem,
+)
 
 # unit name → (base-unit exponents, display units {name: factor})
 UNITS = {
@@ -163,8 +166,7 @@ def build(name, out_dir, front=True):
     Linux (True), or pack pythonfmu's binary alone (False)."""
     from pythonfmu import FmuBuilder
 
-    from drillsim.cosim.units import UNITS as UNIT_CLASSES
-
+    sub = subsystem(name)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="drillsim_fmu_") as tmp:
@@ -172,18 +174,20 @@ def build(name, out_dir, front=True):
         pkg = Path(tmp) / "drillsim"
         shutil.copytree(HERE / "src" / "drillsim", pkg,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
-        path = FmuBuilder.build_FMU(HERE / "fmu_src" / f"{name}.py", dest=out_dir,
+        script = Path(tmp) / f"{name}.py"   # the slave, written from the subsystem's declaration
+        script.write_text(fmu_script(sub))
+        path = FmuBuilder.build_FMU(script, dest=out_dir,
                                     project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py", pkg],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                                     canHandleVariableCommunicationStepSize=True)
         front_so = compile_front(Path(tmp) / "front.so") if front and sys.platform.startswith("linux") else None
-        _rewrite_fmu(Path(path), UNIT_CLASSES[name], front_so)
+        _rewrite_fmu(Path(path), sub.unit, front_so)
     return Path(path)
 
 
 def variable_tables():
     """Markdown tables of every FMU's variables, from the same tables the FMUs are built from."""
-    from drillsim.cosim.units import CALCULATED_PARAMETERS, SCENARIO_PARAMETERS, UNITS as UNIT_CLASSES
+    from drillsim.cosim.units import CALCULATED_PARAMETERS, SCENARIO_PARAMETERS
 
     def table(variables):
         rows = ["| name | causality | unit | display | description |", "|---|---|---|---|---|"]
@@ -232,7 +236,7 @@ def main(argv=None):
             sys.exit(f"build_fmu.py: {name}: {err}")
         print(f"built {path}")
     out = Path(args.out)
-    if all((out / f"{m}.fmu").exists() for m in ("StringHydraulics", "Pdm", "Bit", "Drawworks")):
+    if all((out / f"{m}.fmu").exists() for m in SYSTEM_COMPONENTS.values()):
         print(f"wrote {write_system(out)}")
 
 

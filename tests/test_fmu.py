@@ -18,7 +18,7 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from drillsim.cosim.units import UNITS  # noqa: E402
+from drillsim.cosim.subsystems import UNITS  # noqa: E402
 from drillsim.monolithic import Simulation  # noqa: E402
 from drillsim.scenario import load_scenario  # noqa: E402
 from drillsim.solver import layout as L  # noqa: E402

@@ -270,7 +270,7 @@ def test_connections_are_matched_by_port_name():
     """The four-FMU system's 86 connections come from the units' declarations alone: every
     input a partner outputs under the same name, each a Heun-stage value or its twin."""
     from drillsim.cosim.system import COMPONENTS, CONNECTIONS, connections_by_port_name
-    from drillsim.cosim.units import UNITS
+    from drillsim.cosim.subsystems import UNITS
     assert len(CONNECTIONS) == 86 and len(set(CONNECTIONS)) == 86
     assert all(av == bv for _a, av, _b, bv in CONNECTIONS)
     twins = {(a, av) for a, av, _b, _bv in CONNECTIONS}

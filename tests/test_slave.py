@@ -11,7 +11,8 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from drillsim.cosim.units import UNITS, PdmUnit
+from drillsim.cosim.subsystems import UNITS
+from drillsim.cosim.units import PdmUnit
 from drillsim.monolithic import N_OUT, Simulation
 from drillsim.scenario import load_scenario
 from drillsim.solver import layout as L

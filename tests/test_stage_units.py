@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from drillsim.cosim import stages
-from drillsim.cosim.units import UNITS, BitUnit, UnitError
+from drillsim.cosim.subsystems import UNITS
+from drillsim.cosim.units import BitUnit, UnitError
 from drillsim.physics.bit import cutting_coefficients
 from drillsim.solver import layout as L
 from drillsim.solver.boundary import bit_response

@@ -6,17 +6,14 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from drillsim.cosim.subsystems import SYSTEM_COMPONENTS, UNITS
+
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 
-# instance name → FMU model identifier
-COMPONENTS = {
-    "string": "StringHydraulics",
-    "drawworks": "Drawworks",
-    "pdm": "Pdm",
-    "bit": "Bit",
-}
+# instance name → FMU model identifier, from the subsystem declarations
+COMPONENTS = dict(SYSTEM_COMPONENTS)
 
 
 def connections_by_port_name(units):
@@ -44,7 +41,6 @@ def connections_by_port_name(units):
 
 
 def _system_connections():
-    from drillsim.cosim.units import UNITS
     return connections_by_port_name({inst: UNITS[model] for inst, model in COMPONENTS.items()})
 
 

@@ -751,12 +751,3 @@ class DrillingSystemUnit(_SolverUnit):
             s.ws.inputs[L.IN_E] = self.values["intrinsic_energy"]
         self._publish(s.advance(n, last_only=True)[0])
 
-
-UNITS = {
-    "StringHydraulics": StringHydraulicsUnit,
-    "Pdm": PdmUnit,
-    "Bit": BitUnit,
-    "Drawworks": DrawworksUnit,
-    "DrillingSystem": DrillingSystemUnit,
-}
-

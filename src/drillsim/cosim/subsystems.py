@@ -1,0 +1,69 @@
+"""The subsystems delivered as FMUs, declared once. Each declaration names the FMU (its model
+identifier), the co-simulation unit it wraps (whose variable tables are its ports, parameters
+and outputs, drillsim.cosim.units), its instance name in the co-simulated SSP system (None for
+an FMU outside it), and a one-line summary. Read by build_fmu.py (what to build, the FMU's
+pythonfmu script, the variable tables of docs/fmus.md), by the SSP system (its components; the
+connections follow by port name, drillsim.cosim.system) and by the tests."""
+
+from dataclasses import dataclass
+
+from drillsim.cosim.units import (
+    BitUnit, DrawworksUnit, DrillingSystemUnit, PdmUnit, StringHydraulicsUnit, Unit,
+)
+
+
+@dataclass(frozen=True)
+class Subsystem:
+    model: str             # the FMU's model identifier (and its slave class name)
+    unit: type             # the co-simulation unit the slave wraps
+    instance: str | None   # its instance name in the co-simulated system; None: not in it
+    summary: str           # what the FMU is, in one line
+
+    def __post_init__(self):
+        if not (isinstance(self.unit, type) and issubclass(self.unit, Unit)):
+            raise TypeError(f"{self.model}: unit {self.unit!r} is not a drillsim.cosim.units.Unit")
+        if not self.model.isidentifier():
+            raise ValueError(f"{self.model!r}: a model identifier must be a Python identifier")
+
+
+# in the co-simulated system's order (its SSD lists the components so)
+SUBSYSTEMS = (
+    Subsystem("StringHydraulics", StringHydraulicsUnit, "string",
+              "Drill string and mud in pipe and annulus: the PDE part"),
+    Subsystem("Drawworks", DrawworksUnit, "drawworks", "Drawworks: drum and brake"),
+    Subsystem("Pdm", PdmUnit, "pdm", "Positive displacement motor: rotor, characteristic, pressure drop"),
+    Subsystem("Bit", BitUnit, "bit", "PDC bit: bit-rock interaction, hole depth, nozzle loss"),
+    Subsystem("DrillingSystem", DrillingSystemUnit, None, "The whole drilling system, monolithic"),
+)
+
+UNITS = {s.model: s.unit for s in SUBSYSTEMS}
+FMU_NAMES = tuple(s.model for s in SUBSYSTEMS)
+SYSTEM_COMPONENTS = {s.instance: s.model for s in SUBSYSTEMS if s.instance is not None}
+
+
+def subsystem(model):
+    """The declaration of a model identifier; an unknown one is refused naming the known."""
+    for s in SUBSYSTEMS:
+        if s.model == model:
+            return s
+    raise KeyError(f"no subsystem {model!r}: the subsystems are {', '.join(FMU_NAMES)}")
+
+
+def fmu_script(sub):
+    """The pythonfmu script of a subsystem's FMU: its slave class is the unit behind
+    drillsim.cosim.slave.unit_slave, after the loader has made the packed solver importable."""
+    unit = sub.unit.__name__
+    return (f'"""{sub.model} FMU — {sub.summary}. No physics here: drillsim.cosim.units.{unit}."""\n'
+            "\n"
+            "from pythonfmu import Fmi2Slave\n"
+            "\n"
+            "import drillsim_fmu_loader  # the packed solver, from a stable path\n"
+            "drillsim_fmu_loader.keep_alive(globals())\n"
+            "\n"
+            "from drillsim.cosim.slave import unit_slave  # noqa: E402\n"
+            f"from drillsim.cosim.units import {unit}  # noqa: E402\n"
+            "\n"
+            "\n"
+            f"@unit_slave({unit})\n"
+            f"class {sub.model}(Fmi2Slave):\n"
+            "    pass\n")
