@@ -15,7 +15,7 @@ from drillsim.solver.ports import system_ports
 from drillsim.solver.stepper import Workspace, advance
 from drillsim.steady import SteadyState, steady_state
 
-N_OUT = 1 + L.N_DIAG + L.N_BSTATE
+N_OUT = L.N_ROW
 
 
 def encode_float64(a):
@@ -60,7 +60,7 @@ class Simulation:
     def _initial_row(self):
         p = self.steady.point
         out = np.zeros(N_OUT)
-        d = out[1:1 + L.N_DIAG]
+        _t, d, b = L.split_row(out)
         d[L.D_WOB] = p["wob_N"]
         d[L.D_TOB] = p["tob_Nm"]
         d[L.D_DOC] = p["depth_of_cut_m"]
@@ -77,7 +77,7 @@ class Simulation:
         d[L.D_SRP] = p["rop_m_per_s"]
         d[L.D_BIT_SPEED] = p["bit_speed_rad_s"]
         d[L.D_MOTOR_TORQUE] = p["tob_Nm"]
-        out[1 + L.N_DIAG:] = self.bstate
+        b[:] = self.bstate
         return out
 
     def advance(self, n_steps, out_every=None, *, last_only=False):
@@ -102,9 +102,10 @@ class Simulation:
             raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
         self.step_index += n_steps
         if last_only:
-            out[0, 0] = self.step_index * m.dt   # what the kernel writes into a row: t, diag, bstate
-            out[0, 1:1 + L.N_DIAG] = ws.diag
-            out[0, 1 + L.N_DIAG:] = self.bstate
+            out[0, L.ROW_T] = self.step_index * m.dt   # what the kernel writes into a row
+            _t, d, b = L.split_row(out[0])
+            d[:] = ws.diag
+            b[:] = self.bstate
             self.last_row = out[0].copy()
             return out
         if rows:

@@ -21,10 +21,9 @@ RPM = 30.0 / math.pi
 
 def row_from_output(out_row):
     """A results row (RESULT_COLUMNS order) from a stepper output row (t, diag, bstate)."""
-    d = out_row[1:1 + L.N_DIAG]
-    b = out_row[1 + L.N_DIAG:]
+    t, d, b = L.split_row(out_row)
     return (
-        out_row[0],
+        t,
         d[L.D_ROP] * 3600.0,
         d[L.D_SRP] * 3600.0,
         d[L.D_HOOK] / 1e3,

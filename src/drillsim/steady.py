@@ -29,7 +29,8 @@ from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
 from drillsim.solver.model import Model, build_model
 from drillsim.solver.ports import system_ports
-from drillsim.solver.stepper import N_INPUT, Workspace, evaluate_inputs, evaluate_stage
+from drillsim.solver.layout import N_INPUT
+from drillsim.solver.stepper import Workspace, evaluate_inputs, evaluate_stage
 
 
 class SteadyStateError(RuntimeError):

@@ -26,7 +26,8 @@ from drillsim.solver.layout import (
 )
 from drillsim.solver.heun import heun_state, predicted, predictor
 from drillsim.solver.ports import drum_law
-from drillsim.solver.stepper import KIND_DEPTH, S_E, end_contexts, schedule_value
+from drillsim.solver.layout import KIND_DEPTH, S_E
+from drillsim.solver.stepper import end_contexts, schedule_value
 
 TWO_PI = 2.0 * math.pi
 
@@ -72,20 +73,30 @@ def _drawworks_stage(invariant, impedance, u_old, brake_old, block_old, target, 
     return u, new[B_BRAKE], new[B_BLOCK], slope, invariant - impedance * u
 
 
+# positions in DRAWWORKS_INPUTS and DRAWWORKS_OUTPUTS (compile-time constants)
+_DW_C, _DW_Z, _DW_C1, _DW_Z1, _DW_U, _DW_BRAKE, _DW_BLOCK = _positions(
+    DRAWWORKS_WAVES + predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE, DRAWWORKS_INPUTS)
+(_DW_OUT_U, _DW_OUT_SLOPE, _DW_OUT_REF, _DW_OUT_U1, _DW_OUT_SLOPE1, _DW_OUT_REF1, _DW_OUT_HOOK,
+ _DW_OUT_STATE_U, _DW_OUT_BRAKE, _DW_OUT_BLOCK) = _positions(
+    DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE, DRAWWORKS_OUTPUTS)
+
+
 @jit
 def drawworks_step(x, params, target, h, out):
     """A drawworks step from x (DRAWWORKS_INPUTS) with control torque `target`: out
     (DRAWWORKS_OUTPUTS) gets the corrector's law, the predictor's, the hook load and the state
     moved to the mean of start and corrector."""
-    u0, brake0, block0 = x[4], x[5], x[6]
-    u1, brake1, block1, slope1, _hook = _drawworks_stage(x[0], x[1], u0, brake0, block0, target, h, params)
-    u2, brake2, block2, slope2, hook = _drawworks_stage(x[2], x[3], u1, brake1, block1, target, h, params)
-    out[0], out[1], out[2] = u2, slope2, x[2]
-    out[3], out[4], out[5] = u1, slope1, x[0]
-    out[6] = hook
-    out[7] = heun_state(u0, u2)
-    out[8] = heun_state(brake0, brake2)
-    out[9] = heun_state(block0, block2)
+    u0, brake0, block0 = x[_DW_U], x[_DW_BRAKE], x[_DW_BLOCK]
+    u1, brake1, block1, slope1, _hook = _drawworks_stage(x[_DW_C], x[_DW_Z], u0, brake0, block0, target, h,
+                                                         params)
+    u2, brake2, block2, slope2, hook = _drawworks_stage(x[_DW_C1], x[_DW_Z1], u1, brake1, block1, target, h,
+                                                        params)
+    out[_DW_OUT_U], out[_DW_OUT_SLOPE], out[_DW_OUT_REF] = u2, slope2, x[_DW_C1]
+    out[_DW_OUT_U1], out[_DW_OUT_SLOPE1], out[_DW_OUT_REF1] = u1, slope1, x[_DW_C]
+    out[_DW_OUT_HOOK] = hook
+    out[_DW_OUT_STATE_U] = heun_state(u0, u2)
+    out[_DW_OUT_BRAKE] = heun_state(brake0, brake2)
+    out[_DW_OUT_BLOCK] = heun_state(block0, block2)
 
 
 # ----------------------------------------------------------------------------- motor
@@ -114,8 +125,12 @@ _PDM_SLOTS = tuple(k for _n, k in PDM_CONTEXT)
 _PDM_PREDICTOR_OF_STAGE = _positions(PDM_PREDICTOR, PDM_STAGE)
 _N_WAVES = len(PDM_WAVES)
 _N_LAW = len(PDM_BIT_LAW)
+# where each of the bit's laws stands in a block of PDM_BIT_LAW (compile-time constants)
 (_LAW_ON_BOTTOM, _LAW_TORQUE, _LAW_SLOPE, _LAW_SPEED, _LAW_INVARIANT, _LAW_INVARIANT_SLOPE, _LAW_NEXT,
- _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW) = range(11)
+ _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW) = _positions(
+    ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
+     "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "nozzle_pressure_drop",
+     "nozzle_slope", "nozzle_flow"), PDM_BIT_LAW)
 _PDM_ROTOR = 2 * (_N_WAVES + _N_LAW)
 
 
@@ -187,9 +202,14 @@ BIT_OUTPUTS = BIT_LINEARISATION + predictor(BIT_PREDICTOR) + BIT_STATE
 
 _N_LIN = len(BIT_LINEARISATION)
 _BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
+# where each value stands in BIT_LINEARISATION (compile-time constants)
 (_LIN_TORQUE, _LIN_NEXT, _LIN_TIME, _LIN_SLOPE, _LIN_SPEED, _LIN_INVARIANT, _LIN_INVARIANT_SLOPE,
  _LIN_ON_BOTTOM, _LIN_NOZZLE_DP, _LIN_NOZZLE_SLOPE, _LIN_NOZZLE_FLOW, _LIN_WOB, _LIN_TOB, _LIN_VELOCITY,
- _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT) = range(18)
+ _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT) = _positions(
+    ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
+     "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom", "nozzle_pressure_drop",
+     "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity", "bit_velocity_slope",
+     "bit_velocity_invariant", "rop", "depth_of_cut"), BIT_LINEARISATION)
 _BIT_MOTOR_AT = 2 * len(BIT_WAVES)
 _BIT_DEPTH = _BIT_MOTOR_AT + 2 * len(BIT_MOTOR)
 

@@ -35,7 +35,8 @@ from drillsim.solver import heun
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError
 from drillsim.solver.ports import string_alone_ports
-from drillsim.solver.stepper import S_BWG, boundary_contexts, schedule_value
+from drillsim.solver.layout import S_BWG
+from drillsim.solver.stepper import boundary_contexts, schedule_value
 from drillsim.steady import SteadyStateError, steady_state
 
 
@@ -734,10 +735,10 @@ class DrillingSystemUnit(_SolverUnit):
         self._publish(self.sim.last_row)
 
     def _publish(self, row):
-        d = row[1:1 + L.N_DIAG]
+        _t, d, b = L.split_row(row)
         for name, k in self.OUTPUT_DIAG:
             self.values[name] = float(d[k])
-        self.values["bit_depth"] = float(row[1 + L.N_DIAG + L.B_BIT_DEPTH])
+        self.values["bit_depth"] = float(b[L.B_BIT_DEPTH])
 
     def step(self, t, h):
         n = self.solver_steps(t, h)

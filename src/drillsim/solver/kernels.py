@@ -33,17 +33,11 @@ from drillsim.solver.layout import (
 )
 from drillsim.vector_math import exp_row, log_row
 
-# auxiliary per-cell quantities produced by cell_quantities
-(A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
- A_ZI, A_ZO, A_TE, A_PIL, A_PIR, A_POL, A_POR, A_PIL_STAR, A_PIR_STAR, A_POL_STAR,
- A_POR_STAR, A_INV_MI, A_INV_MO) = range(25)
-# A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces;
-# A_PIL_STAR … A_POR_STAR: the same from the interface solutions (each with its own cell's mass);
-# A_INV_MI, A_INV_MO: 1/m of the cell, for the face velocities W/m
-N_AUX_CELL = 25
-# scratch rows of the friction law over a row of cells (rheology.hb_loss_row)
-A_WORK0, A_WORK1, A_WORK2 = range(N_AUX_CELL, N_AUX_CELL + 3)
-N_AUX = N_AUX_CELL + 3
+from drillsim.solver.layout import (  # noqa: E402,F401  (the aux rows, re-exported for the closures)
+    A_B, A_FC, A_INV_MI, A_INV_MO, A_LOSSI, A_LOSSO, A_PHII, A_PHIO, A_PI, A_PIL, A_PIL_STAR, A_PIR,
+    A_PIR_STAR, A_PO, A_POL, A_POL_STAR, A_POR, A_POR_STAR, A_PSI, A_PSO, A_RHOI, A_RHOO, A_TE,
+    A_WORK0, A_WORK1, A_WORK2, A_ZI, A_ZO, N_AUX, N_AUX_CELL,
+)
 
 
 @jit

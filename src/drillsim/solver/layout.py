@@ -12,6 +12,18 @@ N_FIELDS = 8
 Q_RI, Q_WI, Q_RO, Q_WO, Q_T, Q_U, Q_B, Q_W = range(8)
 N_RECON = 8
 
+# --- auxiliary per-cell quantities (N_AUX, n) the kernels derive from U (kernels.cell_quantities)
+(A_RHOI, A_RHOO, A_PI, A_PO, A_PHII, A_PHIO, A_LOSSI, A_LOSSO, A_PSI, A_PSO, A_FC, A_B,
+ A_ZI, A_ZO, A_TE, A_PIL, A_PIR, A_POL, A_POR, A_PIL_STAR, A_PIR_STAR, A_POL_STAR,
+ A_POR_STAR, A_INV_MI, A_INV_MO) = range(25)
+# A_PIL … A_POR: reconstructed pipe/annulus pressures at the cell's left/right faces;
+# A_PIL_STAR … A_POR_STAR: the same from the interface solutions (each with its own cell's mass);
+# A_INV_MI, A_INV_MO: 1/m of the cell, for the face velocities W/m
+N_AUX_CELL = 25
+# scratch rows of the friction law over a row of cells (rheology.hb_loss_row)
+A_WORK0, A_WORK1, A_WORK2 = range(N_AUX_CELL, N_AUX_CELL + 3)
+N_AUX = N_AUX_CELL + 3
+
 # --- per-cell constants (NC, n)
 (C_DS, C_Y, C_COSA, C_INC, C_DINC, C_DAZI, C_API, C_APO, C_AST, C_AHOLE, C_IP, C_OD, C_ID,
  C_HOLE, C_KFR, C_M0, C_RIP, C_ZA, C_ZT, C_EA, C_GIP, C_SPLIT,
@@ -40,6 +52,11 @@ N_PARAM = 34
 LIMITER_MINMOD, LIMITER_MC, LIMITER_SUPERBEE, LIMITER_VANLEER = range(4)
 LIMITERS = {"minmod": LIMITER_MINMOD, "mc": LIMITER_MC, "superbee": LIMITER_SUPERBEE,
             "vanleer": LIMITER_VANLEER}
+
+# --- schedule rows of the scenario's tables (what the inputs follow), and what each follows
+S_QG, S_PG, S_OMG, S_BWG, S_E = range(5)
+N_SCHED = 5
+KIND_TIME, KIND_DEPTH = 0, 1
 
 # --- time-dependent inputs
 IN_QG, IN_PG, IN_OMG, IN_BWG, IN_E = range(5)
@@ -80,3 +97,14 @@ N_NOZZLE = 4
  BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_OMEGA_REF) = range(12)
 N_BVEL_LAW = 12
 N_BVEL = 2 * N_BVEL_LAW
+
+# --- a stepper output row: t, then the diagnostics, then the boundary state
+ROW_T = 0
+ROW_DIAG = 1
+ROW_BSTATE = 1 + N_DIAG
+N_ROW = 1 + N_DIAG + N_BSTATE
+
+
+def split_row(row):
+    """(t, diag, bstate) of an output row, the two blocks as views."""
+    return row[ROW_T], row[ROW_DIAG:ROW_BSTATE], row[ROW_BSTATE:N_ROW]

@@ -11,7 +11,7 @@ from drillsim.physics.pdm import displacement, ideal_pressure_slope
 from drillsim.physics.rheology import hb_constants
 from drillsim.scenario import schedule_arrays
 from drillsim.solver import layout as L
-from drillsim.solver.stepper import KIND_DEPTH, KIND_TIME, N_SCHED, S_BWG, S_E, S_OMG, S_PG, S_QG
+from drillsim.solver.layout import KIND_DEPTH, KIND_TIME, N_SCHED, S_BWG, S_E, S_OMG, S_PG, S_QG
 from drillsim.well import Well, build_well
 
 FRICTION_REGULARISATION_SPEED = 1e-4  # m/s: below this contact speed Coulomb friction is viscous
