@@ -56,11 +56,26 @@ def wave_speeds(sc):
 def build_model(sc, dt=None):
     """Arrays for the kernels. dt, when given, must respect the Courant limit."""
     well = build_well(sc)
+    c_a, c_t = wave_speeds(sc)
+    cells = _cell_constants(sc, well, c_a, c_t)
+    faces = _face_constants(well, cells)
+    params = _scalar_parameters(sc)
+    _friction_constants(sc["mud"], well, cells, params)
+    sched_keys, sched_values, sched_len, sched_kind = _schedules(sc)
+    lam, dt_max, dt, out_every = _time_step(sc["numerics"], well, cells, c_a, c_t, dt)
+    return Model(scenario=sc, well=well, cells=np.ascontiguousarray(cells),
+                 faces=np.ascontiguousarray(faces), params=params, sched_keys=sched_keys,
+                 sched_values=sched_values, sched_len=sched_len, sched_kind=sched_kind,
+                 axial_wave_speed=c_a, torsional_wave_speed=c_t, max_wave_speed=lam,
+                 dt_max=dt_max, dt=dt, out_every=out_every)
+
+
+def _cell_constants(sc, well, c_a, c_t):
+    """The per-cell constants (layout C_*): geometry, steel, impedances, the conduits' area
+    coefficients and effective sound speeds."""
     n = well.n_cells
     steel, mud, num = sc["steel"], sc["mud"], sc["numerics"]
-    c_a, c_t = wave_speeds(sc)
     shear = steel["youngs_modulus"] / (2.0 * (1.0 + steel["poisson_ratio"]))
-
     cells = np.zeros((L.N_CELL, n))
     cells[L.C_DS] = well.cell_length
     cells[L.C_Y] = well.tvd
@@ -99,12 +114,22 @@ def build_model(sc, dt=None):
         cells[row] = coeffs[k]
     cells[L.C_CI] = effective_wave_speed(mud["sound_speed"], mud["density"], coeffs[0], coeffs[1])
     cells[L.C_CO] = effective_wave_speed(mud["sound_speed"], mud["density"], coeffs[4], coeffs[6])
+    return cells
 
+
+def _face_constants(well, cells):
+    """The per-face constants (layout F_*): depth and the interior faces' 1/(Z_l + Z_r)."""
+    n = well.n_cells
     faces = np.zeros((L.N_FACE, n + 1))
     faces[L.F_Y] = well.face_tvd
     faces[L.F_INV_ZA, 1:-1] = 1.0 / (cells[L.C_ZA, :-1] + cells[L.C_ZA, 1:])
     faces[L.F_INV_ZT, 1:-1] = 1.0 / (cells[L.C_ZT, :-1] + cells[L.C_ZT, 1:])
+    return faces
 
+
+def _scalar_parameters(sc):
+    """The scalar parameters (layout P_*) of mud, steel, motor, bit, drawworks and scheme."""
+    mud, steel, num = sc["mud"], sc["steel"], sc["numerics"]
     pdm, bit, dw = sc["pdm"], sc["bit"], sc["drawworks"]
     params = np.zeros(L.N_PARAM)
     params[L.P_RHO0] = mud["density"]
@@ -139,7 +164,12 @@ def build_model(sc, dt=None):
     params[L.P_BA] = dw["block_torque"]
     params[L.P_LIMITER] = L.LIMITERS[num["limiter"]]
     params[L.P_ORDER] = 2.0 if num["reconstruction"] == "muscl" else 1.0
+    return params
 
+
+def _schedules(sc):
+    """The surface controls' and the rock's tables as padded rows (S_* order), their lengths
+    and whether each follows time or hole depth."""
     surface = sc["surface"]
     tables = [None] * N_SCHED
     tables[S_QG] = schedule_arrays(surface["pump_rate"])
@@ -157,8 +187,13 @@ def build_model(sc, dt=None):
         sched_values[r, :len(keys)] = values
         sched_len[r] = len(keys)
         sched_kind[r] = KIND_DEPTH if kind == "depth" else KIND_TIME
+    return sched_keys, sched_values, sched_len, sched_kind
 
-    # friction constants by the rheology's own kernel, so the solver's losses equal the law's
+
+def _friction_constants(mud, well, cells, params):
+    """The Herschel–Bulkley constants per cell and conduit (C_HB*) and the scheme's (P_HB_*)."""
+    n = well.n_cells
+    # by the rheology's own kernel, so the solver's losses equal the law's
     for j in range(n):
         d_in = well.pipe_id[j]
         d_out = well.hole_diameter[j] - well.pipe_od[j]
@@ -168,6 +203,9 @@ def build_model(sc, dt=None):
         cells[L.C_HBO_YIELD, j], cells[L.C_HBO_SHEAR, j], cells[L.C_HBO_DHYD, j] = yt, sf, d_out
     params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC] = a, b, re_c
 
+
+def _time_step(num, well, cells, c_a, c_t, dt):
+    """(λ, Δt_max, Δt, output every) from the Courant limit K Δs / λ; a given dt is checked."""
     fluid_speed = float(max(cells[L.C_CI].max(), cells[L.C_CO].max()))
     lam = max(c_a, c_t, fluid_speed + 10.0)  # +10 m/s: a generous bound on the mud velocity
     dt_max = num["courant"] * float(well.cell_length.min()) / lam
@@ -183,8 +221,5 @@ def build_model(sc, dt=None):
                 f"time step {dt:.6g} s breaks the Courant limit {dt_max:.6g} s "
                 f"(K = {num['courant']}, Δs = {well.cell_length.min():.6g} m, λ = {lam:.6g} m/s)")
         out_every = max(1, round(interval / dt))
-    return Model(scenario=sc, well=well, cells=np.ascontiguousarray(cells),
-                 faces=np.ascontiguousarray(faces), params=params, sched_keys=sched_keys,
-                 sched_values=sched_values, sched_len=sched_len, sched_kind=sched_kind,
-                 axial_wave_speed=c_a, torsional_wave_speed=c_t, max_wave_speed=lam,
-                 dt_max=dt_max, dt=dt, out_every=out_every)
+    return lam, dt_max, dt, out_every
+

@@ -15,8 +15,8 @@ from drillsim.solver.boundary import bottom_context, top_context
 from drillsim.solver.kernels import N_AUX, cell_rates, interface_fluxes, reconstruct
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, D_BIT_SPEED, D_HOOK, D_QREL, D_WOB, IN_BWG, IN_E,
-    IN_OMG, IN_PG, IN_QG, KIND_DEPTH, KIND_TIME, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT, N_BVEL_LAW,
-    N_DIAG, N_INPUT, N_NOZZLE, N_RECON, N_SCHED, Q_WI, Q_WO, S_BWG, S_E, S_OMG, S_PG, S_QG, U_AX, V_I,
+    IN_OMG, IN_PG, IN_QG, KIND_TIME, N_BITLAW, N_BSTATE, N_BVEL, N_CONTEXT, N_BVEL_LAW,
+    N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO, S_BWG, S_E, S_OMG, S_PG, S_QG, U_AX, V_I,
 )
 from drillsim.solver.heun import heun_state
 from drillsim.solver.ports import close_bottom, close_top
