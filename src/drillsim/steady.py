@@ -118,26 +118,23 @@ def _computed_steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
 
 
 def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
+    """The fixed point by sweeps: annulus down from the wellhead, the jump through motor and
+    nozzles at the bit, the motor's regime, the pipe up to the standpipe (whose pump rate fixes
+    the mass flux), then the string's tension and torque up from the bit, until the mass flux,
+    the tension and the motor torque stop changing."""
     model = build_model(sc, dt=dt)
     cells, faces, params = model.cells, model.faces, model.params
     n = model.n_cells
     c2 = params[L.P_C] ** 2
     rho0 = params[L.P_RHO0]
     g = params[L.P_G]
-    bit = sc["bit"]
-    rb, zeta, kappa, wear, mug = (params[L.P_RB], params[L.P_ZETA], params[L.P_KAPPA],
-                                  params[L.P_WEAR], params[L.P_MUG])
-
-    bstate = np.zeros(L.N_BSTATE)
-    bstate[L.B_BIT_DEPTH] = model.well.bit_depth
-    bstate[L.B_HOLE_DEPTH] = model.well.bit_depth
-    inputs = np.zeros(N_INPUT)
-    evaluate_inputs(0.0, bstate, model.sched_keys, model.sched_values, model.sched_len,
-                    model.sched_kind, 0.0, inputs)
+    bstate, inputs = _initial_boundary(model)
     q_pump, p_back, omega_g, e = inputs[L.IN_QG], inputs[L.IN_PG], inputs[L.IN_OMG], inputs[L.IN_E]
-    wob = bit["wob_initial"]
-    h0 = depth_of_cut_at_wob(wob, rb, e, zeta, kappa, wear, mug)
-    tob_cutting = torque_on_bit(h0, rb, e, zeta, kappa, wear, mug)
+    wob = sc["bit"]["wob_initial"]
+    h0 = depth_of_cut_at_wob(wob, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA], params[L.P_WEAR],
+                             params[L.P_MUG])
+    tob_cutting = torque_on_bit(h0, params[L.P_RB], e, params[L.P_ZETA], params[L.P_KAPPA], params[L.P_WEAR],
+                                params[L.P_MUG])
 
     # initial guesses: hydrostatic mud at ρ0, unstrained string
     rho_i = rho0 * np.exp(g * cells[L.C_Y] / c2)
@@ -165,89 +162,20 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
         W_prev, T_prev, motor_prev = W, T.copy(), motor
         p_i = c2 * (rho_i - rho0) + params[L.P_P0]
         p_o = c2 * (rho_o - rho0) + params[L.P_P0]
-        # annulus, down from the wellhead
-        rho_top_o = rho0 + (p_back - params[L.P_P0]) / c2
-        a_o = K.annulus_area(0, p_i[0], p_o[0], strain[0], cells)
-        v_top = -W / (rho_top_o * a_o)
-        Rf_o[0] = 0.5 * v_top ** 2 + c2 * math.log(rho_top_o / rho0) - g * faces[L.F_Y, 0]
-        for j in range(n):
-            R_o[j], rho_o[j], phi = _fluid_cell(j, Rf_o[j], +1.0, -W, rho_o[j], False, p_i[j], p_o[j], strain[j], model)
-            Rf_o[j + 1] = R_o[j] + 0.5 * cells[L.C_DS, j] * phi
+        _annulus_down(model, W, p_back, p_i, p_o, strain, rho_o, R_o, Rf_o)
         p_o = c2 * (rho_o - rho0) + params[L.P_P0]
-        # bottom: R_i(L) = R_o(L) + (ΔP_d + ΔP_h)/ρ_i(L)
-        last = n - 1
-        a_i = K.bore_area(last, p_i[last], p_o[last], strain[last], cells)
-        yb = faces[L.F_Y, n]
-        rho_b = rho_i[last]
-        for _ in range(200):
-            qb = W / rho_b
-            dp = (idle_pressure_drop(params[L.P_XI], rho_b, qb) + params[L.P_KP] * motor
-                  + nozzle_pressure_drop(qb, rho_b, params[L.P_AN], params[L.P_CD]))
-            Rb = Rf_o[n] + dp / rho_b
-            rho_new = K.density_from_momentum_flux(Rb, W / (rho_b * a_i), yb, params)
-            if abs(rho_new - rho_b) <= 1e-15 * rho_b:
-                rho_b = rho_new
-                break
-            rho_b = rho_new
+        rho_b, Rb = _bottom_jump(model, W, motor, rho_i[n - 1], p_i, p_o, strain, Rf_o[n])
         qb = W / rho_b
         Rf_i[n] = Rb
-        # the motor: running on the characteristic, or stalled with the bit held
-        qrel = qb / params[L.P_QNOM]
-        slope = pumping_slope(params[L.P_XI], rho_b, qb, params[L.P_VDISP], params[L.P_OMI])
-        if qrel > 0.0:
-            omega_bit = omega_g + relative_speed(tob_cutting, qrel, params[L.P_OMI], params[L.P_BMAX],
-                                                 params[L.P_BETA], slope)
-        else:
-            omega_bit = 0.0
-        if omega_bit > 0.0:
-            regime = "running"
-            motor = tob_cutting
-            rop = h0 * omega_bit / (2.0 * math.pi)
-        else:
-            regime = "stalled"
-            omega_bit = 0.0
-            rop = 0.0
-            motor = 0.0 if qrel <= 0.0 else motor_torque(-omega_g, qrel, params[L.P_OMI], params[L.P_BMAX],
-                                                         params[L.P_BETA], slope)
-        # pipe, up from the bit
-        for j in range(n - 1, -1, -1):
-            R_i[j], rho_i[j], phi = _fluid_cell(j, Rf_i[j + 1], -1.0, W, rho_i[j], True, p_i[j], p_o[j], strain[j], model)
-            Rf_i[j] = R_i[j] - 0.5 * cells[L.C_DS, j] * phi
+        regime, motor, omega_bit, rop = _motor_regime(params, qb, rho_b, omega_g, tob_cutting, h0)
+        _pipe_up(model, W, p_i, p_o, strain, rho_i, R_i, Rf_i)
         p_i = c2 * (rho_i - rho0) + params[L.P_P0]
-        # standpipe: the pump's mass flux W = ρ(0) Q_g closes the loop
-        a_top = K.bore_area(0, p_i[0], p_o[0], strain[0], cells)
-        rho_sp = K.density_from_momentum_flux(Rf_i[0], q_pump / a_top, faces[L.F_Y, 0], params)
-        for _ in range(5):
-            rho_sp = K.density_from_momentum_flux(Rf_i[0], q_pump / a_top, faces[L.F_Y, 0], params)
-        W = rho_sp * q_pump
-
+        W = _pumped_mass_flux(model, q_pump, p_i, p_o, strain, Rf_i[0])
         # fluid state → the solver's own cell quantities (pressure gradients, losses)
         _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params)
         K.reconstruct(U, rho, cells, faces, params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right)
-        aux = ws.aux
-        # effective tension, up from −G_b0
-        Tf[n] = -wob
-        for j in range(n - 1, -1, -1):
-            t_j = T[j] if it > 1 else Tf[j + 1]
-            for _ in range(200):
-                load, _fc = K.axial_load_density(j, t_j, aux[K.A_PSI, j], aux[K.A_PSO, j],
-                                                 aux[K.A_LOSSI, j], aux[K.A_LOSSO, j], rop, omega_g,
-                                                 rho_i[j], rho_o[j], cells, params)
-                t_new = Tf[j + 1] + 0.5 * cells[L.C_DS, j] * load
-                if abs(t_new - t_j) <= 1e-14 * (abs(t_new) + 1.0):
-                    t_j = t_new
-                    break
-                t_j = t_new
-            T[j] = t_j
-            Tf[j] = t_j + 0.5 * cells[L.C_DS, j] * load
-            strain[j] = K.strain_from_tension(j, t_j, p_i[j], p_o[j], cells, params)
-        # torque, up from the motor reaction −B_m0
-        Bf[n] = -motor
-        for j in range(n - 1, -1, -1):
-            b = K.torque_load_density(j, T[j], rop, omega_g, rho_i[j], rho_o[j], cells, params)
-            B[j] = Bf[j + 1] - 0.5 * cells[L.C_DS, j] * b
-            Bf[j] = B[j] - 0.5 * cells[L.C_DS, j] * b
-            theta[j] = B[j] / cells[L.C_GIP, j]
+        _tension_up(model, ws.aux, wob, rop, omega_g, rho_i, rho_o, p_i, p_o, T, Tf, strain, first=it == 1)
+        _torque_up(model, motor, rop, omega_g, rho_i, rho_o, T, B, Bf, theta)
         if (abs(W - W_prev) <= 1e-15 * abs(W) + 1e-300 and np.max(np.abs(T - T_prev)) <= 1e-9
                 and abs(motor - motor_prev) <= 1e-9 and it > 2):
             converged = True
@@ -265,17 +193,7 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     bstate[L.B_BRAKE] = brake
     bstate[L.B_MOTOR_TORQUE] = motor
     inputs[L.IN_BWG] += brake
-
-    # one evaluation of the scheme at this state: its rates are the steady residual
-    b_new = np.zeros(L.N_BSTATE)
-    evaluate_stage(U, rho, bstate, inputs, model.dt, system_ports(), ws.bvel, 0, cells, faces, params,
-                   ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
-                   ws.face_top, ws.face_bottom, b_new, ws.diag, ws.ctx_top, ws.ctx_bottom,
-                   ws.bitlaw, ws.nozzle)
-    scale = np.array([1.0, 1.0 / np.abs(U[L.M_I]).max(), 1.0, 1.0 / np.abs(U[L.M_O]).max(), 1.0,
-                      1.0, 1.0, 1.0])
-    residual = float(np.max(np.abs(ws.dudt) * scale[:, None]))
-    diag = ws.diag.copy()
+    residual, diag = _scheme_residual(model, U, rho, bstate, inputs, ws)
 
     qb = W / rho_b
     nozzle_dp = nozzle_pressure_drop(qb, rho_b, params[L.P_AN], params[L.P_CD])
@@ -316,6 +234,137 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     }
     return SteadyState(model=model, point=point, profiles=profiles, U=U, rho=rho, bstate=bstate,
                        inputs=inputs, control_base=brake, residual=residual, iterations=it)
+
+
+def _initial_boundary(model):
+    """The boundary state with the bit on bottom, and the inputs at t = 0 (the drawworks'
+    control not yet offset by the steady brake torque)."""
+    bstate = np.zeros(L.N_BSTATE)
+    bstate[L.B_BIT_DEPTH] = model.well.bit_depth
+    bstate[L.B_HOLE_DEPTH] = model.well.bit_depth
+    inputs = np.zeros(N_INPUT)
+    evaluate_inputs(0.0, bstate, model.sched_keys, model.sched_values, model.sched_len,
+                    model.sched_kind, 0.0, inputs)
+    return bstate, inputs
+
+
+def _annulus_down(model, W, p_back, p_i, p_o, strain, rho_o, R_o, Rf_o):
+    """The annulus from the wellhead (P = P_g) down, cell by cell at the flux −W: R_o, ρ_o in
+    place, Rf_o at every face."""
+    cells, faces, params = model.cells, model.faces, model.params
+    c2 = params[L.P_C] ** 2
+    rho0 = params[L.P_RHO0]
+    rho_top_o = rho0 + (p_back - params[L.P_P0]) / c2
+    a_o = K.annulus_area(0, p_i[0], p_o[0], strain[0], cells)
+    v_top = -W / (rho_top_o * a_o)
+    Rf_o[0] = 0.5 * v_top ** 2 + c2 * math.log(rho_top_o / rho0) - params[L.P_G] * faces[L.F_Y, 0]
+    for j in range(model.n_cells):
+        R_o[j], rho_o[j], phi = _fluid_cell(j, Rf_o[j], +1.0, -W, rho_o[j], False, p_i[j], p_o[j], strain[j], model)
+        Rf_o[j + 1] = R_o[j] + 0.5 * cells[L.C_DS, j] * phi
+
+
+def _bottom_jump(model, W, motor, rho_b, p_i, p_o, strain, annulus_face):
+    """The jump at the bit, R_i(L) = R_o(L) + (ΔP_d + ΔP_h)/ρ_i(L), with ρ_i(L) following it.
+    Returns (ρ_i(L), R_i(L))."""
+    cells, faces, params = model.cells, model.faces, model.params
+    n = model.n_cells
+    last = n - 1
+    a_i = K.bore_area(last, p_i[last], p_o[last], strain[last], cells)
+    yb = faces[L.F_Y, n]
+    for _ in range(200):
+        qb = W / rho_b
+        dp = (idle_pressure_drop(params[L.P_XI], rho_b, qb) + params[L.P_KP] * motor
+              + nozzle_pressure_drop(qb, rho_b, params[L.P_AN], params[L.P_CD]))
+        Rb = annulus_face + dp / rho_b
+        rho_new = K.density_from_momentum_flux(Rb, W / (rho_b * a_i), yb, params)
+        if abs(rho_new - rho_b) <= 1e-15 * rho_b:
+            rho_b = rho_new
+            break
+        rho_b = rho_new
+    return rho_b, Rb
+
+
+def _motor_regime(params, qb, rho_b, omega_g, tob_cutting, h0):
+    """The motor running on its characteristic at the bit's torque, or stalled with the bit
+    held. Returns (regime, B_m, Ω, ROP)."""
+    qrel = qb / params[L.P_QNOM]
+    slope = pumping_slope(params[L.P_XI], rho_b, qb, params[L.P_VDISP], params[L.P_OMI])
+    if qrel > 0.0:
+        omega_bit = omega_g + relative_speed(tob_cutting, qrel, params[L.P_OMI], params[L.P_BMAX],
+                                             params[L.P_BETA], slope)
+    else:
+        omega_bit = 0.0
+    if omega_bit > 0.0:
+        return "running", tob_cutting, omega_bit, h0 * omega_bit / (2.0 * math.pi)
+    motor = 0.0 if qrel <= 0.0 else motor_torque(-omega_g, qrel, params[L.P_OMI], params[L.P_BMAX],
+                                                 params[L.P_BETA], slope)
+    return "stalled", motor, 0.0, 0.0
+
+
+def _pipe_up(model, W, p_i, p_o, strain, rho_i, R_i, Rf_i):
+    """The pipe from the bit up, cell by cell at the flux W: R_i, ρ_i in place, Rf_i at every
+    face (Rf_i[n] given)."""
+    cells = model.cells
+    for j in range(model.n_cells - 1, -1, -1):
+        R_i[j], rho_i[j], phi = _fluid_cell(j, Rf_i[j + 1], -1.0, W, rho_i[j], True, p_i[j], p_o[j], strain[j], model)
+        Rf_i[j] = R_i[j] - 0.5 * cells[L.C_DS, j] * phi
+
+
+def _pumped_mass_flux(model, q_pump, p_i, p_o, strain, standpipe_face):
+    """The standpipe closes the loop: W = ρ(0) Q_g, ρ(0) from the pipe's top face."""
+    cells, faces, params = model.cells, model.faces, model.params
+    a_top = K.bore_area(0, p_i[0], p_o[0], strain[0], cells)
+    rho_sp = K.density_from_momentum_flux(standpipe_face, q_pump / a_top, faces[L.F_Y, 0], params)
+    for _ in range(5):
+        rho_sp = K.density_from_momentum_flux(standpipe_face, q_pump / a_top, faces[L.F_Y, 0], params)
+    return rho_sp * q_pump
+
+
+def _tension_up(model, aux, wob, rop, omega_g, rho_i, rho_o, p_i, p_o, T, Tf, strain, first):
+    """Effective tension up from T_e(L) = −G_b0, each cell's load density at its own tension
+    (a fixed point per cell, from the last sweep's tension unless `first`); the strain follows."""
+    cells, params = model.cells, model.params
+    n = model.n_cells
+    Tf[n] = -wob
+    for j in range(n - 1, -1, -1):
+        t_j = Tf[j + 1] if first else T[j]
+        for _ in range(200):
+            load, _fc = K.axial_load_density(j, t_j, aux[K.A_PSI, j], aux[K.A_PSO, j],
+                                             aux[K.A_LOSSI, j], aux[K.A_LOSSO, j], rop, omega_g,
+                                             rho_i[j], rho_o[j], cells, params)
+            t_new = Tf[j + 1] + 0.5 * cells[L.C_DS, j] * load
+            if abs(t_new - t_j) <= 1e-14 * (abs(t_new) + 1.0):
+                t_j = t_new
+                break
+            t_j = t_new
+        T[j] = t_j
+        Tf[j] = t_j + 0.5 * cells[L.C_DS, j] * load
+        strain[j] = K.strain_from_tension(j, t_j, p_i[j], p_o[j], cells, params)
+
+
+def _torque_up(model, motor, rop, omega_g, rho_i, rho_o, T, B, Bf, theta):
+    """Torque up from the motor's reaction B(L) = −B_m0; the twist θ = B/(G I_p) follows."""
+    cells, params = model.cells, model.params
+    n = model.n_cells
+    Bf[n] = -motor
+    for j in range(n - 1, -1, -1):
+        b = K.torque_load_density(j, T[j], rop, omega_g, rho_i[j], rho_o[j], cells, params)
+        B[j] = Bf[j + 1] - 0.5 * cells[L.C_DS, j] * b
+        Bf[j] = B[j] - 0.5 * cells[L.C_DS, j] * b
+        theta[j] = B[j] / cells[L.C_GIP, j]
+
+
+def _scheme_residual(model, U, rho, bstate, inputs, ws):
+    """One evaluation of the scheme at the state: its scaled largest rate (the steady
+    residual) and the diagnostics of the closures."""
+    b_new = np.zeros(L.N_BSTATE)
+    evaluate_stage(U, rho, bstate, inputs, model.dt, system_ports(), ws.bvel, 0, model.cells, model.faces,
+                   model.params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
+                   ws.face_top, ws.face_bottom, b_new, ws.diag, ws.ctx_top, ws.ctx_bottom,
+                   ws.bitlaw, ws.nozzle)
+    scale = np.array([1.0, 1.0 / np.abs(U[L.M_I]).max(), 1.0, 1.0 / np.abs(U[L.M_O]).max(), 1.0,
+                      1.0, 1.0, 1.0])
+    return float(np.max(np.abs(ws.dudt) * scale[:, None])), ws.diag.copy()
 
 
 def _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params):
