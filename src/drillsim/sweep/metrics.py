@@ -1,0 +1,104 @@
+"""The metrics of one run of a sweep, in drilling units: means and peak-to-peak values over
+the end of a run from the steady state, the dominant period, stall and lift-off flags."""
+
+from __future__ import annotations
+
+import math
+
+from drillsim.sweep.spec import DEFAULT_METRICS
+
+#: An oscillation whose peak-to-peak (after removing a linear trend) is below this fraction of
+#: the signal's magnitude is no oscillation: its period is NaN.
+FLAT_TOLERANCE = 1e-6
+
+
+def dominant_period(t, x) -> float:
+    """Period (s) of the strongest spectral line of x(t), uniformly sampled: linear trend
+    removed, Hann window, zero-padded ×16, parabolic interpolation of the peak. Only periods up
+    to the length of the record are considered (at least one cycle in it). NaN for fewer than 8
+    samples or a flat signal (peak-to-peak of the detrended signal below FLAT_TOLERANCE times
+    max |x|)."""
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    if n < 8 or not np.all(np.isfinite(x)):
+        return math.nan
+    dt = (t[-1] - t[0]) / (n - 1)
+    if not dt > 0:
+        return math.nan
+    s = t - t[0]
+    y = x - np.polyval(np.polyfit(s, x, 1), s)
+    if np.ptp(y) <= FLAT_TOLERANCE * max(float(np.max(np.abs(x))), 1e-300):
+        return math.nan
+    pad = 16
+    spec = np.abs(np.fft.rfft(y * np.hanning(n), pad * n))
+    freq = np.fft.rfftfreq(pad * n, dt)
+    k0 = pad  # f >= 1/(n dt): at least one cycle in the record
+    if len(spec) < k0 + 3:
+        return math.nan
+    k = int(np.argmax(spec[k0:-1])) + k0
+    a, b, c = spec[k - 1], spec[k], spec[k + 1]
+    shift = 0.0
+    if a > 0 and b > 0 and c > 0:
+        la, lb, lc = math.log(a), math.log(b), math.log(c)
+        den = la - 2.0 * lb + lc
+        if den != 0.0:
+            shift = max(-0.5, min(0.5, 0.5 * (la - lc) / den))
+    return float(1.0 / (freq[k] + shift * (freq[1] - freq[0])))
+
+
+def run_metrics(sc: dict, run_length: float, metrics_window: float,
+                metrics=DEFAULT_METRICS, period_of: str = "bit_rpm") -> dict:
+    """The metrics of one run of the validated scenario sc, in drilling units: for each results
+    column c of metrics, ``c_mean`` and ``c_ptp`` over the last metrics_window seconds of a run
+    of run_length seconds from the steady state; ``period_s`` (dominant period of period_of in
+    the window), ``stalled`` (1 if the bit is stuck on bottom at some output sample of the
+    window) and ``off_bottom`` (1 if the bit is off bottom at some sample).
+
+    run_length = 0: the steady state only: the mean is the steady value, peak-to-peak 0, period
+    NaN, stalled = 1 when the steady regime is "stalled", off_bottom = 0.
+    Raises what the solver raises (SteadyStateError, SolverDiverged, ...)."""
+    import numpy as np
+
+    from drillsim.monolithic import Simulation
+    from drillsim.results import RESULT_COLUMNS, row_from_output
+    from drillsim.solver import layout as L
+    from drillsim.steady import steady_state
+
+    index = {c: i for i, c in enumerate(RESULT_COLUMNS)}
+    st = steady_state(sc)
+    sim = Simulation(sc, steady=st)
+    out: dict = {}
+    if run_length == 0.0:
+        row = row_from_output(sim.last_row)
+        for m in metrics:
+            out[f"{m}_mean"] = float(row[index[m]])
+            out[f"{m}_ptp"] = 0.0
+        out["period_s"] = math.nan
+        out["stalled"] = 1 if st.point["regime"] == "stalled" else 0
+        out["off_bottom"] = 0
+        return out
+    n_total = max(1, int(round(run_length / sim.dt)))
+    n_window = min(n_total, max(1, int(round(metrics_window / sim.dt))))
+    every = max(1, min(sim.model.out_every, n_window // 16))
+    if n_total > n_window:
+        sim.advance(n_total - n_window, out_every=10 ** 12)  # no output before the window
+    raw = sim.advance(n_window, out_every=every)
+    if len(raw) == 0:
+        raw = np.array([sim.last_row])
+    rows = np.array([row_from_output(r) for r in raw], dtype=float)
+    if not np.all(np.isfinite(rows[:, [index[m] for m in metrics]])):
+        raise FloatingPointError("non-finite outputs in the metrics window")
+    for m in metrics:
+        col = rows[:, index[m]]
+        out[f"{m}_mean"] = float(np.mean(col))
+        out[f"{m}_ptp"] = float(np.ptp(col))
+    out["period_s"] = dominant_period(rows[:, 0], rows[:, index[period_of]])
+    diag = raw[:, 1:1 + L.N_DIAG]
+    on_bottom = diag[:, L.D_ON_BOTTOM] != 0.0
+    out["stalled"] = int(np.any(on_bottom & (diag[:, L.D_BIT_SPEED] <= 0.0)))
+    out["off_bottom"] = int(np.any(~on_bottom))
+    return out
+
