@@ -95,7 +95,7 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
     from tqdm import tqdm
 
     from drillsim.monolithic import SolverDiverged, run as run_monolithic
-    from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
+    from drillsim.results import ResultsWriter, plot_transients, read_results, scenario_title, write_summary
     from drillsim.solver.model import CourantError
     from drillsim.steady import SteadyStateError
 
@@ -131,7 +131,7 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
     write_summary(os.path.join(out_dir, "summary.json"), summary)
     if not no_plot:
         plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
-                        title=f"{sc['meta']['name']}: {sc['meta']['description']}")
+                        title=scenario_title(sc))
     click.echo(f"{sc['meta']['name']}: {summary['steps']} steps of {summary['time_step_s']:.4g} s on "
                f"{summary['cells']} cells in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
@@ -257,7 +257,9 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
         tag = f"{res['step_s']:.6g}"
         plot_transients(os.path.join(out_dir, f"transients_step_{tag}.png"), series(mono),
                         others=series(rows), title=f"{sc['meta']['name']}: monolithic vs co-simulated, step {tag} s")
-        cmp.plot_differences(os.path.join(out_dir, f"differences_step_{tag}.png"), mono, rows)
+        cmp.plot_differences(os.path.join(out_dir, f"differences_step_{tag}.png"), mono, rows,
+                             title=f"{sc['meta']['name']}: co-simulated − monolithic, step {tag} s ({algorithm})",
+                             floor=res.get("roundoff_floor"))
     if len(results) > 1:
         errors = [cmp.summary_error(r) for r in results]
         doc = {"steps": results,

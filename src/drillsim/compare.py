@@ -132,17 +132,36 @@ def summary_error(result):
     return float(np.median(values)) if values else math.nan
 
 
-def plot_differences(path, mono, cosim, title=""):
+ROUNDOFF_BAND = "monolithic round-off floor"
+
+
+def plot_differences(path, mono, cosim, title="", floor=None):
+    """co-simulated − monolithic of the key outputs against time, in drilling units. floor: the
+    monolithic run's round-off floor (roundoff_floor): each panel spans at least ± its largest
+    difference and shades it, so that a co-simulation within round-off reads as such. Without
+    it a panel spans at least ± 1e-12 of the output's magnitude (double-precision round-off)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from drillsim.plotting import floor_ylim
+    from drillsim.results import COLUMN_LABELS
+
     fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
+    t = mono[:, 0]
     for ax, name in zip(axes.ravel(), KEY_OUTPUTS):
         j = RESULT_COLUMNS.index(name)
-        ax.plot(mono[:, 0], np.interp(mono[:, 0], cosim[:, 0], cosim[:, j]) - mono[:, j], lw=0.8)
-        ax.set_ylabel(f"Δ {name}")
+        diff = np.interp(t, cosim[:, 0], cosim[:, j]) - mono[:, j]
+        ax.plot(t, diff, lw=0.8, label="co-simulated − monolithic")
+        if floor is not None:
+            band = floor[name]["max_abs"]
+            ax.axhspan(-band, band, color="0.85", zorder=0, label=ROUNDOFF_BAND)
+        else:
+            band = 1e-12 * float(np.max(np.abs(mono[:, j])))
+        floor_ylim(ax, diff, 2.0 * band, symmetric=True)
+        ax.set_ylabel(f"Δ {COLUMN_LABELS[name]}")
         ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper left")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle(title or "co-simulated − monolithic")

@@ -18,6 +18,16 @@ RESULT_COLUMNS = (
 
 RPM = 30.0 / math.pi
 
+#: Each column as a figure or table names it, in its drilling unit.
+COLUMN_LABELS = {
+    "time_s": "time (s)", "rop_m_per_h": "ROP (m/h)", "srp_m_per_h": "SRP (m/h)",
+    "hook_load_kN": "hook load (kN)", "wob_kN": "WOB (kN)", "bit_rpm": "bit speed (rpm)",
+    "stator_rpm": "stator speed (rpm)", "tob_kNm": "TOB (kN·m)", "motor_flow_rel": "motor flow Q̄",
+    "pdm_dp_MPa": "PDM Δp (MPa)", "standpipe_pressure_MPa": "standpipe pressure (MPa)",
+    "bottomhole_pressure_MPa": "bottom-hole pressure (MPa)",
+    "surface_torque_kNm": "surface torque (kN·m)", "bit_depth_m": "bit depth (m)",
+}
+
 
 def row_from_output(out_row):
     """A results row (RESULT_COLUMNS order) from a stepper output row (t, diag, bstate)."""
@@ -87,32 +97,57 @@ def _jsonable(x):
     raise TypeError(f"not JSON serialisable: {type(x)}")
 
 
+def scenario_title(sc) -> str:
+    """A figure title for scenario sc: "NAME: DESCRIPTION", or the description alone when it
+    already names the scenario (a derived scenario's "NAME (from BASE)")."""
+    name, description = sc["meta"]["name"], sc["meta"]["description"]
+    if not description:
+        return name
+    return description if description.startswith(name) else f"{name}: {description}"
+
+
+# (y label, drilling unit, ((column, legend name), ...)): the paper's panels. The legend names
+# the quantity; a panel's first column is drawn last, on top.
 PANELS = (
-    ("ROP, SRP (m/h)", ("rop_m_per_h", "srp_m_per_h")),
-    ("Hook load (kN)", ("hook_load_kN",)),
-    ("WOB (kN)", ("wob_kN",)),
-    ("Bit, stator speed (rpm)", ("bit_rpm", "stator_rpm")),
-    ("TOB (kN·m)", ("tob_kNm",)),
-    ("Relative motor flow Q̄", ("motor_flow_rel",)),
-    ("PDM Δp (MPa)", ("pdm_dp_MPa",)),
-    ("Standpipe, bottom-hole pressure (MPa)", ("standpipe_pressure_MPa", "bottomhole_pressure_MPa")),
+    ("ROP, SRP (m/h)", "m/h", (("rop_m_per_h", "ROP"), ("srp_m_per_h", "SRP"))),
+    ("Hook load (kN)", "kN", (("hook_load_kN", "hook load"),)),
+    ("WOB (kN)", "kN", (("wob_kN", "WOB"),)),
+    ("Bit, stator speed (rpm)", "rpm", (("bit_rpm", "bit"), ("stator_rpm", "stator"))),
+    ("TOB (kN·m)", "kN·m", (("tob_kNm", "TOB"),)),
+    ("Relative motor flow Q̄", "1", (("motor_flow_rel", "Q̄"),)),
+    ("PDM Δp (MPa)", "MPa", (("pdm_dp_MPa", "PDM Δp"),)),
+    ("Standpipe, bottom-hole pressure (MPa)", "MPa",
+     (("standpipe_pressure_MPa", "standpipe"), ("bottomhole_pressure_MPa", "bottom-hole"))),
 )
 
 
-def plot_transients(path, series, title="", others=None, labels=("monolithic", "co-simulated")):
-    """The paper's panels in drilling units. series: dict column → array; others: a second set
-    drawn dashed on the same axes (for comparisons)."""
+def transients_figure(series, title="", others=None, labels=("monolithic", "co-simulated")):
+    """The paper's panels in drilling units as a matplotlib Figure. series: dict column → array;
+    others: a second set drawn dashed on the same axes (for comparisons). Each panel spans at
+    least its floor (drillsim.plotting.span_floor): a run holding its steady state is drawn flat,
+    not as its round-off."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from drillsim.plotting import floor_ylim, span_floor
+
     fig, axes = plt.subplots(4, 2, figsize=(12, 12), sharex=True)
     t = series["time_s"]
-    for ax, (ylabel, cols) in zip(axes.ravel(), PANELS):
-        for c in cols:
-            ax.plot(t, series[c], lw=1.0, label=c if others is None else f"{c} ({labels[0]})")
-            if others is not None:
-                ax.plot(others["time_s"], others[c], lw=1.0, ls="--", label=f"{c} ({labels[1]})")
+    for ax, (ylabel, unit, cols) in zip(axes.ravel(), PANELS):
+        drawn = []
+        for z, (c, name) in enumerate(cols):
+            zorder = 2 + len(cols) - z
+            if others is None:
+                ax.plot(t, series[c], lw=1.0, label=name, zorder=zorder)
+            else:
+                ax.plot(t, series[c], lw=1.0, label=f"{name} ({labels[0]})", zorder=zorder)
+                ax.plot(others["time_s"], others[c], lw=1.0, ls="--", label=f"{name} ({labels[1]})",
+                        zorder=zorder)
+                drawn.append(others[c])
+            drawn.append(series[c])
+        values = np.concatenate([np.asarray(v, dtype=float) for v in drawn])
+        floor_ylim(ax, values, span_floor(values, unit))
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
         if len(cols) > 1 or others is not None:
@@ -122,5 +157,13 @@ def plot_transients(path, series, title="", others=None, labels=("monolithic", "
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    return fig
+
+
+def plot_transients(path, series, title="", others=None, labels=("monolithic", "co-simulated")):
+    """transients_figure saved as a PNG at path."""
+    import matplotlib.pyplot as plt
+
+    fig = transients_figure(series, title=title, others=others, labels=labels)
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -197,8 +197,9 @@ def _with_bases(data: dict, where: Path | None, origin: str, chain: tuple[str, .
     base_path = _locate(base, where, context=f"{origin}: meta.base = {_fmt(base)}: ")
     base_data = _load_file(base_path, chain)
     base_meta = base_data.get("meta")
-    if isinstance(base_meta, dict):  # a name belongs to the file that states it (and meta.base
-        base_meta.pop("name", None)  # is always replaced by this file's own)
+    if isinstance(base_meta, dict):  # a name and a description belong to the file that states
+        base_meta.pop("name", None)  # them (and meta.base is always replaced by this file's own):
+        base_meta.pop("description", None)  # a derived well is not the base's well
     return _merge(base_data, data)
 
 
@@ -660,8 +661,11 @@ def load_scenario(
     problems += more
     if problems:
         raise ScenarioError(problems)
-    if sc["meta"]["name"] is None:
-        sc["meta"]["name"] = stem
+    meta = sc["meta"]
+    if meta["name"] is None:
+        meta["name"] = stem
+    if not meta["description"] and meta["base"] is not None:
+        meta["description"] = f"{meta['name']} (from {meta['base']})"
     return sc
 
 

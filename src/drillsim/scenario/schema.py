@@ -129,7 +129,9 @@ _FIELDS: list[Field] = [
     # --- meta -----------------------------------------------------------------------------
     Field("meta.name", "str", None, "",
           "Scenario name. Default: the file stem (the shipped name). Not inherited from a base."),
-    Field("meta.description", "str", "", "", "Free text: what the scenario is."),
+    Field("meta.description", "str", "", "",
+          "Free text: what the scenario is. Not inherited: a scenario with a base and no "
+          "description of its own is described as \"NAME (from BASE)\"."),
     Field("meta.base", "str", None, "",
           "Scenario this one is based on: a shipped scenario name (e.g. \"paper\") or a path to a "
           "TOML file, relative to this file (a value ending in .toml or containing a path "
