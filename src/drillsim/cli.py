@@ -136,11 +136,15 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
                f"{summary['cells']} cells in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
 
-def _models_ssd(models):
-    ssd = os.path.join(models, "DrillingSystem.ssd")
-    if not os.path.exists(ssd):
-        fail(f"{ssd} not found: build the FMUs first with `python build_fmu.py --out {models}`")
-    return ssd
+def _checked_ssd(sc, models, steps, algorithm, extrapolation, step_option="--step"):
+    """The co-simulation options checked before any FMU starts (drillsim.cosim.preflight)."""
+    from drillsim.cosim.preflight import PreflightError, check_cosim_options
+
+    try:
+        return check_cosim_options(sc, models=models, steps=steps, algorithm=algorithm,
+                                   extrapolation=extrapolation, step_option=step_option)
+    except PreflightError as err:
+        fail(err.problems)
 
 
 def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolation, writer, bar):
@@ -163,13 +167,15 @@ def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolati
 def _algorithm_option(f):
     from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
 
-    f = click.option("--extrapolation", type=click.Choice(EXTRAPOLATIONS), default="linear", show_default=True,
+    f = click.option("--extrapolation", default="linear", show_default=True, metavar="|".join(EXTRAPOLATIONS),
                      help="The string's waves for the partners' corrector stage: its end-of-step waves "
-                          "extrapolated to the end of the step, or its previous predicted ones.")(f)
-    return click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gauss-seidel", show_default=True,
+                          "extrapolated to the end of the step (linear), or its previous predicted ones (none).")(f)
+    return click.option("--algorithm", default="gauss-seidel", show_default=True, metavar="|".join(ALGORITHMS),
                         help="Master algorithm: gauss-seidel (one pass), iterative (two passes with "
                              "rollback, the motor–bit loop converged: the monolithic scheme at the "
                              "solver step), jacobi.")(f)
+
+
 _models_option = click.option("--models", default="models", show_default=True,
                               type=click.Path(file_okay=False), help="Folder with the FMUs and DrillingSystem.ssd.")
 
@@ -187,15 +193,15 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, ou
     """Co-simulate SCENARIO with the four subsystem FMUs through fmpy."""
     from tqdm import tqdm
 
-    from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
+    from drillsim.results import ResultsWriter, plot_transients, read_results, scenario_title, write_summary
 
     sc = _load(scenario, overrides)
-    ssd = _models_ssd(models)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
     if not (total > 0 and math.isfinite(total)):
         fail(f"--t-end = {total}: must be a finite number > 0")
     if step is not None and not (step > 0 and math.isfinite(step)):
         fail(f"--step = {step}: must be a finite number > 0")
+    ssd = _checked_ssd(sc, models, [step], algorithm, extrapolation)
     os.makedirs(out_dir, exist_ok=True)
     csv_path = os.path.join(out_dir, "results.csv")
     bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
@@ -212,7 +218,7 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, ou
     write_summary(os.path.join(out_dir, "summary.json"), summary)
     if not no_plot:
         plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
-                        title=f"{sc['meta']['name']} co-simulated ({algorithm})")
+                        title=f"{scenario_title(sc)}, co-simulated ({algorithm})")
     click.echo(f"{sc['meta']['name']}: {summary['steps']} communication steps of {summary['step_s']:.4g} s "
                f"({algorithm}) in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
@@ -231,11 +237,12 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     """Run SCENARIO monolithic and co-simulated and compare every output."""
     from drillsim import compare as cmp
     from drillsim.cosim.coordinator import CosimError
-    from drillsim.results import RESULT_COLUMNS, plot_transients
+    from drillsim.results import RESULT_COLUMNS, plot_transients, scenario_title
 
     sc = _load(scenario, overrides)
-    ssd = _models_ssd(models)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
+    if not (total > 0 and math.isfinite(total)):
+        fail(f"--t-end = {total}: must be a finite number > 0")
     if step is not None and steps is not None:
         fail("give --step or --steps, not both")
     try:
@@ -245,6 +252,7 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     for h in hs:
         if h is not None and not (h > 0 and math.isfinite(h)):
             fail(f"communication step {h}: must be a finite number > 0")
+    ssd = _checked_ssd(sc, models, hs, algorithm, extrapolation, "--steps" if steps else "--step")
     os.makedirs(out_dir, exist_ok=True)
     try:
         mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,
@@ -256,7 +264,7 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     for h, rows, res in zip(hs, runs, results):
         tag = f"{res['step_s']:.6g}"
         plot_transients(os.path.join(out_dir, f"transients_step_{tag}.png"), series(mono),
-                        others=series(rows), title=f"{sc['meta']['name']}: monolithic vs co-simulated, step {tag} s")
+                        others=series(rows), title=f"{scenario_title(sc)}\nmonolithic vs co-simulated, step {tag} s ({algorithm})")
         cmp.plot_differences(os.path.join(out_dir, f"differences_step_{tag}.png"), mono, rows,
                              title=f"{sc['meta']['name']}: co-simulated − monolithic, step {tag} s ({algorithm})",
                              floor=res.get("roundoff_floor"))

@@ -5,3 +5,24 @@ fmpy (drillsim.cosim.coordinator documents what each does)."""
 
 ALGORITHMS = ("gauss-seidel", "iterative", "jacobi")
 EXTRAPOLATIONS = ("linear", "none")
+
+#: Past this many solver steps in one communication step h / Δt is no longer a whole number a
+#: float can tell.
+MAX_SOLVER_STEPS = 2 ** 53
+
+
+def step_refusal(h, solver_step):
+    """Why the FMUs refuse communication step h (s) at solver step Δt (s), or None: a step must
+    be a finite number > 0 and a whole multiple of Δt (at most MAX_SOLVER_STEPS of them). The
+    units check every step with this, and the command line before any FMU starts."""
+    import math
+
+    if not (h > 0.0 and math.isfinite(h)):
+        return f"communication step {h!r} s: must be a finite number > 0"
+    n = h / solver_step
+    if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+        return f"communication step {h!r} s: must be a whole multiple of the solver step {solver_step!r} s"
+    if round(n) > MAX_SOLVER_STEPS:
+        return (f"communication step {h!r} s: {float(round(n)):.3g} solver steps of {solver_step!r} s, "
+                "more than 2**53")
+    return None

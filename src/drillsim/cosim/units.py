@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drillsim.cosim import step_refusal
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
     PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, bit_linearisation, bit_step, drawworks_step,
@@ -325,24 +326,15 @@ class Unit:
         checked = self._checked_step
         if h == checked[0]:  # the communication step of the last step, and the same solver step
             return checked[1]
-        if not (h > 0.0 and math.isfinite(h)):
-            raise UnitError(f"communication step {h!r} s: must be a finite number > 0")
-        n = h / self.dt
-        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
-            raise UnitError(f"communication step {h!r} s: must be a whole multiple of the solver "
-                            f"step {self.dt!r} s")
-        self._checked_step = (h, int(round(n)))
+        refusal = step_refusal(h, self.dt)
+        if refusal is not None:
+            raise UnitError(refusal)
+        self._checked_step = (h, int(round(h / self.dt)))
         return self._checked_step[1]
-
-    MAX_SOLVER_STEPS = 2 ** 53   # past this h/dt is no longer a whole number a float can tell
 
     def solver_steps(self, t, h):
         """check_step for the units that march the solver: the number of solver steps in h."""
-        n = self.check_step(t, h)
-        if n > self.MAX_SOLVER_STEPS:
-            raise UnitError(f"communication step {h!r} s: {float(n):.3g} solver steps of {self.dt!r} s, "
-                            f"more than 2**53")
-        return n
+        return self.check_step(t, h)
 
     def step(self, t, h):
         raise NotImplementedError

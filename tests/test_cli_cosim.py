@@ -1,0 +1,125 @@
+"""The co-simulation commands' options, checked before any FMU starts: a refused step, an
+unknown algorithm, missing FMUs and FMUs built from other sources are each one line with exit
+code 2 saying how to fix it."""
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+
+from drillsim.cosim.preflight import PreflightError, check_cosim_options, solver_step  # noqa: E402
+from drillsim.scenario import load_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import build_fmu  # noqa: E402
+
+DRILLSIM = str(Path(sys.executable).parent / "drillsim")
+PARTNERS = ("StringHydraulics", "Pdm", "Bit", "Drawworks")
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    out = tmp_path_factory.mktemp("models")
+    for name in PARTNERS:
+        build_fmu.build(name, out)
+    build_fmu.write_system(out)
+    return out
+
+
+def _drillsim(*args):
+    return subprocess.run([DRILLSIM, *args], capture_output=True, text=True, timeout=300)
+
+
+def _one_error_line(proc):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("drillsim: error: "), proc.stderr
+    return lines[0]
+
+
+def test_fresh_fmus_pass_the_checks(models):
+    sc = load_scenario("fig9")
+    dt = solver_step(sc)
+    ssd = check_cosim_options(sc, models=models, steps=[None, dt, 3 * dt], algorithm="iterative",
+                              extrapolation="none")
+    assert ssd == models / "DrillingSystem.ssd"
+
+
+def test_a_refused_step_exits_2_before_any_fmu_starts(models, tmp_path):
+    """0.0011 s is no whole multiple of fig9's solver step (1/600 s): the FMUs would refuse it
+    at their first fmi2DoStep. The command says so on one line, before it instantiates an FMU
+    (no FMU's log in the message) or makes its output folder."""
+    out = tmp_path / "out"
+    for command in ("cosim", "compare"):
+        line = _one_error_line(_drillsim(command, "fig9", "--step", "0.0011", "--models", str(models),
+                                         "--out", str(out)))
+        assert "--step 0.0011" in line and "whole multiple of the solver step" in line
+        assert "0.00166666667 s" in line  # the step to give instead
+        assert "fmi2" not in line and "drawworks" not in line
+        assert not out.exists()
+
+
+def test_a_refused_step_in_a_convergence_study_is_named(models, tmp_path):
+    line = _one_error_line(_drillsim("compare", "fig9", "--steps", "0.0016666666666666668,0.004",
+                                     "--models", str(models), "--out", str(tmp_path / "out")))
+    assert "--steps 0.004" in line
+
+
+def test_unknown_algorithm_and_extrapolation_are_one_line_each(models, tmp_path):
+    proc = _drillsim("cosim", "fig9", "--algorithm", "gauss", "--extrapolation", "cubic",
+                     "--models", str(models), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 2, proc.stderr
+    assert "--algorithm = 'gauss'" in lines[0] and "did you mean gauss-seidel" in lines[0]
+    assert "--extrapolation = 'cubic'" in lines[1] and "linear, none" in lines[1]
+
+
+def test_missing_fmus_say_how_to_build_them(models, tmp_path):
+    line = _one_error_line(_drillsim("cosim", "fig9", "--models", str(tmp_path / "none"),
+                                     "--out", str(tmp_path / "out")))
+    assert "DrillingSystem.ssd not found" in line and "python build_fmu.py" in line
+    partial = tmp_path / "partial"
+    shutil.copytree(models, partial)
+    (partial / "Bit.fmu").unlink()
+    line = _one_error_line(_drillsim("cosim", "fig9", "--models", str(partial), "--out", str(tmp_path / "out")))
+    assert "Bit.fmu missing" in line and "python build_fmu.py" in line
+
+
+def _as_built_before(fmu, member, text):
+    """The FMU as it was built before `text` was appended to package source `member`: its
+    packed copy lacks it."""
+    with zipfile.ZipFile(fmu) as z:
+        entries = {n: z.read(n) for n in z.namelist()}
+    packed = f"resources/drillsim/{member}"
+    assert entries[packed].endswith(text)
+    entries[packed] = entries[packed][:-len(text)]
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    os.replace(tmp, fmu)
+
+
+def test_fmus_built_before_a_source_change_must_be_rebuilt(models, tmp_path):
+    """A Pdm.fmu built before the last line of cosim/units.py was written: the command names
+    it and the file, and says to rebuild, before anything starts."""
+    old = tmp_path / "old"
+    shutil.copytree(models, old)
+    units = Path(sys.modules["drillsim.cosim.preflight"].PACKAGE) / "cosim" / "units.py"
+    last = units.read_bytes().splitlines(keepends=True)[-1]
+    _as_built_before(old / "Pdm.fmu", "cosim/units.py", last)
+    line = _one_error_line(_drillsim("cosim", "fig9", "--models", str(old), "--out", str(tmp_path / "out")))
+    assert "Pdm.fmu" in line and "Bit.fmu" not in line
+    assert "cosim/units.py" in line and f"rebuild them with `python build_fmu.py --out {old}`" in line
+    with pytest.raises(PreflightError, match="Pdm.fmu"):
+        check_cosim_options(load_scenario("fig9"), models=old, algorithm="gauss-seidel",
+                            extrapolation="linear")
