@@ -1,4 +1,5 @@
-"""The command line: the monolithic run's files, its interruption, its errors."""
+"""The command line: the monolithic run's files and figure, its interruption, its errors; the
+scenarios it lists and shows."""
 
 import json
 import os
@@ -9,8 +10,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from drillsim.results import RESULT_COLUMNS, read_results
+from drillsim.plotting import span_floor
+from drillsim.results import PANELS, RESULT_COLUMNS, read_results, scenario_title, transients_figure
+from drillsim.scenario import load_scenario, shipped_scenarios
+from drillsim.sweep import load_sweep, shipped_sweeps
 
 DRILLSIM = str(Path(sys.executable).parent / "drillsim")
 
@@ -74,3 +79,83 @@ def test_no_steady_state_is_a_one_line_error():
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2
     assert "no steady circulation" in proc.stderr and "Traceback" not in proc.stderr
+
+
+DERIVED = '[meta]\nbase = "paper"\n\n[bit]\nwob_initial = 40e3\n'
+
+
+@pytest.fixture(scope="module")
+def steady_derived_run(tmp_path_factory):
+    """A scenario of one's own, derived from the paper's without a description, run 2 s from
+    its steady state (which it holds: nothing in it changes)."""
+    folder = tmp_path_factory.mktemp("derived")
+    path = folder / "heavier.toml"
+    path.write_text(DERIVED)
+    out = folder / "out"
+    proc = subprocess.run([DRILLSIM, "run", str(path), "--t-end", "2", "--out", str(out)],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    return path, out
+
+
+def test_a_derived_scenario_is_titled_by_its_name_and_base(steady_derived_run):
+    path, out = steady_derived_run
+    sc = load_scenario(path)
+    assert sc["meta"]["description"] == "heavier (from paper)"
+    assert scenario_title(sc) == "heavier (from paper)"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scenario"]["meta"]["description"] == "heavier (from paper)"
+    assert load_scenario("fig9")["meta"]["description"].startswith("Fig. 9")  # its own kept
+
+
+def test_a_steady_run_is_drawn_flat_not_as_its_roundoff(steady_derived_run):
+    """Every panel of the steady run's transients spans at least its floor (1 % of the value or
+    the unit's floor), with plain tick labels: no offset text such as 1e−9+6.39e1."""
+    _path, out = steady_derived_run
+    series = read_results(out / "results.csv")
+    fig = transients_figure(series, title="steady")
+    fig.canvas.draw()
+    flat = 0
+    for ax, (_label, unit, cols) in zip(fig.axes, PANELS):
+        values = np.concatenate([series[c] for c, _name in cols])
+        lo, hi = ax.get_ylim()
+        assert hi - lo >= span_floor(values, unit) * (1 - 1e-12), ax.get_ylabel()
+        assert lo <= values.min() and values.max() <= hi
+        assert ax.yaxis.get_offset_text().get_text() == "", ax.get_ylabel()
+        flat += all(np.ptp(series[c]) < 1e-6 * span_floor(values, unit) for c, _name in cols)
+    assert flat >= 6  # the floors were needed: these panels only move by round-off
+
+
+def test_show_prints_a_scenario_that_runs_back_unchanged(tmp_path):
+    """`drillsim show fig9 --set …` → file → `drillsim run FILE` gives the rows of
+    `drillsim run fig9 --set …`, and showing the file gives the same TOML again."""
+    sets = ["--set", "bit.wob_initial=40e3", "--set", "numerics.t_end=1.2"]
+    shown = subprocess.run([DRILLSIM, "show", "fig9", *sets], capture_output=True, text=True, timeout=300)
+    assert shown.returncode == 0, shown.stderr
+    path = tmp_path / "resolved.toml"
+    path.write_text(shown.stdout)
+    body = lambda text: text.split("\n\n", 1)[1]  # noqa: E731 - after the header comment
+    again = subprocess.run([DRILLSIM, "show", str(path)], capture_output=True, text=True, timeout=300)
+    assert body(again.stdout) == body(shown.stdout)
+    for args, out in (([str(path)], tmp_path / "from_file"), (["fig9", *sets], tmp_path / "with_set")):
+        proc = subprocess.run([DRILLSIM, "run", *args, "--out", str(out), "--no-plot"],
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+    from_file = (tmp_path / "from_file" / "results.csv").read_bytes()
+    assert from_file == (tmp_path / "with_set" / "results.csv").read_bytes()
+    assert len(from_file.splitlines()) == 122  # header and 0 … 1.2 s every 0.01 s
+    a, b = load_scenario(path), load_scenario("fig9", overrides=sets[1::2])
+    assert a["meta"]["base"] is None and b["meta"]["base"] == "paper"
+    a["meta"].pop("base"), b["meta"].pop("base")
+    assert a == b
+
+
+def test_scenarios_lists_what_ships():
+    proc = subprocess.run([DRILLSIM, "scenarios"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    for name in shipped_scenarios():
+        assert any(line.split()[:1] == [name] and load_scenario(name)["meta"]["description"] in line
+                   for line in lines), name
+    for name in shipped_sweeps():
+        assert any(line.split()[:1] == [name] and load_sweep(name).description in line for line in lines), name

@@ -52,6 +52,49 @@ STEADY_TABLE = (
 
 
 @main.command()
+def scenarios():
+    """List the shipped scenarios and sweeps with their descriptions."""
+    from drillsim.scenario import shipped_scenarios
+    from drillsim.sweep import SweepError, load_sweep, shipped_sweeps
+
+    def natural(name):  # fig9 before fig10
+        stem = name.rstrip("0123456789")
+        return stem, int("0" + name[len(stem):])
+
+    loaded = [_load(name, ()) for name in shipped_scenarios()]
+    loaded.sort(key=lambda sc: (sc["meta"]["base"] is not None, natural(sc["meta"]["name"])))
+    click.echo("Scenarios (drillsim run NAME; a scenario file of one's own starts from one with "
+               'meta.base = "NAME"):')
+    width = max(len(sc["meta"]["name"]) for sc in loaded)
+    for sc in loaded:
+        base = f"  [from {sc['meta']['base']}]" if sc["meta"]["base"] else ""
+        click.echo(f"  {sc['meta']['name']:<{width}}  {sc['meta']['description']}{base}")
+    sweeps = shipped_sweeps()
+    click.echo("Sweeps (drillsim sweep NAME --out DIR):")
+    width = max(len(n) for n in sweeps)
+    for name in sweeps:
+        try:
+            sw = load_sweep(name)
+        except SweepError as err:
+            fail(err.problems)
+        click.echo(f"  {name:<{width}}  {sw.description}  [on {sw.base}]")
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
+def show(scenario, overrides):
+    """Print SCENARIO as a run uses it, as TOML: its bases merged, the --set overrides applied,
+    every key given (SI units). `drillsim run FILE` takes the printed file back unchanged."""
+    from drillsim.scenario import scenario_toml
+
+    sc = _load(scenario, overrides)
+    sets = "".join(f" --set {o}" for o in overrides)
+    click.echo(scenario_toml(sc, header=f"Scenario {scenario}{sets} as a run uses it: bases merged, "
+                                        "overrides applied, every key given (SI units)."), nl=False)
+
+
+@main.command()
 @click.argument("scenario")
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")

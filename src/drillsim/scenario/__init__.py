@@ -17,6 +17,7 @@ from .loader import (
     shipped_scenarios,
 )
 from .schema import SCHEMA, Field
+from .writer import scenario_toml
 
 __all__ = [
     "load_scenario",
@@ -27,4 +28,5 @@ __all__ = [
     "Field",
     "scenario_value",
     "SCENARIO_DIR",
+    "scenario_toml",
 ]
