@@ -109,21 +109,25 @@ def test_a_derived_scenario_is_titled_by_its_name_and_base(steady_derived_run):
 
 
 def test_a_steady_run_is_drawn_flat_not_as_its_roundoff(steady_derived_run):
-    """Every panel of the steady run's transients spans at least its floor (1 % of the value or
-    the unit's floor), with plain tick labels: no offset text such as 1e−9+6.39e1."""
+    """Every y-axis of the steady run's transients spans at least its floor (1 % of the value or
+    the unit's floor) around its lines, read back from the figure, with plain tick labels: no
+    offset text such as 1e−9+6.39e1."""
     _path, out = steady_derived_run
     series = read_results(out / "results.csv")
     fig = transients_figure(series, title="steady")
     fig.canvas.draw()
+    units = {label: unit for panel in PANELS for label, unit, _cols in panel}
     flat = 0
-    for ax, (_label, unit, cols) in zip(fig.axes, PANELS):
-        values = np.concatenate([series[c] for c, _name in cols])
+    assert len(fig.axes) == sum(len(panel) for panel in PANELS)
+    for ax in fig.axes:
+        values = np.concatenate([line.get_ydata() for line in ax.get_lines()])
+        floor = span_floor(values, units[ax.get_ylabel()])
         lo, hi = ax.get_ylim()
-        assert hi - lo >= span_floor(values, unit) * (1 - 1e-12), ax.get_ylabel()
+        assert hi - lo >= floor * (1 - 1e-12), ax.get_ylabel()
         assert lo <= values.min() and values.max() <= hi
         assert ax.yaxis.get_offset_text().get_text() == "", ax.get_ylabel()
-        flat += all(np.ptp(series[c]) < 1e-6 * span_floor(values, unit) for c, _name in cols)
-    assert flat >= 6  # the floors were needed: these panels only move by round-off
+        flat += all(np.ptp(line.get_ydata()) < 1e-6 * floor for line in ax.get_lines())
+    assert flat >= 7  # the floors were needed: these axes only move by round-off
 
 
 def test_show_prints_a_scenario_that_runs_back_unchanged(tmp_path):

@@ -106,52 +106,69 @@ def scenario_title(sc) -> str:
     return description if description.startswith(name) else f"{name}: {description}"
 
 
-# (y label, drilling unit, ((column, legend name), ...)): the paper's panels. The legend names
-# the quantity; a panel's first column is drawn last, on top.
+# The paper's panels: each one or two y-axes (the second on the right, for a quantity of
+# another magnitude), an axis as (y label, drilling unit, ((column, legend name), ...)).
 PANELS = (
-    ("ROP, SRP (m/h)", "m/h", (("rop_m_per_h", "ROP"), ("srp_m_per_h", "SRP"))),
-    ("Hook load (kN)", "kN", (("hook_load_kN", "hook load"),)),
-    ("WOB (kN)", "kN", (("wob_kN", "WOB"),)),
-    ("Bit, stator speed (rpm)", "rpm", (("bit_rpm", "bit"), ("stator_rpm", "stator"))),
-    ("TOB (kN·m)", "kN·m", (("tob_kNm", "TOB"),)),
-    ("Relative motor flow Q̄", "1", (("motor_flow_rel", "Q̄"),)),
-    ("PDM Δp (MPa)", "MPa", (("pdm_dp_MPa", "PDM Δp"),)),
-    ("Standpipe, bottom-hole pressure (MPa)", "MPa",
-     (("standpipe_pressure_MPa", "standpipe"), ("bottomhole_pressure_MPa", "bottom-hole"))),
+    (("ROP, SRP (m/h)", "m/h", (("rop_m_per_h", "ROP"), ("srp_m_per_h", "SRP"))),),
+    (("hook load (kN)", "kN", (("hook_load_kN", "hook load"),)),),
+    (("WOB (kN)", "kN", (("wob_kN", "WOB"),)),),
+    (("bit, stator speed (rpm)", "rpm", (("bit_rpm", "bit"), ("stator_rpm", "stator"))),),
+    (("TOB (kN·m)", "kN·m", (("tob_kNm", "TOB"),)),),
+    (("relative motor flow Q̄", "1", (("motor_flow_rel", "Q̄"),)),),
+    (("PDM Δp (MPa)", "MPa", (("pdm_dp_MPa", "PDM Δp"),)),),
+    (("standpipe pressure (MPa)", "MPa", (("standpipe_pressure_MPa", "standpipe"),)),
+     ("bottom-hole pressure (MPa)", "MPa", (("bottomhole_pressure_MPa", "bottom-hole"),))),
 )
+
+
+def _draw_axis(ax, spec, first_colour, series, others, labels):
+    """One y-axis of a panel: its columns (and the others' dashed, in the next colour), its
+    floor, its label. Returns the next free colour index."""
+    from drillsim.plotting import floor_ylim, span_floor
+
+    ylabel, unit, cols = spec
+    colour = first_colour
+    drawn = []
+    for z, (c, name) in enumerate(cols):
+        zorder = 2 + len(cols) - z  # the first column on top
+        tag = "" if others is None else f" ({labels[0]})"
+        ax.plot(series["time_s"], series[c], lw=1.0, color=f"C{colour}", label=name + tag, zorder=zorder)
+        drawn.append(series[c])
+        colour += 1
+        if others is not None:
+            ax.plot(others["time_s"], others[c], lw=1.0, ls="--", color=f"C{colour}",
+                    label=f"{name} ({labels[1]})", zorder=zorder)
+            drawn.append(others[c])
+            colour += 1
+    values = np.concatenate([np.asarray(v, dtype=float) for v in drawn])
+    floor_ylim(ax, values, span_floor(values, unit))
+    ax.set_ylabel(ylabel)
+    return colour
 
 
 def transients_figure(series, title="", others=None, labels=("monolithic", "co-simulated")):
     """The paper's panels in drilling units as a matplotlib Figure. series: dict column → array;
-    others: a second set drawn dashed on the same axes (for comparisons). Each panel spans at
+    others: a second set drawn dashed on the same axes (for comparisons). Each y-axis spans at
     least its floor (drillsim.plotting.span_floor): a run holding its steady state is drawn flat,
     not as its round-off."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drillsim.plotting import floor_ylim, span_floor
-
     fig, axes = plt.subplots(4, 2, figsize=(12, 12), sharex=True)
-    t = series["time_s"]
-    for ax, (ylabel, unit, cols) in zip(axes.ravel(), PANELS):
-        drawn = []
-        for z, (c, name) in enumerate(cols):
-            zorder = 2 + len(cols) - z
-            if others is None:
-                ax.plot(t, series[c], lw=1.0, label=name, zorder=zorder)
-            else:
-                ax.plot(t, series[c], lw=1.0, label=f"{name} ({labels[0]})", zorder=zorder)
-                ax.plot(others["time_s"], others[c], lw=1.0, ls="--", label=f"{name} ({labels[1]})",
-                        zorder=zorder)
-                drawn.append(others[c])
-            drawn.append(series[c])
-        values = np.concatenate([np.asarray(v, dtype=float) for v in drawn])
-        floor_ylim(ax, values, span_floor(values, unit))
-        ax.set_ylabel(ylabel)
+    for ax, panel in zip(axes.ravel(), PANELS):
+        colour = _draw_axis(ax, panel[0], 0, series, others, labels)
+        handles, names = ax.get_legend_handles_labels()
+        for spec in panel[1:]:  # a label in the colour of its line tells the two axes apart
+            twin = ax.twinx()
+            ax.yaxis.label.set_color("C0")
+            twin.yaxis.label.set_color(f"C{colour}")
+            colour = _draw_axis(twin, spec, colour, series, others, labels)
+            more = twin.get_legend_handles_labels()
+            handles, names = handles + more[0], names + more[1]
         ax.grid(alpha=0.3)
-        if len(cols) > 1 or others is not None:
-            ax.legend(fontsize=7)
+        if len(names) > 1:
+            ax.legend(handles, names, fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     if title:

@@ -14,9 +14,10 @@ from drillsim.sweep.spec import Sweep, cell_text
 
 WOB = "bit.wob_initial"
 
-#: (column, what it shows, file) of the maps; the second only for transient sweeps.
-MAPS = (("rop_m_per_h_mean", "mean ROP (m/h)", "map_rop_mean.png"),
-        ("bit_rpm_ptp", "bit-speed oscillation, peak-to-peak (rpm)", "map_bit_rpm_ptp.png"))
+#: (column, what it shows, its drilling unit, file) of the maps; the second only for transient
+#: sweeps.
+MAPS = (("rop_m_per_h_mean", "mean ROP (m/h)", "m/h", "map_rop_mean.png"),
+        ("bit_rpm_ptp", "bit-speed oscillation, peak-to-peak (rpm)", "rpm", "map_bit_rpm_ptp.png"))
 
 MAX_MAP_PANELS = 12
 
@@ -25,7 +26,7 @@ def value_text(key: str, text: str) -> str:
     """A grid value of key (its sweep.csv text, SI) in the key's drilling unit, without the unit."""
     _unit, factor = key_unit(key)
     try:
-        return f"{float(text) * factor:.6g}"
+        return f"{float(text) * factor:.4g}"
     except ValueError:
         return text
 
@@ -114,16 +115,38 @@ def _map_grids(ok, col, kx, ky, xs, ys, others, combos):
     return grids
 
 
+def _colour_range(grids, unit) -> tuple:
+    """(vmin, vmax) of the maps' one colour scale, spanning at least the unit's floor from the
+    smallest value: a metric that only differs by round-off between runs is one colour."""
+    import numpy as np
+
+    from drillsim.plotting import span_floor
+
+    vals = np.concatenate([g[np.isfinite(g)] for g in grids])
+    if not vals.size:
+        return 0.0, 1.0
+    vmin, vmax = float(vals.min()), float(vals.max())
+    return vmin, max(vmax, vmin + span_floor(vals, unit))
+
+
+def _cell_format(vmin, vmax) -> str:
+    """Cell values to the colour scale's resolution (a hundredth of its span), no finer."""
+    span = vmax - vmin
+    decimals = max(0, -math.floor(math.log10(span / 100.0))) if span > 0 else 0
+    return f"{{:.{min(decimals, 6)}f}}"
+
+
 def _map_panel(ax, z, kx, ky, xs, ys, vmin, vmax):
     import numpy as np
 
+    cell = _cell_format(vmin, vmax)
     im = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, z,
                        vmin=vmin, vmax=vmax, cmap="viridis", shading="flat")
     if len(xs) <= 12 and len(ys) <= 12:
         for iy in range(len(ys)):
             for ix in range(len(xs)):
                 if np.isfinite(z[iy, ix]):
-                    ax.text(ix, iy, f"{z[iy, ix]:.3g}", ha="center", va="center",
+                    ax.text(ix, iy, cell.format(z[iy, ix]), ha="center", va="center",
                             fontsize=7, color="w" if z[iy, ix] < 0.5 * (vmin + vmax) else "k")
     step_x = max(1, math.ceil(len(xs) / 8))
     step_y = max(1, math.ceil(len(ys) / 12))
@@ -137,12 +160,13 @@ def _map_panel(ax, z, kx, ky, xs, ys, vmin, vmax):
     return im
 
 
-def plot_map(sweep: Sweep, ok: list[dict], col: str, what: str, path, *, some_failed: bool) -> bool:
+def plot_map(sweep: Sweep, ok: list[dict], col: str, what: str, unit: str, path, *,
+             some_failed: bool) -> bool:
     """A map of metric `col` over the first two keys that take two or more values, one panel per
     combination of the other varied keys (at most MAX_MAP_PANELS), one colour scale. False when
     there is no such map to draw."""
     import matplotlib.pyplot as plt
-    import numpy as np
+    from matplotlib.ticker import ScalarFormatter
 
     axes_keys = [k for k in sweep.keys if len(sweep.vary[k]) > 1][:2]
     if len(axes_keys) != 2 or col not in ok[0]:
@@ -153,10 +177,7 @@ def plot_map(sweep: Sweep, ok: list[dict], col: str, what: str, path, *, some_fa
     if len(combos) > MAX_MAP_PANELS:
         return False
     grids = _map_grids(ok, col, kx, ky, xs, ys, others, combos)
-    vals = np.concatenate([g[np.isfinite(g)] for g in grids])
-    vmin, vmax = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 1.0)
-    if vmax == vmin:
-        vmax = vmin + 1.0
+    vmin, vmax = _colour_range(grids, unit)
     ncol = min(3, len(combos))
     nrow = math.ceil(len(combos) / ncol)
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.2 * ncol + 1, 4.2 * nrow + 0.6),
@@ -168,7 +189,11 @@ def plot_map(sweep: Sweep, ok: list[dict], col: str, what: str, path, *, some_fa
             ax.set_title(", ".join(setting_text(k, v) for k, v in zip(others, combo)), fontsize=9)
     for j in range(len(combos), nrow * ncol):
         axs[j // ncol][j % ncol].axis("off")
-    fig.colorbar(im, ax=axs.ravel().tolist(), label=what)
+    bar = fig.colorbar(im, ax=axs.ravel().tolist(), label=what)
+    formatter = ScalarFormatter(useOffset=False)
+    formatter.set_scientific(False)
+    bar.formatter = formatter
+    bar.update_ticks()
     fig.suptitle(f"{_title(sweep)}\n{what}: {_kind(sweep)}{'; blank: failed run' if some_failed else ''}",
                  fontsize=9)
     fig.savefig(path, dpi=110)
@@ -200,8 +225,8 @@ def plot_sweep(sweep: Sweep, rows: list[dict], out_dir) -> list[str]:
     p = out / "rop_vs_bit_rpm.png"
     if plot_rop_against_bit_speed(sweep, ok, p, some_failed=some_failed):
         paths.append(str(p))
-    for col, what, fname in MAPS if not sweep.steady_only else MAPS[:1]:
+    for col, what, unit, fname in MAPS if not sweep.steady_only else MAPS[:1]:
         p = out / fname
-        if plot_map(sweep, ok, col, what, p, some_failed=some_failed):
+        if plot_map(sweep, ok, col, what, unit, p, some_failed=some_failed):
             paths.append(str(p))
     return paths
