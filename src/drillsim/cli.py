@@ -280,7 +280,7 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     """Run SCENARIO monolithic and co-simulated and compare every output."""
     from drillsim import compare as cmp
     from drillsim.cosim.coordinator import CosimError
-    from drillsim.results import RESULT_COLUMNS, plot_transients, scenario_title
+    from drillsim.results import COLUMN_LABELS, RESULT_COLUMNS, plot_transients, scenario_title
 
     sc = _load(scenario, overrides)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
@@ -331,7 +331,9 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
             nrms = "—" if d["nrms"] is None else f"{d['nrms']:.2e}"
             f = floor.get(name, {}).get("nrms")
             ref = "" if f is None else f"   (monolithic round-off {f:.2e})"
-            click.echo(f"  {name:<26} nRMS {nrms:>8}   max |Δ| {d['max_abs']:.4g}{ref}")
+            label = COLUMN_LABELS[name]
+            unit = label[label.rfind("(") + 1:-1] if label.endswith(")") else ""
+            click.echo(f"  {label:<28} nRMS {nrms:>8}   max |Δ| {d['max_abs']:<9.4g} {unit:<5}{ref}")
     if len(results) > 1:
         click.echo(f"observed order {doc['observed_order']:.3f} ({doc['order_error_measure']})")
 
