@@ -109,7 +109,8 @@ def scenario_title(sc) -> str:
 # The paper's panels: each one or two y-axes (the second on the right, for a quantity of
 # another magnitude), an axis as (y label, drilling unit, ((column, legend name), ...)).
 PANELS = (
-    (("ROP, SRP (m/h)", "m/h", (("rop_m_per_h", "ROP"), ("srp_m_per_h", "SRP"))),),
+    (("ROP (m/h)", "m/h", (("rop_m_per_h", "ROP"),)),  # SRP swings 15× wider in stick-slip
+     ("SRP (m/h)", "m/h", (("srp_m_per_h", "SRP"),))),
     (("hook load (kN)", "kN", (("hook_load_kN", "hook load"),)),),
     (("WOB (kN)", "kN", (("wob_kN", "WOB"),)),),
     (("bit, stator speed (rpm)", "rpm", (("bit_rpm", "bit"), ("stator_rpm", "stator"))),),
