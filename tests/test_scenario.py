@@ -459,7 +459,8 @@ def test_base_by_relative_path_and_chain(tmp_path):
         '[meta]\nbase = "../a.toml"\n[mud]\ndensity = 1200.0\n'
         "[[string.sections]]\nlength = 2100.0\nouter_diameter = 0.127\ninner_diameter = 0.1\n")
     sc = load_scenario(tmp_path / "sub" / "b.toml")
-    assert sc["meta"] == {"name": "b", "description": "a", "base": "../a.toml"}
+    # a description is not inherited: b's says what b is
+    assert sc["meta"] == {"name": "b", "description": "b (from ../a.toml)", "base": "../a.toml"}
     assert sc["mud"]["density"] == 1200.0
     assert sc["mud"]["sound_speed"] == 1400.0  # tables merge key by key
     assert sc["bit"]["wob_initial"] == 40e3  # from a
