@@ -130,15 +130,14 @@ def _draw_axis(ax, spec, first_colour, series, others, labels):
     ylabel, unit, cols = spec
     colour = first_colour
     drawn = []
-    for z, (c, name) in enumerate(cols):
-        zorder = 2 + len(cols) - z  # the first column on top
+    for c, name in cols:
         tag = "" if others is None else f" ({labels[0]})"
-        ax.plot(series["time_s"], series[c], lw=1.0, color=f"C{colour}", label=name + tag, zorder=zorder)
+        ax.plot(series["time_s"], series[c], lw=1.0, color=f"C{colour}", label=name + tag)
         drawn.append(series[c])
         colour += 1
         if others is not None:
             ax.plot(others["time_s"], others[c], lw=1.0, ls="--", color=f"C{colour}",
-                    label=f"{name} ({labels[1]})", zorder=zorder)
+                    label=f"{name} ({labels[1]})")
             drawn.append(others[c])
             colour += 1
     values = np.concatenate([np.asarray(v, dtype=float) for v in drawn])
@@ -160,16 +159,17 @@ def transients_figure(series, title="", others=None, labels=("monolithic", "co-s
     for ax, panel in zip(axes.ravel(), PANELS):
         colour = _draw_axis(ax, panel[0], 0, series, others, labels)
         handles, names = ax.get_legend_handles_labels()
+        top = ax
         for spec in panel[1:]:  # a label in the colour of its line tells the two axes apart
-            twin = ax.twinx()
+            twin = top = ax.twinx()
             ax.yaxis.label.set_color("C0")
             twin.yaxis.label.set_color(f"C{colour}")
             colour = _draw_axis(twin, spec, colour, series, others, labels)
             more = twin.get_legend_handles_labels()
             handles, names = handles + more[0], names + more[1]
         ax.grid(alpha=0.3)
-        if len(names) > 1:
-            ax.legend(handles, names, fontsize=7)
+        if len(names) > 1:  # on the axes drawn last, so that no line crosses it
+            top.legend(handles, names, fontsize=7, loc="upper left" if top is not ax else "best")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     if title:
