@@ -168,8 +168,10 @@ def transients_figure(series, title="", others=None, labels=("monolithic", "co-s
             more = twin.get_legend_handles_labels()
             handles, names = handles + more[0], names + more[1]
         ax.grid(alpha=0.3)
-        if len(names) > 1:  # on the axes drawn last, so that no line crosses it
-            top.legend(handles, names, fontsize=7, loc="upper left" if top is not ax else "best")
+        # two axes are told apart by their labels' colours; a legend (on the axes drawn last)
+        # for several lines on one axis and for the two runs' line styles
+        if (top is ax and len(names) > 1) or others is not None:
+            top.legend(handles, names, fontsize=7, loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     if title:
