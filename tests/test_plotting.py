@@ -55,3 +55,25 @@ def test_a_map_of_roundoff_is_one_colour():
     assert _cell_format(vmin, vmax).format(8.99e-10) == "0.00"
     vmin, vmax = _colour_range([np.array([[2.5, 72.9]])], "m/h")
     assert (vmin, vmax) == (2.5, 72.9) and _cell_format(vmin, vmax).format(40.63) == "40.6"
+
+
+def test_differences_are_drawn_against_the_roundoff_floor():
+    """A co-simulation 1e-13 off a steady monolithic run, with a round-off floor of 1e-9 per
+    output: every difference panel spans at least ± the floor, shades it, and has no offset."""
+    from drillsim.compare import KEY_OUTPUTS, ROUNDOFF_BAND, differences_figure
+    from drillsim.results import RESULT_COLUMNS
+
+    t = np.linspace(0.0, 2.0, 201)
+    mono = np.column_stack([t] + [np.full_like(t, 10.0 + j) for j in range(1, len(RESULT_COLUMNS))])
+    cosim = mono.copy()
+    cosim[:, 1:] += 1e-13 * np.sin(40 * t)[:, None]
+    floor = {name: {"nrms": 1e-3, "max_abs": 1e-9} for name in RESULT_COLUMNS[1:]}
+    fig = differences_figure(mono, cosim, floor=floor)
+    fig.canvas.draw()
+    for ax, _name in zip(fig.axes, KEY_OUTPUTS):
+        lo, hi = ax.get_ylim()
+        assert lo <= -1e-9 and hi >= 1e-9
+        assert ax.yaxis.get_offset_text().get_text() == ""
+    assert ROUNDOFF_BAND in fig.axes[0].get_legend_handles_labels()[1]
+    import matplotlib.pyplot as plt
+    plt.close(fig)

@@ -135,11 +135,12 @@ def summary_error(result):
 ROUNDOFF_BAND = "monolithic round-off floor"
 
 
-def plot_differences(path, mono, cosim, title="", floor=None):
-    """co-simulated − monolithic of the key outputs against time, in drilling units. floor: the
-    monolithic run's round-off floor (roundoff_floor): each panel spans at least ± its largest
-    difference and shades it, so that a co-simulation within round-off reads as such. Without
-    it a panel spans at least ± 1e-12 of the output's magnitude (double-precision round-off)."""
+def differences_figure(mono, cosim, title="", floor=None):
+    """co-simulated − monolithic of the key outputs against time, in drilling units, as a
+    matplotlib Figure. floor: the monolithic run's round-off floor (roundoff_floor): each panel
+    spans at least ± its largest difference and shades it, so that a co-simulation within
+    round-off reads as such. Without it a panel spans at least ± 1e-12 of the output's magnitude
+    (double-precision round-off)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -166,5 +167,13 @@ def plot_differences(path, mono, cosim, title="", floor=None):
         ax.set_xlabel("time (s)")
     fig.suptitle(title or "co-simulated − monolithic")
     fig.tight_layout()
+    return fig
+
+
+def plot_differences(path, mono, cosim, title="", floor=None):
+    """differences_figure saved as a PNG at path."""
+    import matplotlib.pyplot as plt
+
+    fig = differences_figure(mono, cosim, title=title, floor=floor)
     fig.savefig(path, dpi=110)
     plt.close(fig)
