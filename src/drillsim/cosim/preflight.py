@@ -14,7 +14,7 @@ import hashlib
 import zipfile
 from pathlib import Path
 
-from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS, step_refusal
+from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS, MAX_SOLVER_STEPS, step_refusal
 
 PACKAGE = Path(__file__).resolve().parents[1]
 #: The slave scripts, where the package runs from a source tree (an editable install).
@@ -137,7 +137,7 @@ def check_cosim_options(sc, *, models, steps=(None,), algorithm, extrapolation, 
     if given:
         dt = solver_step(sc)
         for h in given:
-            refusal = step_refusal(h, dt)
+            refusal = step_refusal(h, dt, MAX_SOLVER_STEPS)
             if refusal is not None:
                 problems.append(f"{step_option} {h!r}: the FMUs refuse it ({refusal}): give one such as "
                                 f"{_nearest_multiple(h, dt):.9g} s, or leave {step_option} out for the "

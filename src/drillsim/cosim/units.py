@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillsim.cosim import step_refusal
+from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
     PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, bit_linearisation, bit_step, drawworks_step,
@@ -334,7 +334,10 @@ class Unit:
 
     def solver_steps(self, t, h):
         """check_step for the units that march the solver: the number of solver steps in h."""
-        return self.check_step(t, h)
+        n = self.check_step(t, h)
+        if n > MAX_SOLVER_STEPS:
+            raise UnitError(step_refusal(h, self.dt, MAX_SOLVER_STEPS))
+        return n
 
     def step(self, t, h):
         raise NotImplementedError
