@@ -52,6 +52,49 @@ STEADY_TABLE = (
 
 
 @main.command()
+def scenarios():
+    """List the shipped scenarios and sweeps with their descriptions."""
+    from drillsim.scenario import shipped_scenarios
+    from drillsim.sweep import SweepError, load_sweep, shipped_sweeps
+
+    def natural(name):  # fig9 before fig10
+        stem = name.rstrip("0123456789")
+        return stem, int("0" + name[len(stem):])
+
+    loaded = [_load(name, ()) for name in shipped_scenarios()]
+    loaded.sort(key=lambda sc: (sc["meta"]["base"] is not None, natural(sc["meta"]["name"])))
+    click.echo("Scenarios (drillsim run NAME; a scenario file of one's own starts from one with "
+               'meta.base = "NAME"):')
+    width = max(len(sc["meta"]["name"]) for sc in loaded)
+    for sc in loaded:
+        base = f"  [from {sc['meta']['base']}]" if sc["meta"]["base"] else ""
+        click.echo(f"  {sc['meta']['name']:<{width}}  {sc['meta']['description']}{base}")
+    sweeps = shipped_sweeps()
+    click.echo("Sweeps (drillsim sweep NAME --out DIR):")
+    width = max(len(n) for n in sweeps)
+    for name in sweeps:
+        try:
+            sw = load_sweep(name)
+        except SweepError as err:
+            fail(err.problems)
+        click.echo(f"  {name:<{width}}  {sw.description}  [on {sw.base}]")
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
+def show(scenario, overrides):
+    """Print SCENARIO as a run uses it, as TOML: its bases merged, the --set overrides applied,
+    every key given (SI units). `drillsim run FILE` takes the printed file back unchanged."""
+    from drillsim.scenario import scenario_toml
+
+    sc = _load(scenario, overrides)
+    sets = "".join(f" --set {o}" for o in overrides)
+    click.echo(scenario_toml(sc, header=f"Scenario {scenario}{sets} as a run uses it: bases merged, "
+                                        "overrides applied, every key given (SI units)."), nl=False)
+
+
+@main.command()
 @click.argument("scenario")
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")
@@ -95,7 +138,7 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
     from tqdm import tqdm
 
     from drillsim.monolithic import SolverDiverged, run as run_monolithic
-    from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
+    from drillsim.results import ResultsWriter, plot_transients, read_results, scenario_title, write_summary
     from drillsim.solver.model import CourantError
     from drillsim.steady import SteadyStateError
 
@@ -131,16 +174,20 @@ def run(scenario, overrides, t_end, out_dir, no_plot):
     write_summary(os.path.join(out_dir, "summary.json"), summary)
     if not no_plot:
         plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
-                        title=f"{sc['meta']['name']}: {sc['meta']['description']}")
+                        title=scenario_title(sc))
     click.echo(f"{sc['meta']['name']}: {summary['steps']} steps of {summary['time_step_s']:.4g} s on "
                f"{summary['cells']} cells in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
 
-def _models_ssd(models):
-    ssd = os.path.join(models, "DrillingSystem.ssd")
-    if not os.path.exists(ssd):
-        fail(f"{ssd} not found: build the FMUs first with `python build_fmu.py --out {models}`")
-    return ssd
+def _checked_ssd(sc, models, steps, algorithm, extrapolation, step_option="--step"):
+    """The co-simulation options checked before any FMU starts (drillsim.cosim.preflight)."""
+    from drillsim.cosim.preflight import PreflightError, check_cosim_options
+
+    try:
+        return check_cosim_options(sc, models=models, steps=steps, algorithm=algorithm,
+                                   extrapolation=extrapolation, step_option=step_option)
+    except PreflightError as err:
+        fail(err.problems)
 
 
 def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolation, writer, bar,
@@ -169,13 +216,15 @@ def _run_cosim(ssd, scenario, sc, overrides, t_end, step, algorithm, extrapolati
 def _algorithm_option(f):
     from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
 
-    f = click.option("--extrapolation", type=click.Choice(EXTRAPOLATIONS), default="linear", show_default=True,
+    f = click.option("--extrapolation", default="linear", show_default=True, metavar="|".join(EXTRAPOLATIONS),
                      help="The string's waves for the partners' corrector stage: its end-of-step waves "
-                          "extrapolated to the end of the step, or its previous predicted ones.")(f)
-    return click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gauss-seidel", show_default=True,
+                          "extrapolated to the end of the step (linear), or its previous predicted ones (none).")(f)
+    return click.option("--algorithm", default="gauss-seidel", show_default=True, metavar="|".join(ALGORITHMS),
                         help="Master algorithm: gauss-seidel (one pass), iterative (two passes with "
                              "rollback, the motor–bit loop converged: the monolithic scheme at the "
                              "solver step), jacobi.")(f)
+
+
 _models_option = click.option("--models", default="models", show_default=True,
                               type=click.Path(file_okay=False), help="Folder with the FMUs and DrillingSystem.ssd.")
 
@@ -200,21 +249,23 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, sy
     from tqdm import tqdm
 
     from drillsim.cosim.master import OutputsCsv
-    from drillsim.results import ResultsWriter, plot_transients, read_results, write_summary
+    from drillsim.results import ResultsWriter, plot_transients, read_results, scenario_title, write_summary
 
     if scenario is None and system_file is None:
         fail("give a SCENARIO, or a --system file that binds one")
     if overrides and scenario is None:
         fail("--set changes a scenario: give the SCENARIO it changes")
     sc = None if scenario is None else _load(scenario, overrides)
-    ssd = system_file if system_file is not None else _models_ssd(models)
-    if not os.path.isfile(ssd):
-        fail(f"--system {ssd}: no such file")
-    total = t_end if t_end is not None else (sc["numerics"]["t_end"] if sc else _system_stop_time(ssd))
+    if system_file is not None and not os.path.isfile(system_file):
+        fail(f"--system {system_file}: no such file")
+    total = t_end if t_end is not None else (sc["numerics"]["t_end"] if sc else _system_stop_time(system_file))
     if not (total > 0 and math.isfinite(total)):
         fail(f"--t-end = {total}: must be a finite number > 0")
     if step is not None and not (step > 0 and math.isfinite(step)):
         fail(f"--step = {step}: must be a finite number > 0")
+    # a system file of one's own is checked on load (drillsim.cosim.ssp); the shipped FMUs here
+    ssd = _checked_ssd(sc, None if system_file else models, [step] if sc else [], algorithm, extrapolation)
+    ssd = system_file or ssd
     os.makedirs(out_dir, exist_ok=True)
     csv_path = os.path.join(out_dir, "results.csv")
     bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
@@ -240,7 +291,7 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, sy
     name = sc["meta"]["name"] if sc else os.path.basename(ssd)
     if drilling and not no_plot:
         plot_transients(os.path.join(out_dir, "transients.png"), read_results(csv_path),
-                        title=f"{name} co-simulated ({algorithm})")
+                        title=f"{scenario_title(sc) if sc else name}, co-simulated ({algorithm})")
     click.echo(f"{name}: {summary['steps']} communication steps of {summary['step_s']:.4g} s "
                f"({algorithm}) in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
@@ -293,11 +344,12 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     """Run SCENARIO monolithic and co-simulated and compare every output."""
     from drillsim import compare as cmp
     from drillsim.cosim.coordinator import CosimError
-    from drillsim.results import RESULT_COLUMNS, plot_transients
+    from drillsim.results import COLUMN_LABELS, RESULT_COLUMNS, plot_transients, scenario_title
 
     sc = _load(scenario, overrides)
-    ssd = _models_ssd(models)
     total = sc["numerics"]["t_end"] if t_end is None else t_end
+    if not (total > 0 and math.isfinite(total)):
+        fail(f"--t-end = {total}: must be a finite number > 0")
     if step is not None and steps is not None:
         fail("give --step or --steps, not both")
     try:
@@ -307,6 +359,7 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     for h in hs:
         if h is not None and not (h > 0 and math.isfinite(h)):
             fail(f"communication step {h}: must be a finite number > 0")
+    ssd = _checked_ssd(sc, models, hs, algorithm, extrapolation, "--steps" if steps else "--step")
     os.makedirs(out_dir, exist_ok=True)
     try:
         mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,
@@ -318,8 +371,10 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     for h, rows, res in zip(hs, runs, results):
         tag = f"{res['step_s']:.6g}"
         plot_transients(os.path.join(out_dir, f"transients_step_{tag}.png"), series(mono),
-                        others=series(rows), title=f"{sc['meta']['name']}: monolithic vs co-simulated, step {tag} s")
-        cmp.plot_differences(os.path.join(out_dir, f"differences_step_{tag}.png"), mono, rows)
+                        others=series(rows), title=f"{scenario_title(sc)}\nmonolithic vs co-simulated, step {tag} s ({algorithm})")
+        cmp.plot_differences(os.path.join(out_dir, f"differences_step_{tag}.png"), mono, rows,
+                             title=f"{sc['meta']['name']}: co-simulated − monolithic, step {tag} s ({algorithm})",
+                             floor=res.get("roundoff_floor"))
     if len(results) > 1:
         errors = [cmp.summary_error(r) for r in results]
         doc = {"steps": results,
@@ -340,7 +395,9 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
             nrms = "—" if d["nrms"] is None else f"{d['nrms']:.2e}"
             f = floor.get(name, {}).get("nrms")
             ref = "" if f is None else f"   (monolithic round-off {f:.2e})"
-            click.echo(f"  {name:<26} nRMS {nrms:>8}   max |Δ| {d['max_abs']:.4g}{ref}")
+            label = COLUMN_LABELS[name]
+            unit = label[label.rfind("(") + 1:-1] if label.endswith(")") else ""
+            click.echo(f"  {label:<28} nRMS {nrms:>8}   max |Δ| {d['max_abs']:<9.4g} {unit:<5}{ref}")
     if len(results) > 1:
         click.echo(f"observed order {doc['observed_order']:.3f} ({doc['order_error_measure']})")
 

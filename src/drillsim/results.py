@@ -18,6 +18,16 @@ RESULT_COLUMNS = (
 
 RPM = 30.0 / math.pi
 
+#: Each column as a figure or table names it, in its drilling unit.
+COLUMN_LABELS = {
+    "time_s": "time (s)", "rop_m_per_h": "ROP (m/h)", "srp_m_per_h": "SRP (m/h)",
+    "hook_load_kN": "hook load (kN)", "wob_kN": "WOB (kN)", "bit_rpm": "bit speed (rpm)",
+    "stator_rpm": "stator speed (rpm)", "tob_kNm": "TOB (kN·m)", "motor_flow_rel": "motor flow Q̄",
+    "pdm_dp_MPa": "PDM Δp (MPa)", "standpipe_pressure_MPa": "standpipe pressure (MPa)",
+    "bottomhole_pressure_MPa": "bottom-hole pressure (MPa)",
+    "surface_torque_kNm": "surface torque (kN·m)", "bit_depth_m": "bit depth (m)",
+}
+
 
 def row_from_output(out_row):
     """A results row (RESULT_COLUMNS order) from a stepper output row (t, diag, bstate)."""
@@ -86,40 +96,93 @@ def _jsonable(x):
     raise TypeError(f"not JSON serialisable: {type(x)}")
 
 
+def scenario_title(sc) -> str:
+    """A figure title for scenario sc: "NAME: DESCRIPTION", or the description alone when it
+    already names the scenario (a derived scenario's "NAME (from BASE)")."""
+    name, description = sc["meta"]["name"], sc["meta"]["description"]
+    if not description:
+        return name
+    return description if description.startswith(name) else f"{name}: {description}"
+
+
+# The paper's panels: each one or two y-axes (the second on the right, for a quantity of
+# another magnitude), an axis as (y label, drilling unit, ((column, legend name), ...)).
 PANELS = (
-    ("ROP, SRP (m/h)", ("rop_m_per_h", "srp_m_per_h")),
-    ("Hook load (kN)", ("hook_load_kN",)),
-    ("WOB (kN)", ("wob_kN",)),
-    ("Bit, stator speed (rpm)", ("bit_rpm", "stator_rpm")),
-    ("TOB (kN·m)", ("tob_kNm",)),
-    ("Relative motor flow Q̄", ("motor_flow_rel",)),
-    ("PDM Δp (MPa)", ("pdm_dp_MPa",)),
-    ("Standpipe, bottom-hole pressure (MPa)", ("standpipe_pressure_MPa", "bottomhole_pressure_MPa")),
+    (("ROP (m/h)", "m/h", (("rop_m_per_h", "ROP"),)),  # SRP swings 15× wider in stick-slip
+     ("SRP (m/h)", "m/h", (("srp_m_per_h", "SRP"),))),
+    (("hook load (kN)", "kN", (("hook_load_kN", "hook load"),)),),
+    (("WOB (kN)", "kN", (("wob_kN", "WOB"),)),),
+    (("bit, stator speed (rpm)", "rpm", (("bit_rpm", "bit"), ("stator_rpm", "stator"))),),
+    (("TOB (kN·m)", "kN·m", (("tob_kNm", "TOB"),)),),
+    (("relative motor flow Q̄", "1", (("motor_flow_rel", "Q̄"),)),),
+    (("PDM Δp (MPa)", "MPa", (("pdm_dp_MPa", "PDM Δp"),)),),
+    (("standpipe pressure (MPa)", "MPa", (("standpipe_pressure_MPa", "standpipe"),)),
+     ("bottom-hole pressure (MPa)", "MPa", (("bottomhole_pressure_MPa", "bottom-hole"),))),
 )
 
 
-def plot_transients(path, series, title="", others=None, labels=("monolithic", "co-simulated")):
-    """The paper's panels in drilling units. series: dict column → array; others: a second set
-    drawn dashed on the same axes (for comparisons)."""
+def _draw_axis(ax, spec, first_colour, series, others, labels):
+    """One y-axis of a panel: its columns (and the others' dashed, in the next colour), its
+    floor, its label. Returns the next free colour index."""
+    from drillsim.plotting import floor_ylim, span_floor
+
+    ylabel, unit, cols = spec
+    colour = first_colour
+    drawn = []
+    for c, name in cols:
+        tag = "" if others is None else f" ({labels[0]})"
+        ax.plot(series["time_s"], series[c], lw=1.0, color=f"C{colour}", label=name + tag)
+        drawn.append(series[c])
+        colour += 1
+        if others is not None:
+            ax.plot(others["time_s"], others[c], lw=1.0, ls="--", color=f"C{colour}",
+                    label=f"{name} ({labels[1]})")
+            drawn.append(others[c])
+            colour += 1
+    values = np.concatenate([np.asarray(v, dtype=float) for v in drawn])
+    floor_ylim(ax, values, span_floor(values, unit))
+    ax.set_ylabel(ylabel)
+    return colour
+
+
+def transients_figure(series, title="", others=None, labels=("monolithic", "co-simulated")):
+    """The paper's panels in drilling units as a matplotlib Figure. series: dict column → array;
+    others: a second set drawn dashed on the same axes (for comparisons). Each y-axis spans at
+    least its floor (drillsim.plotting.span_floor): a run holding its steady state is drawn flat,
+    not as its round-off."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(4, 2, figsize=(12, 12), sharex=True)
-    t = series["time_s"]
-    for ax, (ylabel, cols) in zip(axes.ravel(), PANELS):
-        for c in cols:
-            ax.plot(t, series[c], lw=1.0, label=c if others is None else f"{c} ({labels[0]})")
-            if others is not None:
-                ax.plot(others["time_s"], others[c], lw=1.0, ls="--", label=f"{c} ({labels[1]})")
-        ax.set_ylabel(ylabel)
+    for ax, panel in zip(axes.ravel(), PANELS):
+        colour = _draw_axis(ax, panel[0], 0, series, others, labels)
+        handles, names = ax.get_legend_handles_labels()
+        top = ax
+        for spec in panel[1:]:  # a label in the colour of its line tells the two axes apart
+            twin = top = ax.twinx()
+            ax.yaxis.label.set_color("C0")
+            twin.yaxis.label.set_color(f"C{colour}")
+            colour = _draw_axis(twin, spec, colour, series, others, labels)
+            more = twin.get_legend_handles_labels()
+            handles, names = handles + more[0], names + more[1]
         ax.grid(alpha=0.3)
-        if len(cols) > 1 or others is not None:
-            ax.legend(fontsize=7)
+        # two axes are told apart by their labels' colours; a legend (on the axes drawn last)
+        # for several lines on one axis and for the two runs' line styles
+        if (top is ax and len(names) > 1) or others is not None:
+            top.legend(handles, names, fontsize=7, loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    return fig
+
+
+def plot_transients(path, series, title="", others=None, labels=("monolithic", "co-simulated")):
+    """transients_figure saved as a PNG at path."""
+    import matplotlib.pyplot as plt
+
+    fig = transients_figure(series, title=title, others=others, labels=labels)
     fig.savefig(path, dpi=110)
     plt.close(fig)
