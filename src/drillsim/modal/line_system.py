@@ -197,17 +197,105 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     if motor_torque_lag < 0.0:
         raise ValueError(f"motor_torque_lag {motor_torque_lag!r}: a time constant ≥ 0 s")
     pr = _line_properties(steady, h, elastic_walls, friction_slope, mud_density)
-    n = pr["n"]
-    nu = pr["poisson_ratio"]
     P = 1.0 if poisson else 0.0
+    fr = 1.0 if friction else 0.0
+    sh = 1.0 if (wall_shear and friction) else 0.0
+    asm = _Assembly(pr, h, motor_torque_lag > 0.0)
+    co = bottom_coefficients(steady)
+    dw = model.scenario["drawworks"]
+    ri, ro = fr * pr["r_i"], fr * pr["r_o"]
+    _axial_rows(asm, _shoulder_weights(pr, shoulders), P, sh, ri, ro, strain_law, top_axial, bot["axial"],
+                dw["drum_inertia"] / dw["drum_radius"] ** 2)
+    _fluid_rows(asm, ri, ro, top_pipe, bot["fluid"], co,
+                (1.0 if elastic_walls else 0.0) * P * strain_area_scale, cross_compliance, displacement,
+                strain_area_scale)
+    _torsion_rows(asm, top_torsion, bot["torsion"])
+    _bottom_rows(asm, bot, co, rotor, motor_torque_lag)
+    nx = asm.nx
+    E = sparse.csc_matrix((asm.Eval, (asm.Erow, asm.Ecol)), shape=(nx, nx))
+    A = sparse.csc_matrix((asm.Aval, (asm.Arow, asm.Acol)), shape=(nx, nx))
+    E, A, d = _scaled(E, A, asm.extra, co)
+    n, nn, off = asm.n, asm.n + 1, asm.off
+    U, QI, QO, W = off["u"], off["q_i"], off["q_o"], off["omega"]
+    EPS, PI, PO, B = off["eps"], off["p_i"], off["p_o"], off["torque"]
+    groups = {
+        "axial": np.r_[U:U + nn, EPS:EPS + n],
+        "fluid": np.r_[QI:QI + nn, QO:QO + nn, PI:PI + n, PO:PO + n],
+        "torsion": np.r_[W:W + nn, B:B + n],
+    }
+    opts = dict(h=h, poisson=poisson, shoulders=shoulders, elastic_walls=elastic_walls,
+                cross_compliance=cross_compliance, displacement=displacement, friction=friction,
+                wall_shear=wall_shear, rotor=rotor, top_axial=top_axial, top_pipe=top_pipe,
+                top_torsion=top_torsion, bottom=bot, strain_area_scale=strain_area_scale,
+                strain_law=strain_law, friction_slope=friction_slope, mud_density=mud_density,
+                motor_torque_lag=motor_torque_lag)
+    return LineSystem(E=E, A=A, h=h, n_cells=n, offsets=off, extra=asm.extra, scale=d,
+                      energy_blocks=groups, options=opts)
+
+
+class _Assembly:
+    """The unknowns' layout of the staggered grid and the entries of E and A as they are
+    added (COO triplets, summed where repeated), with the grid's quadratures."""
+
+    def __init__(self, pr, h, lagged_motor):
+        self.pr, self.h, self.n = pr, h, pr["n"]
+        nn = self.n + 1
+        self.off = {}
+        k = 0
+        for name in ("u", "q_i", "q_o", "omega"):
+            self.off[name] = k
+            k += nn
+        for name in ("eps", "p_i", "p_o", "torque"):
+            self.off[name] = k
+            k += self.n
+        self.extra = {}
+        for name in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"):
+            self.extra[name] = k
+            k += 1
+        if lagged_motor:
+            self.extra["lagged_motor_torque"] = k
+            k += 1
+        self.nx = k
+        self.Erow, self.Ecol, self.Eval = [], [], []
+        self.Arow, self.Acol, self.Aval = [], [], []
+        # pressure force on the string, node rows (u) × centre pressures: kept apart for the
+        # displacement option (its transpose is the reciprocal volume source)
+        self.Fp = {}
+
+    def e_(self, r, c, v):
+        self.Erow.append(r), self.Ecol.append(c), self.Eval.append(v)
+
+    def a_(self, r, c, v):
+        self.Arow.append(r), self.Acol.append(c), self.Aval.append(v)
+
+    def fp_(self, nd, col, v):
+        self.Fp[(nd, col)] = self.Fp.get((nd, col), 0.0) + v
+
+    def half_sum(self, x, nd):
+        """Node value ∫ x over the node's control length (h/2 on each side)."""
+        left = x[nd - 1] if nd > 0 else 0.0
+        right = x[nd] if nd < self.n else 0.0
+        return 0.5 * self.h * (left + right)
+
+    def node_avg(self, x, nd):
+        if nd == 0:
+            return x[0]
+        if nd == self.n:
+            return x[self.n - 1]
+        return 0.5 * (x[nd - 1] + x[nd])
+
+
+def _shoulder_weights(pr, shoulders):
+    """Per node, 1 where it carries the pressure part of T_e (and so the shoulder force): the
+    places `shoulders` selects among top, joints and bit; inside a uniform section both
+    readings give the same Poisson force."""
+    n = pr["n"]
     if shoulders is True or shoulders is False:
         where = {"top", "joints", "bit"} if shoulders else set()
     else:
         where = set(shoulders)
         if not where <= {"top", "joints", "bit"}:
             raise ValueError(f"shoulders {shoulders!r}: a bool or a subset of top, joints, bit")
-    # a node carries the pressure part of T_e (and so the shoulder force) if its place is
-    # selected; inside a uniform section both readings give the same Poisson force
     joint = np.zeros(n + 1, dtype=bool)
     joint[1:n] = (pr["api"][1:] != pr["api"][:-1]) | (pr["apo"][1:] != pr["apo"][:-1])
     S_node = np.ones(n + 1)
@@ -216,76 +304,28 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     S_node[n] = 1.0 if "bit" in where else 0.0
     if not where:
         S_node[:] = 0.0
-    fr = 1.0 if friction else 0.0
-    sh = 1.0 if (wall_shear and friction) else 0.0
-    nn = n + 1
-    off = {}
-    k = 0
-    for name in ("u", "q_i", "q_o", "omega"):
-        off[name] = k
-        k += nn
-    for name in ("eps", "p_i", "p_o", "torque"):
-        off[name] = k
-        k += n
-    extra = {}
-    for name in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"):
-        extra[name] = k
-        k += 1
-    if motor_torque_lag > 0.0:
-        extra["lagged_motor_torque"] = k
-        k += 1
-    nx = k
-    Erow, Ecol, Eval = [], [], []
-    Arow, Acol, Aval = [], [], []
+    return S_node
 
-    def e_(r, c, v):
-        Erow.append(r), Ecol.append(c), Eval.append(v)
 
-    def a_(r, c, v):
-        Arow.append(r), Acol.append(c), Aval.append(v)
-
-    U, QI, QO, W = off["u"], off["q_i"], off["q_o"], off["omega"]
-    EPS, PI, PO, B = off["eps"], off["p_i"], off["p_o"], off["torque"]
-    m0, ea, rip, gip = pr["m0"], pr["ea"], pr["rip"], pr["gip"]
-    api, apo = pr["api"], pr["apo"]
-    li, lo = pr["rho_i"] / pr["area_i"], pr["rho_o"] / pr["area_o"]
-    ri, ro = fr * pr["r_i"], fr * pr["r_o"]
-
-    def half_sum(x, nd):
-        """Node value ∫ x over the node's control length (h/2 on each side)."""
-        left = x[nd - 1] if nd > 0 else 0.0
-        right = x[nd] if nd < n else 0.0
-        return 0.5 * h * (left + right)
-
-    def node_avg(x, nd):
-        if nd == 0:
-            return x[0]
-        if nd == n:
-            return x[n - 1]
-        return 0.5 * (x[nd - 1] + x[nd])
-
-    # pressure force on the string, node rows (U) × centre pressures: kept apart for the
-    # displacement option (its transpose is the reciprocal volume source)
-    Fp = {}
-
-    def fp_(nd, col, v):
-        Fp[(nd, col)] = Fp.get((nd, col), 0.0) + v
-
-    # ---------------------------------------------------------------- axial, nodes
-    co = bottom_coefficients(steady)
-    dw = model.scenario["drawworks"]
-    m_w = dw["drum_inertia"] / dw["drum_radius"] ** 2
-    for nd in range(nn):
+def _axial_rows(asm, S_node, P, sh, ri, ro, strain_law, top_axial, bottom_axial, drum_mass):
+    """The string's axial momentum at the nodes (with the mud's pressure and wall-shear forces,
+    the drum at the top, the WOB at the bit) and its strain rate at the centres."""
+    pr, n, off, extra = asm.pr, asm.n, asm.off, asm.extra
+    U, QI, QO, EPS, PI, PO = off["u"], off["q_i"], off["q_o"], off["eps"], off["p_i"], off["p_o"]
+    nu = pr["poisson_ratio"]
+    m0, ea, api, apo = pr["m0"], pr["ea"], pr["api"], pr["apo"]
+    a_, e_, fp_ = asm.a_, asm.e_, asm.fp_
+    for nd in range(n + 1):
         row = U + nd
-        mass = half_sum(m0, nd)
+        mass = asm.half_sum(m0, nd)
         if nd == 0 and top_axial == "fixed":
             a_(row, U, 1.0)
             continue
-        if nd == n and bot["axial"] == "clamped":
+        if nd == n and bottom_axial == "clamped":
             a_(row, U + n, 1.0)
             continue
         if nd == 0 and top_axial == "drum":
-            mass += m_w
+            mass += drum_mass
         elif nd == 0 and top_axial != "free":
             raise ValueError(f"top_axial {top_axial!r}: 'drum', 'fixed' or 'free'")
         e_(row, U + nd, mass)
@@ -303,29 +343,38 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
             fp_(nd, PO + nd - 1, -te_p * apo[nd - 1])
             fp_(nd, PI + nd - 1, te_p * api[nd - 1])
         if 0 < nd < n:      # A_pi ∂p_i/∂s − A_po ∂p_o/∂s over the node's control length
-            ai_n, ao_n = node_avg(api, nd), node_avg(apo, nd)
+            ai_n, ao_n = asm.node_avg(api, nd), asm.node_avg(apo, nd)
             fp_(nd, PI + nd, f_p * ai_n)
             fp_(nd, PI + nd - 1, -f_p * ai_n)
             fp_(nd, PO + nd, -f_p * ao_n)
             fp_(nd, PO + nd - 1, f_p * ao_n)
         if sh:
-            a_(row, QI + nd, half_sum(api * ri, nd))
-            a_(row, QO + nd, half_sum(pr["ann_shear_area"] * ro, nd))
+            a_(row, QI + nd, asm.half_sum(api * ri, nd))
+            a_(row, QO + nd, asm.half_sum(pr["ann_shear_area"] * ro, nd))
         if nd == n:
-            if bot["axial"] == "bit":
+            if bottom_axial == "bit":
                 a_(row, extra["wob"], -1.0)
-            elif bot["axial"] != "free":
-                raise ValueError(f"bottom axial {bot['axial']!r}: 'bit', 'clamped' or 'free'")
-    for (nd, col), v in Fp.items():
+            elif bottom_axial != "free":
+                raise ValueError(f"bottom axial {bottom_axial!r}: 'bit', 'clamped' or 'free'")
+    for (nd, col), v in asm.Fp.items():
         a_(U + nd, col, v)
-    # ---------------------------------------------------------------- axial, centres
     for c in range(n):
         row = EPS + c
-        e_(row, EPS + c, ea[c] * h)
+        e_(row, EPS + c, ea[c] * asm.h)
         a_(row, U + c + 1, ea[c])
         a_(row, U + c, -ea[c])
-    # ---------------------------------------------------------------- fluid, nodes
-    for nd in range(nn):
+
+
+def _fluid_rows(asm, ri, ro, top_pipe, bottom_fluid, co, scale_eps, cross_compliance, displacement,
+                strain_area_scale):
+    """The mud's momentum at the nodes of pipe and annulus (the pump at the top, the jump
+    through motor and nozzles at the bottom) and its mass balance at the centres (the walls'
+    compliance and the strain's change of the areas, or the displaced volume)."""
+    pr, n, off, extra, h = asm.pr, asm.n, asm.off, asm.extra, asm.h
+    U, QI, QO, PI, PO = off["u"], off["q_i"], off["q_o"], off["p_i"], off["p_o"]
+    li, lo = pr["rho_i"] / pr["area_i"], pr["rho_o"] / pr["area_o"]
+    a_, e_ = asm.a_, asm.e_
+    for nd in range(n + 1):
         for kind, Q, Pk, ll, rr in (("i", QI, PI, li, ri), ("o", QO, PO, lo, ro)):
             row = Q + nd
             if nd == 0 and kind == "i" and top_pipe == "pump":
@@ -335,19 +384,18 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
                 raise ValueError(f"top_pipe {top_pipe!r}: 'pump' or 'open'")
             if nd == n:
                 continue    # the bottom below
-            e_(row, Q + nd, half_sum(ll, nd))
-            a_(row, Q + nd, -half_sum(rr, nd))
+            e_(row, Q + nd, asm.half_sum(ll, nd))
+            a_(row, Q + nd, -asm.half_sum(rr, nd))
             a_(row, Pk + nd, -1.0)                 # −(p_c+ − p_c−); p(0) = 0 at an open top
             if nd > 0:
                 a_(row, Pk + nd - 1, 1.0)
     # bottom of the lines
-    fb = bot["fluid"]
     rq = rowq = QI + n          # δQ through motor and nozzles: the pipe's last node
     rowo = QO + n
-    if fb == "closed":
+    if bottom_fluid == "closed":
         a_(rowq, QI + n, 1.0)
         a_(rowo, QO + n, 1.0)
-    elif fb in ("motor", "nozzle", "open"):
+    elif bottom_fluid in ("motor", "nozzle", "open"):
         # pipe and annulus half cells: (h/2)(L_i + L_o) dQ/dt = (p_i − p_o)_last − Δp_bottom − …
         a_(rowo, QO + n, 1.0)
         a_(rowo, QI + n, 1.0)
@@ -355,14 +403,12 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
         a_(rowq, rq, -0.5 * h * (ri[-1] + ro[-1]))
         a_(rowq, PI + n - 1, 1.0)
         a_(rowq, PO + n - 1, -1.0)
-        if fb in ("motor", "nozzle"):
+        if bottom_fluid in ("motor", "nozzle"):
             a_(rowq, rq, -co.nozzle_motor_resistance)
-        if fb == "motor":
+        if bottom_fluid == "motor":
             a_(rowq, extra.get("lagged_motor_torque", extra["motor_torque"]), -co.pressure_slope)
     else:
-        raise ValueError(f"bottom fluid {fb!r}: 'motor', 'nozzle', 'open' or 'closed'")
-    # ---------------------------------------------------------------- fluid, centres
-    scale_eps = (1.0 if elastic_walls else 0.0) * P * strain_area_scale
+        raise ValueError(f"bottom fluid {bottom_fluid!r}: 'motor', 'nozzle', 'open' or 'closed'")
     for c in range(n):
         ri_, ro_ = PI + c, PO + c
         cross = pr["c_io"][c] if cross_compliance else 0.0
@@ -379,39 +425,54 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
                 a_(rw, U + c + 1, -scale_eps * coefv)
                 a_(rw, U + c, scale_eps * coefv)
     if displacement:
-        for (nd, col), v in Fp.items():
+        for (nd, col), v in asm.Fp.items():
             a_(col, U + nd, -strain_area_scale * v)
-    # ---------------------------------------------------------------- torsion
-    for nd in range(nn):
+
+
+def _torsion_rows(asm, top_torsion, bottom_torsion):
+    """The string's angular momentum at the nodes (the motor's reaction at the bit) and its
+    torque rate at the centres."""
+    pr, n, off, extra, h = asm.pr, asm.n, asm.off, asm.extra, asm.h
+    W, B = off["omega"], off["torque"]
+    rip, gip = pr["rip"], pr["gip"]
+    a_, e_ = asm.a_, asm.e_
+    for nd in range(n + 1):
         row = W + nd
         if nd == 0 and top_torsion == "fixed":
             a_(row, W, 1.0)
             continue
         if nd == 0 and top_torsion != "free":
             raise ValueError(f"top_torsion {top_torsion!r}: 'fixed' or 'free'")
-        if nd == n and bot["torsion"] == "fixed":
+        if nd == n and bottom_torsion == "fixed":
             a_(row, W + n, 1.0)
             continue
-        e_(row, W + nd, half_sum(rip, nd))
+        e_(row, W + nd, asm.half_sum(rip, nd))
         if nd < n:
             a_(row, B + nd, 1.0)
         if nd > 0:
             a_(row, B + nd - 1, -1.0)
         if nd == n:
-            if bot["torsion"] == "motor":
+            if bottom_torsion == "motor":
                 a_(row, extra["motor_torque"], -1.0)        # B(L) = −B_m
-            elif bot["torsion"] != "free":
-                raise ValueError(f"bottom torsion {bot['torsion']!r}: 'motor', 'free' or 'fixed'")
+            elif bottom_torsion != "free":
+                raise ValueError(f"bottom torsion {bottom_torsion!r}: 'motor', 'free' or 'fixed'")
     for c in range(n):
         row = B + c
         e_(row, B + c, h / gip[c])
         a_(row, W + c + 1, 1.0)
         a_(row, W + c, -1.0)
-    # ---------------------------------------------------------------- bit, motor, rotor
-    coupled = bot["torsion"] == "motor" or bot["axial"] == "bit" or fb == "motor"
+
+
+def _bottom_rows(asm, bot, co, rotor, motor_torque_lag):
+    """The bit, the motor and the rotor (or identity rows for a passive bottom), and the motor
+    torque's lag in the fluid jump."""
+    n, off, extra = asm.n, asm.off, asm.extra
+    U, QI, W = off["u"], off["q_i"], off["omega"]
+    a_, e_ = asm.a_, asm.e_
+    coupled = bot["torsion"] == "motor" or bot["axial"] == "bit" or bot["fluid"] == "motor"
     xr, xm, xc, xh, xg = (extra[k_] for k_ in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"))
     if coupled:
-        if not (bot["torsion"] == "motor" and bot["axial"] == "bit" and fb == "motor"):
+        if not (bot["torsion"] == "motor" and bot["axial"] == "bit" and bot["fluid"] == "motor"):
             raise ValueError("the bit/motor bottom needs axial 'bit', fluid 'motor' and torsion 'motor'")
         mm, qq = co.motor_speed_slope, co.motor_flow_slope / co.rated_flow
         # motor: δB_m = m (δΩ − δω_s) + (q/Q_nom) δQ
@@ -441,10 +502,16 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
         e_(xl, xl, motor_torque_lag)
         a_(xl, xl, -1.0)
         a_(xl, xm, 1.0)
-    E = sparse.csc_matrix((Eval, (Erow, Ecol)), shape=(nx, nx))
-    A = sparse.csc_matrix((Aval, (Arow, Acol)), shape=(nx, nx))
-    # symmetric diagonal scaling: x = d y with d = 1/sqrt(E_ii) (unit energy per variable) for the
-    # dynamic unknowns, typical magnitudes for the algebraic ones
+
+
+def _scaled(E, A, extra, co):
+    """E and A with the symmetric diagonal scaling x = d y, d = 1/sqrt(E_ii) (unit energy per
+    variable) for the dynamic unknowns and typical magnitudes for the algebraic ones; dynamic
+    rows scaled like their variable (keeps E symmetric), algebraic rows by their size.
+    Returns (E, A, d)."""
+    from scipy import sparse
+    nx = E.shape[0]
+    xr, xm, xc, xh, xg = (extra[k_] for k_ in ("rotor", "motor_torque", "bit_torque", "depth_of_cut", "wob"))
     diag = np.asarray(E.diagonal()).copy()
     d = np.ones(nx)
     dyn = diag > 0
@@ -456,25 +523,10 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     Dm = sparse.diags(d)
     E = (E @ Dm).tocsc()
     A = (A @ Dm).tocsc()
-    # rows: dynamic rows scaled like their variable (keeps E symmetric), algebraic rows by their size
     rs = np.ones(nx)
     rs[dyn] = d[dyn]
     absA = abs(A).max(axis=1).toarray().ravel()
     alg = ~dyn
     rs[alg] = 1.0 / np.where(absA[alg] > 0, absA[alg], 1.0)
     Rm = sparse.diags(rs)
-    E = (Rm @ E).tocsc()
-    A = (Rm @ A).tocsc()
-    groups = {
-        "axial": np.r_[U:U + nn, EPS:EPS + n],
-        "fluid": np.r_[QI:QI + nn, QO:QO + nn, PI:PI + n, PO:PO + n],
-        "torsion": np.r_[W:W + nn, B:B + n],
-    }
-    opts = dict(h=h, poisson=poisson, shoulders=shoulders, elastic_walls=elastic_walls,
-                cross_compliance=cross_compliance, displacement=displacement, friction=friction,
-                wall_shear=wall_shear, rotor=rotor, top_axial=top_axial, top_pipe=top_pipe,
-                top_torsion=top_torsion, bottom=bot, strain_area_scale=strain_area_scale,
-                strain_law=strain_law, friction_slope=friction_slope, mud_density=mud_density,
-                motor_torque_lag=motor_torque_lag)
-    return LineSystem(E=E, A=A, h=h, n_cells=n, offsets=off, extra=extra, scale=d,
-                      energy_blocks=groups, options=opts)
+    return (Rm @ E).tocsc(), (Rm @ A).tocsc(), d
