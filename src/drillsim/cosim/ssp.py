@@ -143,7 +143,7 @@ def _resolve(source, root):
     return path
 
 
-def _read_ssd(path, archive_dir=None):
+def _read_ssd(path, archive_dir=None, require_fmus=True):
     root_dir = path.parent
     try:
         tree = ET.parse(path)
@@ -160,7 +160,7 @@ def _read_ssd(path, archive_dir=None):
         source = comp.get("source") or ""
         where = f"component {name!r}"
         fmu = _resolve(source, root_dir)
-        if not fmu.is_file():
+        if require_fmus and not fmu.is_file():
             raise SystemFileError(f"{where}: FMU file {source!r} not found (looked in {root_dir})")
         components[name] = Component(name, source, fmu, _connectors(comp), _bindings(comp, root_dir, where))
     if not components:
@@ -177,14 +177,15 @@ def _read_ssd(path, archive_dir=None):
     return desc
 
 
-def read_system(path):
+def read_system(path, *, require_fmus=True):
     """The system of an .ssd file or an .ssp archive (unpacked into a temporary folder that the
-    description's close() removes)."""
+    description's close() removes). A component whose FMU file is missing is refused, unless
+    `require_fmus` is False (to read the structure alone)."""
     path = Path(path)
     if not path.is_file():
         raise SystemFileError(f"{path}: no such system file")
     if path.suffix.lower() != ".ssp":
-        return _read_ssd(path)
+        return _read_ssd(path, require_fmus=require_fmus)
     tmp = Path(tempfile.mkdtemp(prefix="drillsim-ssp-"))
     try:
         with zipfile.ZipFile(path) as z:
@@ -192,7 +193,7 @@ def read_system(path):
         ssd = tmp / "SystemStructure.ssd"
         if not ssd.is_file():
             raise SystemFileError(f"{path}: the archive holds no SystemStructure.ssd")
-        return _read_ssd(ssd, archive_dir=tmp)
+        return _read_ssd(ssd, archive_dir=tmp, require_fmus=require_fmus)
     except zipfile.BadZipFile:
         shutil.rmtree(tmp, ignore_errors=True)
         raise SystemFileError(f"{path}: not an .ssp (zip) archive") from None

@@ -108,7 +108,7 @@ def read_ssd(path):
     {name: value}}) from an SSD file (drillsim.cosim.ssp reads it)."""
     from drillsim.cosim.ssp import read_system
 
-    desc = read_system(path)
+    desc = read_system(path, require_fmus=False)
     try:
         return ({name: c.source for name, c in desc.components.items()}, list(desc.connections),
                 {name: dict(c.parameters) for name, c in desc.components.items()})
