@@ -97,6 +97,37 @@ def show(scenario, overrides):
 @main.command()
 @click.argument("scenario")
 @_set_option
+@click.option("--modes", "n_modes", type=click.IntRange(min=1), default=5, show_default=True,
+              help="How many of the least damped modes to list.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")
+def stability(scenario, overrides, n_modes, as_json):
+    """Linear stability of SCENARIO's operating point: the least damped modes of the coupled
+    string, mud and bottom linearisation, each with its period, growth rate σ and what moves
+    (its energy in torsion, axial, pipe mud, annulus mud and the rotor), and a verdict."""
+    from drillsim.solver.model import CourantError
+    from drillsim.stability import stability_report, verdict
+    from drillsim.steady import SteadyStateError
+
+    sc = _load(scenario, overrides)
+    try:
+        report = stability_report(sc, n_modes=n_modes)
+    except (SteadyStateError, CourantError, ValueError) as err:
+        fail(str(err))
+    if as_json:
+        click.echo(json.dumps(report, indent=2))
+        return
+    click.echo(f"{'period':>9}  {'growth σ':>10}  {'torsion':>7} {'axial':>6} {'pipe mud':>8} "
+               f"{'annulus mud':>11} {'rotor':>6}")
+    for mode in report["modes"]:
+        sh = mode["energy_shares"]
+        click.echo(f"{mode['period_s']:8.4f} s  {mode['growth_rate_per_s']:+8.4f}/s  {sh['torsion']:7.0%} "
+                   f"{sh['axial']:6.0%} {sh['pipe_mud']:8.0%} {sh['annulus_mud']:11.0%} {sh['rotor']:6.0%}")
+    click.echo(verdict(report))
+
+
+@main.command()
+@click.argument("scenario")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")
 @click.option("--profiles", type=click.Path(dir_okay=False, writable=True),
               help="Write the profiles along the well as CSV.")

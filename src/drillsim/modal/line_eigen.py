@@ -22,6 +22,18 @@ def _energy_fractions(sys_, vecs):
     return out / np.where(tot > 0, tot, 1.0)
 
 
+def _energy_shares(sys_, vecs):
+    """Share of each part of LineModes.SHARES in Re vᴴEv (absolute row sums: the wall's
+    pipe–annulus compliance couples the two conduits' rows)."""
+    ev = sys_.E @ vecs
+    dens = np.real(np.conj(vecs) * ev)
+    out = np.zeros((vecs.shape[1], len(LineModes.SHARES)))
+    for g, name in enumerate(LineModes.SHARES):
+        out[:, g] = np.abs(dens[sys_.energy_blocks[name]].sum(axis=0))
+    tot = out.sum(axis=1, keepdims=True)
+    return out / np.where(tot > 0, tot, 1.0)
+
+
 def line_modes(sys_, sigma=None, k=8, omega_max=None, vectors=True) -> LineModes:
     """Finite eigenvalues λ of E dx/dt = A x.
 
@@ -66,7 +78,9 @@ def line_modes(sys_, sigma=None, k=8, omega_max=None, vectors=True) -> LineModes
     order = np.argsort(np.imag(w))
     w = w[order]
     frac = _energy_fractions(sys_, v[:, order]) if v is not None else np.full((len(w), 3), np.nan)
-    return LineModes(w, frac, sys_.h, "coupled lines")
+    shares = (_energy_shares(sys_, v[:, order]) if v is not None and "rotor" in sys_.energy_blocks
+              else None)
+    return LineModes(w, frac, sys_.h, "coupled lines", shares)
 
 
 def line_torsional_mode(sys_, guess):
@@ -94,22 +108,25 @@ def line_modes_in_band(sys_, omega_range=(1.0, 6.0), sigma_min=-1.0, k=16) -> Li
     """Every eigenvalue with ω_min ≤ Im λ ≤ ω_max and Re λ ≥ sigma_min, by shift-invert sweeps
     along the band (shifts spaced so that the k nearest of each overlap the next)."""
     lo, hi = omega_range
-    found, fracs = [], []
+    found, fracs, shares = [], [], []
     w = lo
     while True:
         md = line_modes(sys_, sigma=0.0 + 1j * w, k=k)
-        for lam, f in zip(md.eigenvalues, md.fractions):
+        for i, (lam, f) in enumerate(zip(md.eigenvalues, md.fractions)):
             if lo <= lam.imag <= hi and lam.real >= sigma_min and \
                     all(abs(lam - q) > 1e-7 * max(1.0, abs(lam)) for q in found):
                 found.append(lam)
                 fracs.append(f)
+                if md.shares is not None:
+                    shares.append(md.shares[i])
         reach = np.max(np.abs(md.eigenvalues - 1j * w))
         if w >= hi:
             break
         w = min(hi, w + max(0.6 * reach, 0.05))
     order = np.argsort(np.imag(found))
+    by_part = np.array(shares).reshape(-1, len(LineModes.SHARES))[order] if len(shares) == len(found) else None
     return LineModes(np.array(found)[order], np.array(fracs).reshape(-1, 3)[order], sys_.h,
-                     "coupled lines, band")
+                     "coupled lines, band", by_part)
 
 
 def coupled_line_stability(steady, omega_range=(1.0, 6.0), hs=(10.0, 5.0), sigma_min=-1.0,
@@ -133,7 +150,7 @@ def coupled_line_stability(steady, omega_range=(1.0, 6.0), hs=(10.0, 5.0), sigma
                         for i in range(len(fine.eigenvalues))])
     else:
         ext = fine.eigenvalues.copy()
-    return LineStability(LineModes(ext, fine.fractions, 0.0, "coupled lines, extrapolated"),
+    return LineStability(LineModes(ext, fine.fractions, 0.0, "coupled lines, extrapolated", fine.shares),
                          by_grid, dict(options))
 
 

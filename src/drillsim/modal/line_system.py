@@ -40,7 +40,7 @@ class LineSystem:
     offsets: dict              # field name → first index (nodes: N + 1 entries, centres: N)
     extra: dict                # bottom unknown name → index
     scale: np.ndarray          # x_physical = scale * x
-    energy_blocks: dict        # field group → (E sub-matrix indices) for the energy partition
+    energy_blocks: dict        # field group → (E sub-matrix indices) for the energy partitions
     options: dict
 
 
@@ -222,6 +222,10 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
         "axial": np.r_[U:U + nn, EPS:EPS + n],
         "fluid": np.r_[QI:QI + nn, QO:QO + nn, PI:PI + n, PO:PO + n],
         "torsion": np.r_[W:W + nn, B:B + n],
+        # the finer partition of LineModes.SHARES: the fluid by conduit, the rotor's ½ J_r Ω²
+        "pipe_mud": np.r_[QI:QI + nn, PI:PI + n],
+        "annulus_mud": np.r_[QO:QO + nn, PO:PO + n],
+        "rotor": np.r_[asm.extra["rotor"]:asm.extra["rotor"] + 1],
     }
     opts = dict(h=h, poisson=poisson, shoulders=shoulders, elastic_walls=elastic_walls,
                 cross_compliance=cross_compliance, displacement=displacement, friction=friction,

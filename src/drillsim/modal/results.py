@@ -76,8 +76,11 @@ class LineModes:
     fractions: np.ndarray      # (n_modes, 3): axial, fluid, torsion
     h: float
     description: str = ""
+    shares: np.ndarray | None = None   # (n_modes, 5) in SHARES order, where the vectors were at hand
 
     GROUPS = ("axial", "fluid", "torsion")
+    # what moves in a mode: its energy by part of the system (the rotor apart from the string)
+    SHARES = ("torsion", "axial", "pipe_mud", "annulus_mud", "rotor")
 
     @property
     def periods(self):
