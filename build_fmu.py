@@ -14,6 +14,11 @@ with the system's C compiler): it forwards every call to pythonfmu's binary, pac
 <modelIdentifier>_pythonfmu.so, returns fmi2Error for a call the slave refused (pythonfmu itself
 can only report fmi2Fatal), and keeps pythonfmu's exit from corrupting the host's heap.
 `--no-front` packs pythonfmu's binary alone.
+
+Each FMU also records the Python it was built with (resources/drillsim_python.txt: libpython,
+home, site-packages, the numba cache folder; fmu_src/drillsim_python_record.py, packed beside
+it): the front loads that interpreter in a host that has no Python, so a C host needs no
+environment set-up (docs/fmus.md, "Hosts without Python").
 """
 
 import argparse
@@ -138,12 +143,28 @@ def compile_front(out_path):
     return Path(out_path)
 
 
+PYTHON_RECORD = "resources/drillsim_python.txt"
+
+
+def python_record():
+    """The record of the Python running this build (fmu_src/drillsim_python_record.py), which the
+    FMI front loads in a host without one."""
+    from drillsim_python_record import NoSharedLibpython, record
+
+    try:
+        return record()
+    except NoSharedLibpython as err:
+        raise BuildError(f"{err} (or pass --no-front)") from None
+
+
 def _rewrite_fmu(fmu_path, unit_class, front=None):
     """Complete the modelDescription; with `front` (a compiled fmi2_front), make it the linux64
-    binary and keep pythonfmu's beside it as <modelIdentifier>_pythonfmu.so."""
+    binary, keep pythonfmu's beside it as <modelIdentifier>_pythonfmu.so and record this Python."""
     with zipfile.ZipFile(fmu_path) as z:
         entries = {n: z.read(n) for n in z.namelist()}
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], unit_class)
+    if front is not None:
+        entries[PYTHON_RECORD] = python_record().encode("utf-8")
     if front is not None:
         identifier = fmu_path.stem
         binary = f"binaries/linux64/{identifier}.so"
@@ -173,7 +194,8 @@ def build(name, out_dir, front=True):
         shutil.copytree(HERE / "src" / "drillsim", pkg,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
         path = FmuBuilder.build_FMU(HERE / "fmu_src" / f"{name}.py", dest=out_dir,
-                                    project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py", pkg],
+                                    project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py",
+                                                   HERE / "fmu_src" / "drillsim_python_record.py", pkg],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                                     canHandleVariableCommunicationStepSize=True)
         front_so = compile_front(Path(tmp) / "front.so") if front and sys.platform.startswith("linux") else None
