@@ -385,3 +385,111 @@ def test_docs_list_every_variable():
         assert f"### {name}" in text
         for v in cls.variables():
             assert f"`{v.name}`" in text, f"{name}.{v.name} missing from docs/fmus.md"
+
+
+# ----------------------------------------------------------------------------- hosts without Python
+
+# an output of each FMU read back by the C host
+HOST_OUTPUT = {"StringHydraulics": "hook_load", "Pdm": "bit_speed", "Bit": "wob",
+                 "Drawworks": "hook_load", "DrillingSystem": "wob"}
+
+
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory):
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    host = tmp_path_factory.mktemp("c_host") / "host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([cc, "-O1", f"-I{headers}", str(ROOT / "tests" / "c_host" / "host.c"), "-o", str(host), "-ldl"],
+                   check=True)
+    return host
+
+
+def _extracted(fmu, folder):
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    return folder
+
+
+def _run_c_host(host, folder, name, steps, output, *extra, env_extra=()):
+    """The C host on an extracted FMU in a clean environment (env -i, only PATH and HOME, plus
+    `env_extra`): (exit status, stdout lines)."""
+    import os
+
+    md = read_model_description(str(folder / "modelDescription.xml"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    cmd = ["env", "-i", f"PATH={os.environ['PATH']}", f"HOME={os.environ['HOME']}", *env_extra, str(host),
+           str(folder / "binaries" / "linux64" / f"{name}.so"), md.guid, (folder / "resources").as_uri(),
+           md.defaultExperiment.stepSize, str(steps), str(vr[output]), *extra]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    print(proc.stdout, proc.stderr, f"exit status {proc.returncode}")
+    return proc.returncode, proc.stdout.splitlines()
+
+
+def _value(lines):
+    return float(next(line for line in lines if line.startswith("value ")).split()[1])
+
+
+@pytest.mark.parametrize("name", build_fmu.FMU_NAMES)
+def test_fmu_finds_its_python_in_a_clean_c_host(models, c_host, tmp_path, name):
+    """With no LD_PRELOAD, PYTHONHOME or PYTHONPATH (env -i: PATH and HOME only) the C host
+    loads the FMU, steps it 10 times from its steady state with the start inputs, reads a value
+    back (the unit's after the same steps here), frees it and unloads it: the front loaded the
+    Python recorded in the FMU by itself."""
+    folder = _extracted(models[name], tmp_path / name)
+    assert (folder / "resources" / "drillsim_python.txt").read_text().count("libpython=") == 1
+    status, lines = _run_c_host(c_host, folder, name, 10, HOST_OUTPUT[name])
+    assert status == 0
+    assert "freed" in lines and "unloaded" in lines
+    unit = UNITS[name]()  # the same 10 steps in this process
+    unit.initialise()
+    for k in range(10):
+        unit.step(k * unit.dt, unit.dt)
+    expected = unit.get(HOST_OUTPUT[name])
+    assert abs(_value(lines) - expected) <= 1e-12 * abs(expected)
+    if name == "Bit":
+        assert abs(_value(lines) - 37e3) <= 1e-9 * 37e3
+
+
+def test_fmu_whose_recorded_python_is_gone_says_so(models, c_host, tmp_path):
+    """The record pointing at a libpython that was renamed away: instantiation fails with an
+    fmi2Error naming the missing file and DRILLSIM_FMU_PYTHON, and the host goes on (its own exit
+    status). DRILLSIM_FMU_PYTHON naming this Python then runs the FMU again."""
+    import re
+
+    folder = _extracted(models["Bit"], tmp_path / "Bit")
+    record = folder / "resources" / "drillsim_python.txt"
+    recorded = re.search(r"^libpython=(.*)$", record.read_text(), re.M).group(1)
+    copy = tmp_path / "python" / Path(recorded).name
+    copy.parent.mkdir()
+    shutil.copy2(recorded, copy)
+    record.write_text(record.read_text().replace(f"libpython={recorded}", f"libpython={copy}"))
+    status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob")
+    assert status == 0 and abs(_value(lines) - 37e3) <= 1e-9 * 37e3  # the copy is the Python it loads
+
+    copy.rename(copy.with_name("renamed-away.so"))
+    status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob")
+    assert status == 3 and "instantiate failed" in lines  # the host's own exit: no crash
+    message = next(line for line in lines if line.startswith("[3]"))
+    assert str(copy) in message and "DRILLSIM_FMU_PYTHON" in message and "is gone" in message
+
+    status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob", env_extra=[f"DRILLSIM_FMU_PYTHON={sys.executable}"])
+    assert status == 0 and abs(_value(lines) - 37e3) <= 1e-9 * 37e3
+
+    status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob",
+                                env_extra=[f"DRILLSIM_FMU_PYTHON={tmp_path / 'no-such-python'}"])
+    assert status == 3
+    assert any("DRILLSIM_FMU_PYTHON" in line and "no-such-python" in line for line in lines if line.startswith("[3]"))
+
+
+def test_terminate_after_python_was_finalised_is_refused(models, c_host, tmp_path):
+    """A host that shuts the embedded Python down and then calls fmi2Terminate and
+    fmi2FreeInstance (as OMSimulator does at exit): fmi2Error with a message, no segfault."""
+    folder = _extracted(models["Pdm"], tmp_path / "Pdm")
+    status, lines = _run_c_host(c_host, folder, "Pdm", 2, "bit_speed", "finalize")
+    assert status == 0
+    assert "finalized 0" in lines and "terminate status 3" in lines and "freed" in lines
+    assert any("fmi2Terminate refused" in line and "finalised" in line for line in lines)
