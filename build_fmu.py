@@ -68,6 +68,21 @@ UNITS = {
 DISPLAY = {"rad/s": "rpm", "m/s": "m/h", "N": "kN", "N.m": "kN.m", "Pa": "bar"}
 
 
+def output_dependencies(svs, index):
+    """The ModelStructure entry of output `index` (1-based): every output is computed in doStep
+    from the inputs of the step before, none depends directly on an input (FMI 2.0 §3.2.2.8:
+    an empty list), so a master sees no algebraic loop between the FMUs."""
+    return {"index": str(index), "dependencies": ""}
+
+
+def initial_dependencies(svs, index):
+    """The InitialUnknowns entry of `index`: at initialisation outputs and calculated parameters
+    come from the steady state of the parameters alone (the inputs take their steady values)."""
+    parameters = [i + 1 for i, sv in enumerate(svs) if sv.get("causality") == "parameter"]
+    return {"index": str(index), "dependencies": " ".join(map(str, parameters)),
+            "dependenciesKind": " ".join(["dependent"] * len(parameters))}
+
+
 def complete_model_description(xml_bytes, unit_class):
     """Add units, bounds and InitialUnknowns to pythonfmu's modelDescription.xml."""
     root = ET.fromstring(xml_bytes)
@@ -107,9 +122,9 @@ def complete_model_description(xml_bytes, unit_class):
     out_node = ET.SubElement(structure, "Outputs")
     init_node = ET.SubElement(structure, "InitialUnknowns")
     for i in outputs:
-        ET.SubElement(out_node, "Unknown", {"index": str(i)})
+        ET.SubElement(out_node, "Unknown", output_dependencies(svs, i))
     for i in sorted(outputs + calculated):  # FMI 2.0 §3.2.2.8: outputs and calculated parameters
-        ET.SubElement(init_node, "Unknown", {"index": str(i)})
+        ET.SubElement(init_node, "Unknown", initial_dependencies(svs, i))
     if not outputs:
         structure.remove(out_node)
         structure.remove(init_node)

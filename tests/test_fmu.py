@@ -65,6 +65,22 @@ def test_model_description_is_complete(models, name):
     assert {v.name for v in md.modelVariables} >= {"scenario", "bit.wob_initial", "mud.sound_speed"}
 
 
+@pytest.mark.parametrize("name", build_fmu.FMU_NAMES)
+def test_model_structure_declares_true_dependencies(models, name):
+    """Every output is computed in doStep, so none depends directly on an input: each is listed
+    with dependencies="" (no dependencies attribute would mean every input). At initialisation
+    outputs and the solver step depend on the parameters alone."""
+    md = read_model_description(str(models[name]))
+    outputs = {v.name for v in md.modelVariables if v.causality == "output"}
+    assert {u.variable.name for u in md.outputs} == outputs
+    for u in md.outputs:
+        assert u.dependencies == [], u.variable.name
+    parameters = [v.name for v in md.modelVariables if v.causality == "parameter"]
+    for u in md.initialUnknowns:
+        assert [v.name for v in u.dependencies] == parameters, u.variable.name
+        assert u.dependenciesKind == ["dependent"] * len(parameters)
+
+
 def _cli_simulate(path, tmp_path, *extra):
     out = tmp_path / f"{Path(path).stem}.csv"
     proc = subprocess.run([FMPY_CLI, "simulate", str(path), "--output-file", str(out), *extra],
