@@ -321,7 +321,7 @@ def test_nan_input_is_refused_and_the_process_survives(models, capfd, name):
         fmu.setReal([vr[variable]], [good])
         fmu.doStep(0.0, dt)  # a valid value clears the refusal
         with pytest.raises(FMICallException) as err:
-            fmu.doStep(dt, 0.5 * dt)  # not a whole multiple of the solver step
+            fmu.doStep(dt, -dt)  # no step
         assert err.value.status == 2
         fmu.doStep(dt, dt)  # a refused step leaves the instance usable
         fmu.terminate()

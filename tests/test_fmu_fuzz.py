@@ -234,15 +234,27 @@ class Fuzzer:
                     else:
                         self.violate(f"doStep(h={h!r}) gave {status}")
                     dirty = True
-                elif op == "step_bad":
+                elif op == "step_bad":   # sizes that are no step, and odd ones: any positive step is taken
                     h = [0.0, -0.0, -self.dt, math.nan, math.inf, -math.inf, 0.5 * self.dt, 1.5 * self.dt,
                          self.dt * (1 + 1e-3), 1e-300][self.rng.integers(10)]
                     status, _, logs = self.call(fmu.doStep, t, h)
-                    self.counts["step_bad_size"] += 1
-                    if status in REFUSED:
-                        self.counts["step_bad_size_refused"] += 1
+                    if not (h > 0.0 and math.isfinite(h)):
+                        self.counts["step_bad_size"] += 1
+                        if status in REFUSED:
+                            self.counts["step_bad_size_refused"] += 1
+                        else:
+                            self.violate(f"doStep(h={h!r}) gave {status}")
                     else:
-                        self.violate(f"doStep(h={h!r}) gave {status}")
+                        self.counts["step_odd_size"] += 1
+                        if pending:
+                            if not (status in REFUSED and any(s == ERROR for s, _ in logs)):
+                                self.violate(f"doStep(h={h!r}) with refused {sorted(pending)} gave {status}")
+                        elif status == OK:
+                            self.counts["step_odd_size_ok"] += 1
+                            t += h
+                            self.check_outputs_finite(fmu, refs_out, f"doStep(t={t}, h={h!r})")
+                        elif not (status in REFUSED and dirty):
+                            self.violate(f"clean doStep(h={h!r}) gave {status}: {logs}")
                 else:  # get
                     pool = self.outputs + self.inputs + self.params
                     sel = [pool[j].valueReference for j in self.rng.choice(len(pool), size=min(4, len(pool)),
@@ -536,6 +548,7 @@ if __name__ != "__main__":
         assert c["step_valid_ok"] > 0 and c["step_valid_discarded_pending_refusal"] > 0
         assert c["set_bad_value"] == c["set_bad_value_refused"] > 0 or not c.get("set_bad_value")
         assert c["step_bad_size"] == c["step_bad_size_refused"] > 0
+        assert c.get("step_odd_size_ok", 0) > 0   # shorter, between whole steps, 1e-300 s: taken
         assert c["set_parameter_after_init"] == c["set_parameter_after_init_refused"]
         assert c["set_parameter_bad_before_init"] == c["set_parameter_bad_before_init_refused"]
         assert c["set_scenario_bad"] == c["set_scenario_bad_refused"]

@@ -44,6 +44,7 @@ class Simulation:
         self.ws.inputs[:] = self.steady.inputs
         self.ws.diag[:] = 0.0
         self.step_index = 0
+        self.time_offset = np.zeros(1)  # the time of the shorter steps taken (advance_short)
         self.mode = MODE_SYSTEM
         self.follow_schedules = True
         self.last_row = self._initial_row()
@@ -54,7 +55,7 @@ class Simulation:
 
     @property
     def time(self):
-        return self.step_index * self.model.dt
+        return self.time_offset[0] + self.step_index * self.model.dt
 
     def _initial_row(self):
         p = self.steady.point
@@ -93,7 +94,7 @@ class Simulation:
             n_rows = (self.step_index + n_steps) // every - self.step_index // every
         out = np.zeros((max(n_rows, 1), N_OUT))
         ws = self.ws
-        rows = advance(self.U, self.rho, self.bstate, 0.0, self.step_index, n_steps, m.dt, every,
+        rows = advance(self.U, self.rho, self.bstate, self.time_offset[0], self.step_index, n_steps, m.dt, every,
                        self.mode, ws.bvel, self.follow_schedules, m.cells, m.faces, m.params,
                        m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
                        self.steady.control_base, ws.inputs, *ws.arrays(), out)
@@ -101,7 +102,7 @@ class Simulation:
             raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
         self.step_index += n_steps
         if last_only:
-            out[0, 0] = self.step_index * m.dt   # what the kernel writes into a row: t, diag, bstate
+            out[0, 0] = self.time   # what the kernel writes into a row: t, diag, bstate
             out[0, 1:1 + L.N_DIAG] = ws.diag
             out[0, 1 + L.N_DIAG:] = self.bstate
             self.last_row = out[0].copy()
@@ -109,6 +110,27 @@ class Simulation:
         if rows:
             self.last_row = out[rows - 1].copy()
         return out[:rows]
+
+    def advance_short(self, h):
+        """One step of h, shorter than the solver step (0 < h < dt: within the Courant limit),
+        e.g. the rest of a communication step that is not a whole number of solver steps. The
+        step counter stays; the time moves on by h. Returns the row after it, as in last_row."""
+        m = self.model
+        if not 0.0 < h < m.dt:
+            raise ValueError(f"short step {h!r} s: must be > 0 and shorter than the solver step {m.dt!r} s")
+        out = np.zeros((1, N_OUT))
+        ws = self.ws
+        rows = advance(self.U, self.rho, self.bstate, self.time, 0, 1, h, 2, self.mode, ws.bvel,
+                       self.follow_schedules, m.cells, m.faces, m.params, m.sched_keys, m.sched_values,
+                       m.sched_len, m.sched_kind, self.steady.control_base, ws.inputs, *ws.arrays(), out)
+        if rows < 0:
+            raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
+        self.time_offset[0] += h
+        out[0, 0] = self.time
+        out[0, 1:1 + L.N_DIAG] = ws.diag
+        out[0, 1 + L.N_DIAG:] = self.bstate
+        self.last_row = out[0].copy()
+        return out
 
     def fluid_mass(self):
         """Mass of mud in pipe and annulus Σ (m_i + m_o) Δs (kg)."""
@@ -123,7 +145,8 @@ class Simulation:
     def _evolving(self):
         ws = self.ws
         return {"U": self.U, "rho": self.rho, "bstate": self.bstate, "inputs": ws.inputs,
-                "totals": ws.totals, "bvel": ws.bvel, "diag": ws.diag, "last_row": self.last_row}
+                "totals": ws.totals, "bvel": ws.bvel, "diag": ws.diag, "last_row": self.last_row,
+                "time_offset": self.time_offset}
 
     def get_state(self):
         """Everything that evolves, as JSON-able data (float64 buffers in base64): what an FMU

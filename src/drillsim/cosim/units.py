@@ -196,8 +196,8 @@ SCENARIO_PARAMETERS = (
 # Calculated by every unit from its parameters: what a master needs to pick a communication step.
 CALCULATED_PARAMETERS = (
     Var("solver_step", "calculatedParameter", "s",
-        "Time step Δt of the shared solver for these parameters (a communication step must be a whole "
-        "multiple of it)", minimum=0.0),
+        "Time step Δt of the shared solver for these parameters (a communication step is taken as whole "
+        "steps of it and one shorter step of the rest)", minimum=0.0),
 )
 
 _SCENARIO_DEFAULT = "paper"
@@ -300,7 +300,7 @@ class Unit:
             except (SteadyStateError, CourantError) as err:
                 raise UnitError(f"scenario {self.parameters['scenario']!r} with these parameters: {err}") from None
             self.dt = self.steady.model.dt
-            self._checked_step = (None, 0)  # (h, solver steps in it) of check_step, for this dt
+            self._checked_step = (None, (0, 0.0))  # (h, its split) of check_step, for this dt
             self.values = {}
             self._start()
             for v in self.VARIABLES:  # a steady state: both stages of a step see the same values
@@ -318,6 +318,10 @@ class Unit:
         self.initialised = True
 
     def check_step(self, t, h):
+        """(whole solver steps, rest) making up the communication step h: h itself when it is a
+        whole multiple of the solver step (to 1e-6 of a step: a host's time base, libcosim's
+        integer nanoseconds, rounds it), else the whole steps it holds and one shorter step of
+        the rest (0 < rest < dt), so that any positive step is taken within the Courant limit."""
         if self.terminated:
             raise UnitError("do_step after terminate")
         if not self.initialised:
@@ -328,21 +332,26 @@ class Unit:
         if not (h > 0.0 and math.isfinite(h)):
             raise UnitError(f"communication step {h!r} s: must be a finite number > 0")
         n = h / self.dt
-        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
-            raise UnitError(f"communication step {h!r} s: must be a whole multiple of the solver "
-                            f"step {self.dt!r} s")
-        self._checked_step = (h, int(round(n)))
-        return self._checked_step[1]
+        whole = round(n)
+        if whole >= 1 and abs(n - whole) <= 1e-6 * max(1.0, n):
+            split = (int(whole), 0.0)
+        else:
+            steps = math.floor(n)
+            split = (int(steps), h - steps * self.dt)
+            if not 0.0 < split[1] < self.dt:  # n just below a whole number, by rounding
+                split = (int(steps) + 1, 0.0) if split[1] >= self.dt else (int(steps), 0.0)
+        self._checked_step = (h, split)
+        return split
 
     MAX_SOLVER_STEPS = 2 ** 53   # past this h/dt is no longer a whole number a float can tell
 
     def solver_steps(self, t, h):
-        """check_step for the units that march the solver: the number of solver steps in h."""
-        n = self.check_step(t, h)
+        """check_step for the units that march the solver: (whole solver steps, rest) in h."""
+        n, rest = self.check_step(t, h)
         if n > self.MAX_SOLVER_STEPS:
             raise UnitError(f"communication step {h!r} s: {float(n):.3g} solver steps of {self.dt!r} s, "
                             f"more than 2**53")
-        return n
+        return n, rest
 
     def step(self, t, h):
         raise NotImplementedError
@@ -494,7 +503,7 @@ class StringHydraulicsUnit(_SolverUnit):
             self.values.update(zip(STRING_PUBLISHED[:STRING_ENDS], out[:STRING_ENDS].tolist()))
 
     def step(self, t, h):
-        n = self.solver_steps(t, h)
+        n, rest = self.solver_steps(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         v = self.values
@@ -503,7 +512,10 @@ class StringHydraulicsUnit(_SolverUnit):
             s.ws.inputs[L.IN_PG] = v["back_pressure"]
             s.ws.inputs[L.IN_OMG] = v["rotary_speed"]
         s.ws.bvel[self._BVEL_AT] = self._read_bvel(v)
-        s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
+        if n:
+            s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
+        if rest:
+            s.advance_short(rest)
         self._publish()
 
 
@@ -738,7 +750,7 @@ class DrillingSystemUnit(_SolverUnit):
         self.values["bit_depth"] = float(row[1 + L.N_DIAG + L.B_BIT_DEPTH])
 
     def step(self, t, h):
-        n = self.solver_steps(t, h)
+        n, rest = self.solver_steps(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         if not s.follow_schedules:
@@ -747,7 +759,11 @@ class DrillingSystemUnit(_SolverUnit):
             s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
             s.ws.inputs[L.IN_BWG] = self.steady.control_base + self.values["control_torque_offset"]
             s.ws.inputs[L.IN_E] = self.values["intrinsic_energy"]
-        self._publish(s.advance(n, last_only=True)[0])
+        if n:
+            s.advance(n, last_only=True)
+        if rest:
+            s.advance_short(rest)
+        self._publish(s.last_row)
 
 
 UNITS = {
