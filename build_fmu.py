@@ -68,6 +68,16 @@ UNITS = {
 DISPLAY = {"rad/s": "rpm", "m/s": "m/h", "N": "kN", "N.m": "kN.m", "Pa": "bar"}
 
 
+def integer_bounds(integer, v):
+    """min / max on an Integer variable's element (None: not an Integer)."""
+    if integer is None:
+        return
+    if v.minimum is not None:
+        integer.set("min", str(int(v.minimum)))
+    if v.maximum is not None:
+        integer.set("max", str(int(v.maximum)))
+
+
 def output_dependencies(svs, index):
     """The ModelStructure entry of output `index` (1-based): every output is computed in doStep
     from the inputs of the step before, none depends directly on an input (FMI 2.0 §3.2.2.8:
@@ -93,6 +103,7 @@ def complete_model_description(xml_bytes, unit_class):
         v = table[sv.get("name")]
         real = sv.find("Real")
         if real is None:
+            integer_bounds(sv.find("Integer"), v)
             continue
         real.set("unit", v.unit or "1")
         used.add(v.unit or "1")
@@ -237,14 +248,15 @@ def variable_tables():
 
 
 def write_system(out_dir):
-    """models/DrillingSystem.ssd (FMUs beside it) and models/DrillingSystem.ssp (the SSD as
-    SystemStructure.ssd with the FMUs under resources/)."""
+    """models/DrillingSystem.ssd (FMUs beside it; the coordinator's) and models/DrillingSystem.ssp
+    (for other engines: the SSD as SystemStructure.ssd, standalone — the run bound without a
+    String too — with the FMUs under resources/)."""
     from drillsim.cosim.system import write_ssd, write_ssp
 
     out_dir = Path(out_dir)
     ssd = write_ssd(out_dir / "DrillingSystem.ssd", fmu_folder=".")
     with tempfile.TemporaryDirectory() as tmp:
-        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", fmu_folder="resources")
+        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", fmu_folder="resources", standalone=True)
         write_ssp(out_dir / "DrillingSystem.ssp", out_dir, inner)
     return ssd
 

@@ -14,7 +14,8 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from drillsim.cosim.units import UnitError
 from drillsim.monolithic import decode_float64, encode_float64
 
-_KINDS = {"real": Real, "bool": Boolean, "string": String}
+_KINDS = {"real": Real, "integer": Integer, "bool": Boolean, "string": String}
+_MISSING = {"real": float("nan"), "integer": 0, "bool": False, "string": ""}
 
 
 LOG_CATEGORIES = {
@@ -81,7 +82,7 @@ class _SlaveMethods:
         except UnitError as err:
             self._refused["initialisation"] = str(err)
             self._refuse(err)
-            return float("nan") if kind == "real" else ("" if kind == "string" else False)
+            return _MISSING[kind]
 
     def _set(self, name, value):
         # pythonfmu reports any Python exception as fmi2Fatal and tears the instance down, so a
@@ -99,6 +100,12 @@ class _SlaveMethods:
             self._refused.pop(name, None)
 
     def exit_initialization_mode(self):
+        if not self.unit.parameters_set:
+            # a host that passed none (OMSimulator passes no String start values) would otherwise
+            # run the default scenario without a word
+            self.log(f"{self.instance_name}: no parameter was set: running the default scenario "
+                     f"{self.unit.parameters['scenario']!r} (choose one with `scenario_number` or `scenario`)",
+                     Fmi2Status.warning, "logStatusWarning")
         try:
             self.unit.initialise()
         except Exception as err:  # UnitError, or a solver failure: never raise into pythonfmu

@@ -1,6 +1,12 @@
 """The co-simulated system: which FMU instances exist and which variables cross between them,
 written as an SSP 1.0 system structure (SystemStructure.ssd) — the one source of truth for the
-connections, read back by the coordinator and by other tools."""
+connections, read back by the coordinator and by other tools.
+
+SSP 1.0 carries no communication step: the SSD states it in the annotations the engines read,
+OMSimulator's (org.openmodelica: oms:FixedStepMaster on the system) and libcosim's
+(com.opensimulationplatform: osp:FixedStepAlgorithm on the DefaultExperiment). A standalone SSD
+(the .ssp for other tools) also binds the run without a String — `scenario_number` and the
+scenario's values as Real parameters — since OMSimulator passes no String start values."""
 
 import zipfile
 from pathlib import Path
@@ -9,6 +15,8 @@ from xml.etree import ElementTree as ET
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 # instance name → FMU model identifier
 COMPONENTS = {
@@ -54,16 +62,57 @@ CONNECTIONS = tuple(_STAGE_CONNECTIONS) + tuple(
     for sfx in ["_predicted" if a == "string" else "_predictor"])
 
 
-def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None):
-    """Write SystemStructure.ssd: the four subsystem FMUs, their connections, and the scenario
-    parameters bound alike on every component."""
+def standalone_values(scenario):
+    """The bindings that select `scenario` without a String: its number (a shipped scenario) and
+    its value of every Real scenario parameter."""
+    from drillsim.cosim.units import SCENARIO_NUMBERS, SCENARIO_PARAMETERS, Unit
+    from drillsim.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    reader = Unit.__new__(Unit)  # only its reader of dotted names
+    reader.scenario = sc
+    values = {"scenario_number": SCENARIO_NUMBERS.index(scenario) + 1} if scenario in SCENARIO_NUMBERS else {}
+    values.update({v.name: float(reader._scenario_value(v.name)) for v in SCENARIO_PARAMETERS if v.kind == "real"})
+    return values
+
+
+def solver_step(scenario, parameters=None):
+    """The solver's time step Δt for a scenario (what every FMU reports as `solver_step`)."""
+    from drillsim.scenario import load_scenario
+    from drillsim.solver.model import build_model
+
+    overrides = [f"{k.replace('[', '.').replace(']', '')}={v!r}" for k, v in (parameters or {}).items()
+                 if isinstance(v, float)]
+    return build_model(load_scenario(scenario, overrides=overrides)).dt
+
+
+def _step_annotations(system, experiment, step):
+    """The communication step where OMSimulator and libcosim read it."""
+    ann = ET.SubElement(ET.SubElement(system, f"{{{SSD_NS}}}Annotations"), f"{{{SSC_NS}}}Annotation",
+                        {"type": "org.openmodelica"})
+    info = ET.SubElement(ET.SubElement(ann, f"{{{OMS_NS}}}Annotations"), f"{{{OMS_NS}}}SimulationInformation")
+    ET.SubElement(info, f"{{{OMS_NS}}}FixedStepMaster", {"description": "oms-ma", "stepSize": repr(step)})
+    ann = ET.SubElement(ET.SubElement(experiment, f"{{{SSD_NS}}}Annotations"), f"{{{SSC_NS}}}Annotation",
+                        {"type": "com.opensimulationplatform"})
+    ET.SubElement(ET.SubElement(ann, f"{{{OSP_NS}}}Algorithm"), f"{{{OSP_NS}}}FixedStepAlgorithm",
+                  {"baseStepSize": repr(step)})
+
+
+def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None, step=None, standalone=False):
+    """Write SystemStructure.ssd: the four subsystem FMUs, their connections, the scenario
+    parameters bound alike on every component, and the communication step (default: the solver
+    step) in OMSimulator's and libcosim's annotations. `standalone` also binds the scenario
+    without a String (standalone_values) for engines that pass none; the coordinator, which sets
+    the scenario by name, reads the plain one."""
     ET.register_namespace("ssd", SSD_NS)
     ET.register_namespace("ssc", SSC_NS)
     ET.register_namespace("ssv", SSV_NS)
+    ET.register_namespace("oms", OMS_NS)
+    ET.register_namespace("osp", OSP_NS)
     root = ET.Element(f"{{{SSD_NS}}}SystemStructureDescription", {"version": "1.0", "name": "DrillingSystem"})
     system = ET.SubElement(root, f"{{{SSD_NS}}}System", {"name": "DrillingSystem"})
     elements = ET.SubElement(system, f"{{{SSD_NS}}}Elements")
-    values = {"scenario": scenario, **(parameters or {})}
+    values = {"scenario": scenario, **(standalone_values(scenario) if standalone else {}), **(parameters or {})}
     for instance, model in COMPONENTS.items():
         comp = ET.SubElement(elements, f"{{{SSD_NS}}}Component", {
             "name": instance, "type": "application/x-fmu-sharedlibrary",
@@ -85,13 +134,16 @@ def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None
                 ET.SubElement(p, f"{{{SSV_NS}}}String", {"value": value})
             elif isinstance(value, bool):
                 ET.SubElement(p, f"{{{SSV_NS}}}Boolean", {"value": str(value).lower()})
+            elif isinstance(value, int):
+                ET.SubElement(p, f"{{{SSV_NS}}}Integer", {"value": str(value)})
             else:
                 ET.SubElement(p, f"{{{SSV_NS}}}Real", {"value": repr(float(value))})
     connections = ET.SubElement(system, f"{{{SSD_NS}}}Connections")
     for a, av, b, bv in CONNECTIONS:
         ET.SubElement(connections, f"{{{SSD_NS}}}Connection", {
             "startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
-    ET.SubElement(root, f"{{{SSD_NS}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "60.0"})
+    experiment = ET.SubElement(root, f"{{{SSD_NS}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "60.0"})
+    _step_annotations(system, experiment, solver_step(scenario, parameters) if step is None else float(step))
     ET.indent(root)
     Path(path).write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
     return Path(path)
@@ -121,7 +173,8 @@ def read_ssd(path):
             child = list(p)[0]
             tag = child.tag.split("}")[1]
             raw = child.get("value")
-            values[p.get("name")] = {"String": raw, "Boolean": raw == "true"}.get(tag, raw) if tag != "Real" else float(raw)
+            values[p.get("name")] = {"String": raw, "Boolean": raw == "true", "Real": float(raw) if tag == "Real" else raw,
+                                     "Integer": int(raw) if tag == "Integer" else raw}.get(tag, raw)
         parameters[name] = values
     connections = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
                    for c in system.find("ssd:Connections", ns).findall("ssd:Connection", ns)]

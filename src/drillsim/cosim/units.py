@@ -47,7 +47,7 @@ class Var:
     causality: str          # "parameter" | "input" | "output"
     unit: str               # SI unit name (declared in build_fmu's UnitDefinitions)
     description: str
-    kind: str = "real"      # "real" | "bool" | "string"
+    kind: str = "real"      # "real" | "integer" | "bool" | "string"
     minimum: float | None = None
     maximum: float | None = None
 
@@ -149,8 +149,16 @@ def _ports(names, causality, suffix):
 
 # Scenario values a user would change, exposed on every unit (the SSP sets them alike on all,
 # so that every unit starts from the same steady state). Names are the scenario's dotted keys.
+# A shipped scenario by number, for hosts that pass no String start values (OMSimulator): fixed
+# numbers, a new scenario gets the next one.
+SCENARIO_NUMBERS = ("paper", "fig9", "fig10", "fig11", "fig12", "fig13")
+_NUMBERED = ", ".join(f"{k} {name}" for k, name in enumerate(SCENARIO_NUMBERS, start=1))
+
 SCENARIO_PARAMETERS = (
     Var("scenario", "parameter", "", "Shipped scenario name or path to a scenario TOML file", "string"),
+    Var("scenario_number", "parameter", "", "The shipped scenario by number (this or `scenario`, the last set "
+        f"counts): {_NUMBERED}; 0: as `scenario` says (a TOML file)", "integer", minimum=0,
+        maximum=len(SCENARIO_NUMBERS)),
     Var("follow_scenario_schedules", "parameter", "",
         "Take surface controls and rock energy from the scenario's time tables (else from the inputs)", "bool"),
     Var("string.sections[0].length", "parameter", "m", "Drill-pipe length", minimum=0.0),
@@ -212,6 +220,7 @@ class Unit:
     def __init__(self):
         self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True}
         self.overrides = {}
+        self.parameters_set = False  # whether a host set any parameter (else the default scenario runs)
         self.values = {}
         self.initialised = False
         self.terminated = False
@@ -237,6 +246,9 @@ class Unit:
     def get(self, name):
         v = self.variable(name)
         if v.causality == "parameter":
+            if name == "scenario_number":
+                scenario = self.parameters["scenario"]
+                return SCENARIO_NUMBERS.index(scenario) + 1 if scenario in SCENARIO_NUMBERS else 0
             if name in self.parameters:
                 return self.parameters[name]
             return self._scenario_value(name)
@@ -257,11 +269,20 @@ class Unit:
             why = v.refusal(value)
             if why:
                 raise UnitError(why)
+        elif v.kind == "integer":
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
+                    v.minimum <= value <= v.maximum):
+                raise UnitError(f"{name} = {value!r}: not a whole number in {v.minimum} … {v.maximum} "
+                                f"({_NUMBERED})")
+            value = int(value)
         if v.causality == "parameter":
             if self.initialised:
                 raise UnitError(f"{name} = {value!r}: parameters are fixed after initialisation")
             old = (dict(self.parameters), dict(self.overrides))
-            if name in ("scenario", "follow_scenario_schedules"):
+            if name == "scenario_number":
+                if value:  # 0 leaves the choice to `scenario` (what it reads while that names a file)
+                    self.parameters["scenario"] = SCENARIO_NUMBERS[value - 1]
+            elif name in ("scenario", "follow_scenario_schedules"):
                 self.parameters[name] = value
             else:
                 self.overrides[name] = value
@@ -271,6 +292,7 @@ class Unit:
                 self.parameters, self.overrides = old
                 self._configure()
                 raise
+            self.parameters_set = True
         else:
             self._ensure_started()
             self.values[name] = value
