@@ -187,3 +187,18 @@ def test_fig9_at_1ms_gauss_seidel_is_within_the_models_own_step_change(subsystem
         print(f"{key}: co-simulated at 1 ms {got[key]['nrms']:.2e}, monolithic 1/600 s -> 1 ms "
               f"{own_change[key]['nrms']:.2e}")
         assert got[key]["nrms"] <= own_change[key]["nrms"], key
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_fmus_predicting_their_lagged_inputs_equal_the_coordinators_extrapolation(subsystem_models, algorithm):
+    """A plain master (no extrapolation) over FMUs with predict_lagged_inputs gives the coordinator's
+    linear extrapolation bit for bit: the FMUs carry it (fig9 to 1.2 s, past the hardening)."""
+    ssd = write_ssd(subsystem_models / "fig9_plain.ssd", scenario="fig9", fmu_folder=".")
+    runs = {}
+    for extrapolation, predict in (("linear", False), ("none", True), ("none", False)):
+        rows = []
+        cosimulate(ssd, scenario="fig9", t_end=1.2, algorithm=algorithm, extrapolation=extrapolation,
+                   parameters={"predict_lagged_inputs": predict}, on_rows=rows.extend)
+        runs[extrapolation, predict] = np.array(rows)
+    assert np.array_equal(runs["linear", False], runs["none", True])
+    assert not np.array_equal(runs["none", False], runs["none", True])

@@ -64,7 +64,8 @@ CONNECTIONS = tuple(_STAGE_CONNECTIONS) + tuple(
 
 def standalone_values(scenario):
     """The bindings that select `scenario` without a String: its number (a shipped scenario) and
-    its value of every Real scenario parameter."""
+    its value of every Real scenario parameter; and predict_lagged_inputs, since the engines
+    that read a standalone SSD wire outputs to inputs once per step."""
     from drillsim.cosim.units import SCENARIO_NUMBERS, SCENARIO_PARAMETERS, Unit
     from drillsim.scenario import load_scenario
 
@@ -72,6 +73,7 @@ def standalone_values(scenario):
     reader = Unit.__new__(Unit)  # only its reader of dotted names
     reader.scenario = sc
     values = {"scenario_number": SCENARIO_NUMBERS.index(scenario) + 1} if scenario in SCENARIO_NUMBERS else {}
+    values["predict_lagged_inputs"] = True
     values.update({v.name: float(reader._scenario_value(v.name)) for v in SCENARIO_PARAMETERS if v.kind == "real"})
     return values
 

@@ -159,6 +159,10 @@ SCENARIO_PARAMETERS = (
     Var("scenario_number", "parameter", "", "The shipped scenario by number (this or `scenario`, the last set "
         f"counts): {_NUMBERED}; 0: as `scenario` says (a TOML file)", "integer", minimum=0,
         maximum=len(SCENARIO_NUMBERS)),
+    Var("predict_lagged_inputs", "parameter", "",
+        "Predict the string's waves at its predicted state (the `_predicted` inputs) from the last two "
+        "communication points, v(t) + h (v(t) − v(t − h_prev)) / h_prev, instead of taking them as set: for a "
+        "master that only wires outputs to inputs (they then lag a step); no effect on the string", "bool"),
     Var("follow_scenario_schedules", "parameter", "",
         "Take surface controls and rock energy from the scenario's time tables (else from the inputs)", "bool"),
     Var("string.sections[0].length", "parameter", "m", "Drill-pipe length", minimum=0.0),
@@ -218,7 +222,8 @@ class Unit:
     DESCRIPTION = ""
 
     def __init__(self):
-        self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True}
+        self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True,
+                           "predict_lagged_inputs": False}
         self.overrides = {}
         self.parameters_set = False  # whether a host set any parameter (else the default scenario runs)
         self.values = {}
@@ -282,7 +287,7 @@ class Unit:
             if name == "scenario_number":
                 if value:  # 0 leaves the choice to `scenario` (what it reads while that names a file)
                     self.parameters["scenario"] = SCENARIO_NUMBERS[value - 1]
-            elif name in ("scenario", "follow_scenario_schedules"):
+            elif name in ("scenario", "follow_scenario_schedules", "predict_lagged_inputs"):
                 self.parameters[name] = value
             else:
                 self.overrides[name] = value
@@ -364,6 +369,29 @@ class Unit:
                 split = (int(steps) + 1, 0.0) if split[1] >= self.dt else (int(steps), 0.0)
         self._checked_step = (h, split)
         return split
+
+    def predict_lagged_inputs(self, h):
+        """With the parameter predict_lagged_inputs: the `_predicted` twins of the string's waves
+        this unit takes, extrapolated from their values at this and the last communication point
+        to t + h, as the coordinator's linear extrapolation does (the same arithmetic, so the same
+        numbers); at the first step, as set. The history is kept among the values, so that a
+        rolled-back step and the FMU state carry it."""
+        if not self.parameters["predict_lagged_inputs"]:
+            return
+        names = type(self).__dict__.get("_LAGGED")
+        if names is None:
+            inputs = {v.name for v in self.VARIABLES if v.causality == "input"}
+            names = tuple(n for n in PREDICTED if n in inputs and n + "_predicted" in inputs)
+            type(self)._LAGGED = names
+        v = self.values
+        h_before = v.get("history.step", 0.0)
+        if h_before > 0.0:
+            scale = h / h_before
+            for name in names:
+                v[name + "_predicted"] = (v[name] - v["history." + name]) * scale + v[name]
+        for name in names:
+            v["history." + name] = v[name]
+        v["history.step"] = h
 
     MAX_SOLVER_STEPS = 2 ** 53   # past this h/dt is no longer a whole number a float can tell
 
@@ -576,6 +604,7 @@ class DrawworksUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
+        self.predict_lagged_inputs(h)
         offset = (_schedule_at(self.steady.model, S_BWG, t)
                   if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
         x = self._x
@@ -643,6 +672,7 @@ class PdmUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
+        self.predict_lagged_inputs(h)
         x = self._x
         x[:] = self._read(self.values)
         pdm_step(x, self.steady.model.params, t, h, self._out)
@@ -713,6 +743,7 @@ class BitUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
+        self.predict_lagged_inputs(h)
         m = self.steady.model
         x = self._x
         x[:] = self._read(self.values)
