@@ -189,16 +189,39 @@ def test_fig9_at_1ms_gauss_seidel_is_within_the_models_own_step_change(subsystem
         assert got[key]["nrms"] <= own_change[key]["nrms"], key
 
 
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-def test_fmus_predicting_their_lagged_inputs_equal_the_coordinators_extrapolation(subsystem_models, algorithm):
-    """A plain master (no extrapolation) over FMUs with predict_lagged_inputs gives the coordinator's
-    linear extrapolation bit for bit: the FMUs carry it (fig9 to 1.2 s, past the hardening)."""
+def test_fmus_predicting_their_lagged_inputs_equal_the_coordinators_extrapolation(subsystem_models):
+    """Gauss-Seidel as a plain master (no extrapolation) over FMUs with predict_lagged_inputs
+    gives the coordinator's linear extrapolation bit for bit: the FMUs carry it (fig9 to 1.2 s,
+    past the hardening)."""
     ssd = write_ssd(subsystem_models / "fig9_plain.ssd", scenario="fig9", fmu_folder=".")
     runs = {}
     for extrapolation, predict in (("linear", False), ("none", True), ("none", False)):
         rows = []
-        cosimulate(ssd, scenario="fig9", t_end=1.2, algorithm=algorithm, extrapolation=extrapolation,
+        cosimulate(ssd, scenario="fig9", t_end=1.2, algorithm="gauss-seidel", extrapolation=extrapolation,
                    parameters={"predict_lagged_inputs": predict}, on_rows=rows.extend)
         runs[extrapolation, predict] = np.array(rows)
     assert np.array_equal(runs["linear", False], runs["none", True])
     assert not np.array_equal(runs["none", False], runs["none", True])
+
+
+def test_plain_masters_with_predicting_fmus(subsystem_models):
+    """fig9 over 2 s at the solver step, masters that only wire outputs to inputs (no
+    extrapolation, no rollback), median nRMS of the eight key outputs against the monolithic
+    run: with predict_lagged_inputs Gauss-Seidel is within 0.01 (0.057 without), and Jacobi, whose
+    partners' laws and motor answers then come a step late and are extrapolated by the string and
+    the bit, within 0.02 (0.18 without)."""
+    from drillsim.compare import monolithic_rows
+
+    ssd = write_ssd(subsystem_models / "fig9_plain.ssd", scenario="fig9", fmu_folder=".")
+    mono = monolithic_rows(load_scenario("fig9"), 2.0)[0]
+    median = {}
+    for algorithm in ("gauss-seidel", "jacobi"):
+        for predict in (False, True):
+            rows = []
+            cosimulate(ssd, scenario="fig9", t_end=2.0, algorithm=algorithm, extrapolation="none",
+                       parameters={"predict_lagged_inputs": predict}, on_rows=rows.extend)
+            d = differences(mono, np.array(rows))
+            median[algorithm, predict] = float(np.median([d[k]["nrms"] for k in KEY_OUTPUTS]))
+    print(median)
+    assert median["gauss-seidel", True] <= 0.01 < median["gauss-seidel", False]
+    assert median["jacobi", True] <= 0.02 < 0.1 < median["jacobi", False]

@@ -59,7 +59,8 @@ _STAGE_CONNECTIONS = (
 # of their predictor stage (`_predictor`).
 CONNECTIONS = tuple(_STAGE_CONNECTIONS) + tuple(
     (a, av + sfx, b, bv + sfx) for a, av, b, bv in _STAGE_CONNECTIONS
-    for sfx in ["_predicted" if a == "string" else "_predictor"])
+    for sfx in ["_predicted" if a == "string" else "_predictor"]) + (
+    ("pdm", "motor_time", "bit", "motor_time"),)  # the step the motor's answers are of
 
 
 def standalone_values(scenario):

@@ -92,6 +92,7 @@ PORTS = {
     "motor_mass_flow_invariant": dict(unit="m2/s2", description="C_i − C_o the flux was solved for"),
     "motor_mass_flow_slope": dict(unit="kg.s/m2", description="dW / d(C_i − C_o) at the solution"),
     "motor_torque": dict(unit="N.m", description="Motor torque B_m"),
+    "motor_time": dict(unit="s", description="Start of the step the motor's outputs were made in"),
     "transmitted_torque": dict(unit="N.m", description="Torque the rotor passes to the bit B_m − J_r (Ω − Ωⁿ)/Δt "
                                "(B_c while it turns, the holding torque while it is stuck)"),
     "nozzle_flow": dict(unit="m3/s", description="Flow of the nozzle linearisation point"),
@@ -370,7 +371,7 @@ class Unit:
         self._checked_step = (h, split)
         return split
 
-    def predict_lagged_inputs(self, h):
+    def predict_lagged_inputs(self, t, h):
         """With the parameter predict_lagged_inputs: the `_predicted` twins of the string's waves
         this unit takes, extrapolated from their values at this and the last communication point
         to t + h, as the coordinator's linear extrapolation does (the same arithmetic, so the same
@@ -552,8 +553,37 @@ class StringHydraulicsUnit(_SolverUnit):
         else:
             self.values.update(zip(STRING_PUBLISHED[:STRING_ENDS], out[:STRING_ENDS].tolist()))
 
+    # each partner's velocity law and the string's own wave it is solved against in the
+    # predictor stage: equal when the law was made in this step (a Gauss-Seidel pass), not when
+    # the master lags it (Jacobi: made in the step before, against the waves before)
+    _LAW_WAVES = (("surface_velocity", lambda v: v["top_axial_invariant"]),
+                  ("motor_mass_flow", lambda v: v["pipe_invariant"] - v["annulus_invariant"]),
+                  ("stator_speed", lambda v: v["torsional_invariant"]),
+                  ("bit_velocity", lambda v: v["axial_invariant"]))
+
+    def predict_lagged_inputs(self, t, h):
+        """With the parameter predict_lagged_inputs: a partner's velocity law made in the step
+        before (its invariant is not the string's current wave) is extrapolated to this step from
+        the last two it received, L + h (L − L_prev) / h_prev, value, slope and invariant of both
+        stages alike."""
+        if not self.parameters["predict_lagged_inputs"]:
+            return
+        v = self.values
+        h_before = v.get("history.step", 0.0)
+        for law, wave in self._LAW_WAVES:
+            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in ("", "_predictor")]
+            received = [v[n] for n in names]
+            if h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v):
+                scale = h / h_before
+                for n in names:
+                    v[n] = (v[n] - v["history." + n]) * scale + v[n]
+            for n, x in zip(names, received):
+                v["history." + n] = x
+        v["history.step"] = h
+
     def step(self, t, h):
         n, rest = self.solver_steps(t, h)
+        self.predict_lagged_inputs(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         v = self.values
@@ -604,7 +634,7 @@ class DrawworksUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
-        self.predict_lagged_inputs(h)
+        self.predict_lagged_inputs(t, h)
         offset = (_schedule_at(self.steady.model, S_BWG, t)
                   if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
         x = self._x
@@ -634,6 +664,7 @@ class PdmUnit(Unit):
                  "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", "_predictor"),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
                 "output", "_predictor"),
+        _port("motor_time", "output"),
         Var("motor_torque", "output", "N.m", "Motor torque B_m"),
         Var("motor_flow_rel", "output", "1", "Relative motor flow Q̄ = Q_i(L)/Q_nom"),
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
@@ -657,6 +688,7 @@ class PdmUnit(Unit):
                                     ws.ctx_bottom[L.K_RHO_IN], m.params)
         self.values.update(bit)
         self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
+        self.values["motor_time"] = -self.dt
         self.values.update({
             "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"], "transmitted_torque": p["tob_Nm"],
             "stator_speed": p["stator_speed_rad_s"], "motor_mass_flow": p["mass_flow_kg_s"],
@@ -672,11 +704,12 @@ class PdmUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
-        self.predict_lagged_inputs(h)
+        self.predict_lagged_inputs(t, h)
         x = self._x
         x[:] = self._read(self.values)
         pdm_step(x, self.steady.model.params, t, h, self._out)
         self.values.update(zip(PDM_OUTPUTS, self._out.tolist()))
+        self.values["motor_time"] = t
 
 
 # ----------------------------------------------------------------------------- bit
@@ -694,6 +727,7 @@ class BitUnit(Unit):
         *_ports(("axial_invariant", "axial_impedance"), "input", "_predicted"),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
                 "_predictor"),
+        _port("motor_time", "input"),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
@@ -733,7 +767,29 @@ class BitUnit(Unit):
         self.values.update(self.linearisation(ctx, p["bit_speed_rad_s"], p["wob_N"] > 0, False,
                                               p["intrinsic_energy_Pa"], p["tob_Nm"], q, rho, m.params))
         self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
+        self.values["motor_time"] = -self.dt
         self._read, self._x, self._out = _flat(BIT_INPUTS, BIT_OUTPUTS)
+
+    _MOTOR = tuple(n + stage for n in ("bit_speed", "transmitted_torque", "motor_flow", "motor_density")
+                   for stage in ("", "_predictor"))
+
+    def predict_lagged_inputs(self, t, h):
+        """The string's waves as every partner predicts them; and, with the parameter, the motor's
+        answers when they are of the step before (stamped `motor_time` < t: a master that steps Bit
+        beside Pdm, not after it), extrapolated from the last two received, x + h (x − x_prev) /
+        h_prev (the stuck flag as it is)."""
+        if not self.parameters["predict_lagged_inputs"]:
+            return
+        v = self.values
+        h_before = v.get("history.step", 0.0)
+        Unit.predict_lagged_inputs(self, t, h)
+        received = [v[n] for n in self._MOTOR]
+        if h_before > 0.0 and v["motor_time"] + 0.5 * h <= t:
+            scale = h / h_before
+            for n in self._MOTOR:
+                v[n] = (v[n] - v["history." + n]) * scale + v[n]
+        for n, x in zip(self._MOTOR, received):
+            v["history." + n] = x
 
     def _energy(self, t):
         m = self.steady.model
@@ -743,7 +799,7 @@ class BitUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
-        self.predict_lagged_inputs(h)
+        self.predict_lagged_inputs(t, h)
         m = self.steady.model
         x = self._x
         x[:] = self._read(self.values)
