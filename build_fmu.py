@@ -183,6 +183,25 @@ def python_record():
         raise BuildError(f"{err} (or pass --no-front)") from None
 
 
+INPUT_DERIVATIVES = "resources/drillsim_input_derivatives.txt"
+
+
+def input_derivatives(xml_bytes, unit_class):
+    """(table, modelDescription): the inputs whose first derivative the FMI front takes, each with
+    the twin it extrapolates ("value-reference twin-value-reference" lines: the string's waves at
+    a step's start and at its predicted state), and the modelDescription declaring
+    canInterpolateInputs where there are any."""
+    from drillsim.cosim.units import PREDICTED
+
+    inputs = {v.name for v in unit_class.variables() if v.causality == "input"}
+    vr = {sv.get("name"): sv.get("valueReference")
+          for sv in ET.fromstring(xml_bytes).find("ModelVariables").findall("ScalarVariable")}
+    pairs = [(vr[n], vr[n + "_predicted"]) for n in PREDICTED if n in inputs and n + "_predicted" in inputs]
+    if pairs:
+        xml_bytes = xml_bytes.replace(b'canInterpolateInputs="false"', b'canInterpolateInputs="true"', 1)
+    return "".join(f"{a} {b}\n" for a, b in pairs), xml_bytes
+
+
 def _rewrite_fmu(fmu_path, unit_class, front=None):
     """Complete the modelDescription; with `front` (a compiled fmi2_front), make it the linux64
     binary, keep pythonfmu's beside it as <modelIdentifier>_pythonfmu.so and record this Python."""
@@ -191,6 +210,9 @@ def _rewrite_fmu(fmu_path, unit_class, front=None):
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], unit_class)
     if front is not None:
         entries[PYTHON_RECORD] = python_record().encode("utf-8")
+        table, entries["modelDescription.xml"] = input_derivatives(entries["modelDescription.xml"], unit_class)
+        if table:
+            entries[INPUT_DERIVATIVES] = table.encode("ascii")
     if front is not None:
         identifier = fmu_path.stem
         binary = f"binaries/linux64/{identifier}.so"

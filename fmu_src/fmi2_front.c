@@ -22,6 +22,11 @@
       site-packages, and started. A host that already has a Python keeps its own. A call that
       arrives after that interpreter was finalised (a host tearing down at exit) is refused
       with fmi2Error instead of entering it.
+   4. Input derivatives. pythonfmu implements no fmi2SetRealInputDerivatives. The front keeps
+      the first derivatives a master sets on the inputs listed in
+      resources/drillsim_input_derivatives.txt (the string's waves at a step's start) and, at the
+      next fmi2DoStep, sets each one's twin (the same wave at the string's predicted state,
+      which a plain master can only give a step late) to value + h · derivative.
 
    Everything else is passed through untouched; the component the host holds is a small record
    around pythonfmu's. */
@@ -426,8 +431,16 @@ static int inner_ready(const char *resources) {
 
 /* ------------------------------------------------------------------ the component record */
 
+#define MAX_DERIVATIVES 64
+#define DERIVATIVES_FILE "drillsim_input_derivatives.txt"
+
 typedef struct {
     fmi2Component inner;
+    /* inputs that take a derivative, the twin each extrapolates, and what the master set */
+    size_t n_derivatives;
+    fmi2ValueReference derivative_of[MAX_DERIVATIVES], twin_of[MAX_DERIVATIVES];
+    fmi2Real derivative[MAX_DERIVATIVES];
+    int derivative_set[MAX_DERIVATIVES];
     fmi2CallbackFunctions host;      /* the host's callbacks, copied */
     fmi2CallbackFunctions forwarded; /* given to pythonfmu: our logger, this record as environment */
     int worst_logged;                /* worst status logged during the current call */
@@ -464,6 +477,21 @@ static void front_step_finished(fmi2ComponentEnvironment env, fmi2Status status)
 static fmi2Status settle(Front *fr, fmi2Status status) {
     if ((status == fmi2OK || status == fmi2Warning) && fr->worst_logged >= fmi2Error) return fmi2Error;
     return status;
+}
+
+/* the inputs that take derivatives and their twins: "input twin" value references a line */
+static void derivatives_read(Front *fr, const char *resources) {
+    char folder[4096], path[4200];
+    if (!resources || !uri_to_path(resources, folder, sizeof folder)) return;
+    snprintf(path, sizeof path, "%s/%s", folder, DERIVATIVES_FILE);
+    FILE *f = fopen(path, "r");
+    if (!f) return;
+    unsigned a, b;
+    while (fr->n_derivatives < MAX_DERIVATIVES && fscanf(f, "%u %u", &a, &b) == 2) {
+        fr->derivative_of[fr->n_derivatives] = a;
+        fr->twin_of[fr->n_derivatives++] = b;
+    }
+    fclose(f);
 }
 
 /* a call that arrives after the interpreter was finalised: refused, logged to the host */
@@ -511,6 +539,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     fr->forwarded.logger = front_logger;
     fr->forwarded.stepFinished = fr->host.stepFinished ? front_step_finished : NULL;
     fr->forwarded.componentEnvironment = fr;
+    derivatives_read(fr, fmuResourceLocation);
     fr->inner = inner.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &fr->forwarded,
                                       visible, loggingOn);
     if (!fr->inner) {
@@ -594,16 +623,58 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    FORWARD(fmi2SetRealInputDerivatives, vr, nvr, order, value);
+    Front *fr = (Front *)c;
+    if (!fr) return fmi2Error;
+    if (!python_alive()) return refuse_finalised(fr, "fmi2SetRealInputDerivatives");
+    for (size_t i = 0; i < nvr; i++) {
+        if (order[i] < 1 || !(value[i] - value[i] == 0.0)) {  /* x − x is 0 only for a finite x */
+            if (fr->host.logger)
+                fr->host.logger(fr->host.componentEnvironment, fr->name, fmi2Error, "logStatusError",
+                                "fmi2SetRealInputDerivatives: value reference %u, order %d, value %g: the order "
+                                "must be >= 1 and the value finite", (unsigned)vr[i], (int)order[i], value[i]);
+            return fmi2Error;
+        }
+    }
+    /* first derivatives of the inputs that have a twin are kept for the next step; others
+       (higher orders, inputs without a twin) carry nothing this FMU can use */
+    for (size_t i = 0; i < nvr; i++)
+        for (size_t k = 0; k < fr->n_derivatives; k++)
+            if (order[i] == 1 && fr->derivative_of[k] == vr[i]) {
+                fr->derivative[k] = value[i];
+                fr->derivative_set[k] = 1;
+            }
+    return fmi2OK;
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
     FORWARD(fmi2GetRealOutputDerivatives, vr, nvr, order, value);
 }
 
+/* the twins of the inputs a derivative was set on: value + h · derivative, before the step */
+static fmi2Status apply_derivatives(Front *fr, fmi2Real h) {
+    for (size_t k = 0; k < fr->n_derivatives; k++) {
+        if (!fr->derivative_set[k]) continue;
+        fr->derivative_set[k] = 0;
+        fmi2Real x;
+        fmi2Status status = inner.fmi2GetReal(fr->inner, &fr->derivative_of[k], 1, &x);
+        if (status > fmi2Warning) return status;
+        x += h * fr->derivative[k];
+        status = inner.fmi2SetReal(fr->inner, &fr->twin_of[k], 1, &x);
+        if (status > fmi2Warning) return status;
+    }
+    return fmi2OK;
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    FORWARD(fmi2DoStep, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint);
+    Front *fr = (Front *)c;
+    if (!fr) return fmi2Error;
+    if (!python_alive()) return refuse_finalised(fr, "fmi2DoStep");
+    fr->worst_logged = fmi2OK;
+    fmi2Status status = settle(fr, apply_derivatives(fr, communicationStepSize));
+    if (status > fmi2Warning) return status;
+    return settle(fr, inner.fmi2DoStep(fr->inner, currentCommunicationPoint, communicationStepSize,
+                                       noSetFMUStatePriorToCurrentPoint));
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD0(fmi2CancelStep); }
 

@@ -225,3 +225,57 @@ def test_plain_masters_with_predicting_fmus(subsystem_models):
     print(median)
     assert median["gauss-seidel", True] <= 0.01 < median["gauss-seidel", False]
     assert median["jacobi", True] <= 0.02 < 0.1 < median["jacobi", False]
+
+
+def test_input_derivatives_extrapolate_the_predicted_twin(subsystem_models):
+    """canInterpolateInputs: a first derivative set on the string's wave at the step's start
+    (fmi2SetRealInputDerivatives) gives the step what setting that wave's `_predicted` twin to
+    value + h · derivative gives; a non-finite derivative is an fmi2Error."""
+    import math
+    import shutil
+
+    from fmpy.fmi1 import FMICallException
+
+    path = subsystem_models / "Bit.fmu"
+    md = read_model_description(str(path))
+    assert md.coSimulation.canInterpolateInputs
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    dt = float(md.defaultExperiment.stepSize)
+    made = []
+    try:
+        results = []
+        for through_derivatives in (True, False):
+            unzip = fmpy.extract(str(path))
+            made.append(unzip)
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="Bit",
+                            instanceName=f"bit_derivatives_{through_derivatives}")
+            made.append(fmu)
+            fmu.instantiate()
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            ca = fmu.getReal([vr["axial_invariant"]])[0]
+            rate = -2e6  # N/s: the wave unloading the bit
+            row = []
+            for k in range(3):
+                fmu.setReal([vr["axial_invariant"]], [ca + k * dt * rate])
+                if through_derivatives:
+                    fmu.setRealInputDerivatives([vr["axial_invariant"], vr["axial_impedance"]], [1, 1], [rate, 0.0])
+                else:
+                    fmu.setReal([vr["axial_invariant_predicted"]], [ca + k * dt * rate + dt * rate])
+                fmu.doStep(k * dt, dt)
+                row.append(fmu.getReal(outs))
+            results.append(row)
+            if through_derivatives:
+                with pytest.raises(FMICallException) as err:
+                    fmu.setRealInputDerivatives([vr["axial_invariant"]], [1], [math.nan])
+                assert err.value.status == 3
+        assert results[0] == results[1]
+        assert results[0][2] != results[0][0]  # the wave's change reached the outputs
+    finally:
+        for x in made:
+            if isinstance(x, FMU2Slave):
+                x.freeInstance()
+            else:
+                shutil.rmtree(x, ignore_errors=True)
