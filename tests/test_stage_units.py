@@ -175,7 +175,9 @@ def test_a_compiled_step_reads_the_units_inputs_and_writes_every_output(name, in
         assert n.startswith("state.") or declared[n].causality in ("input", "output"), n
     assert len(set(outputs)) == len(outputs)
     written = {n for n in outputs if not n.startswith("state.")}
-    assert written == {n for n, v in declared.items() if v.causality == "output" and v.kind == "real"}
+    stamps = set(unit_class.STAMPS)  # written by the unit itself after the compiled step
+    assert not written & stamps
+    assert written | stamps == {n for n, v in declared.items() if v.causality == "output" and v.kind == "real"}
     unit = unit_class()
     unit.set("scenario", "fig9")
     unit.initialise()
@@ -184,8 +186,8 @@ def test_a_compiled_step_reads_the_units_inputs_and_writes_every_output(name, in
         if v.causality == "input" and ("invariant" in n or "speed" in n or "flow" in n):
             unit.set(n, unit.get(n) * 1.01 + 1e-4)
     unit.step(0.0, unit.dt)
-    moved = {n for n in written if unit.values[n] != before[n]}
-    assert written - moved == unmoved
+    moved = {n for n in written | stamps if unit.values[n] != before[n]}
+    assert (written | stamps) - moved == unmoved
     assert all(math.isfinite(unit.values[n]) for n in outputs)
 
 

@@ -221,6 +221,7 @@ class Unit:
 
     VARIABLES: tuple = ()
     DESCRIPTION = ""
+    STAMPS: tuple = ()   # outputs the unit writes itself, beside its compiled step's
 
     def __init__(self):
         self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True,
@@ -672,6 +673,7 @@ class PdmUnit(Unit):
                  "stator_speed_slope", "stator_speed_invariant"), "output", "_predictor"),
     )
     _CTX = PDM_CONTEXT
+    STAMPS = ("motor_time",)
 
     def _start(self):
         st = self.steady
