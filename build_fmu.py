@@ -15,6 +15,11 @@ with the system's C compiler): it forwards every call to pythonfmu's binary, pac
 <modelIdentifier>_pythonfmu.so, returns fmi2Error for a call the slave refused (pythonfmu itself
 can only report fmi2Fatal), and keeps pythonfmu's exit from corrupting the host's heap.
 `--no-front` packs pythonfmu's binary alone.
+
+Each FMU also records the Python it was built with (resources/drillsim_python.txt: libpython,
+home, site-packages, the numba cache folder; fmu_src/drillsim_python_record.py, packed beside
+it): the front loads that interpreter in a host that has no Python, so a C host needs no
+environment set-up (docs/fmus.md, "Hosts without Python").
 """
 
 import argparse
@@ -66,6 +71,31 @@ UNITS = {
 DISPLAY = {"rad/s": "rpm", "m/s": "m/h", "N": "kN", "N.m": "kN.m", "Pa": "bar"}
 
 
+def integer_bounds(integer, v):
+    """min / max on an Integer variable's element (None: not an Integer)."""
+    if integer is None:
+        return
+    if v.minimum is not None:
+        integer.set("min", str(int(v.minimum)))
+    if v.maximum is not None:
+        integer.set("max", str(int(v.maximum)))
+
+
+def output_dependencies(svs, index):
+    """The ModelStructure entry of output `index` (1-based): every output is computed in doStep
+    from the inputs of the step before, none depends directly on an input (FMI 2.0 §3.2.2.8:
+    an empty list), so a master sees no algebraic loop between the FMUs."""
+    return {"index": str(index), "dependencies": ""}
+
+
+def initial_dependencies(svs, index):
+    """The InitialUnknowns entry of `index`: at initialisation outputs and calculated parameters
+    come from the steady state of the parameters alone (the inputs take their steady values)."""
+    parameters = [i + 1 for i, sv in enumerate(svs) if sv.get("causality") == "parameter"]
+    return {"index": str(index), "dependencies": " ".join(map(str, parameters)),
+            "dependenciesKind": " ".join(["dependent"] * len(parameters))}
+
+
 def complete_model_description(xml_bytes, unit_class):
     """Add units, bounds and InitialUnknowns to pythonfmu's modelDescription.xml."""
     root = ET.fromstring(xml_bytes)
@@ -76,6 +106,7 @@ def complete_model_description(xml_bytes, unit_class):
         v = table[sv.get("name")]
         real = sv.find("Real")
         if real is None:
+            integer_bounds(sv.find("Integer"), v)
             continue
         real.set("unit", v.unit or "1")
         used.add(v.unit or "1")
@@ -105,9 +136,9 @@ def complete_model_description(xml_bytes, unit_class):
     out_node = ET.SubElement(structure, "Outputs")
     init_node = ET.SubElement(structure, "InitialUnknowns")
     for i in outputs:
-        ET.SubElement(out_node, "Unknown", {"index": str(i)})
+        ET.SubElement(out_node, "Unknown", output_dependencies(svs, i))
     for i in sorted(outputs + calculated):  # FMI 2.0 §3.2.2.8: outputs and calculated parameters
-        ET.SubElement(init_node, "Unknown", {"index": str(i)})
+        ET.SubElement(init_node, "Unknown", initial_dependencies(svs, i))
     if not outputs:
         structure.remove(out_node)
         structure.remove(init_node)
@@ -141,12 +172,50 @@ def compile_front(out_path):
     return Path(out_path)
 
 
+PYTHON_RECORD = "resources/drillsim_python.txt"
+
+
+def python_record():
+    """The record of the Python running this build (fmu_src/drillsim_python_record.py), which the
+    FMI front loads in a host without one."""
+    from drillsim_python_record import NoSharedLibpython, record
+
+    try:
+        return record()
+    except NoSharedLibpython as err:
+        raise BuildError(f"{err} (or pass --no-front)") from None
+
+
+INPUT_DERIVATIVES = "resources/drillsim_input_derivatives.txt"
+
+
+def input_derivatives(xml_bytes, unit_class):
+    """(table, modelDescription): the inputs whose first derivative the FMI front takes, each with
+    the twin it extrapolates ("value-reference twin-value-reference" lines: the string's waves at
+    a step's start and at its predicted state), and the modelDescription declaring
+    canInterpolateInputs where there are any."""
+    from drillsim.cosim.units import PREDICTED
+
+    inputs = {v.name for v in unit_class.variables() if v.causality == "input"}
+    vr = {sv.get("name"): sv.get("valueReference")
+          for sv in ET.fromstring(xml_bytes).find("ModelVariables").findall("ScalarVariable")}
+    pairs = [(vr[n], vr[n + "_predicted"]) for n in PREDICTED if n in inputs and n + "_predicted" in inputs]
+    if pairs:
+        xml_bytes = xml_bytes.replace(b'canInterpolateInputs="false"', b'canInterpolateInputs="true"', 1)
+    return "".join(f"{a} {b}\n" for a, b in pairs), xml_bytes
+
+
 def _rewrite_fmu(fmu_path, unit_class, front=None):
     """Complete the modelDescription; with `front` (a compiled fmi2_front), make it the linux64
-    binary and keep pythonfmu's beside it as <modelIdentifier>_pythonfmu.so."""
+    binary, keep pythonfmu's beside it as <modelIdentifier>_pythonfmu.so and record this Python."""
     with zipfile.ZipFile(fmu_path) as z:
         entries = {n: z.read(n) for n in z.namelist()}
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], unit_class)
+    if front is not None:
+        entries[PYTHON_RECORD] = python_record().encode("utf-8")
+        table, entries["modelDescription.xml"] = input_derivatives(entries["modelDescription.xml"], unit_class)
+        if table:
+            entries[INPUT_DERIVATIVES] = table.encode("ascii")
     if front is not None:
         identifier = fmu_path.stem
         binary = f"binaries/linux64/{identifier}.so"
@@ -177,7 +246,8 @@ def build(name, out_dir, front=True):
         script = Path(tmp) / f"{name}.py"   # the slave, written from the subsystem's declaration
         script.write_text(fmu_script(sub))
         path = FmuBuilder.build_FMU(script, dest=out_dir,
-                                    project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py", pkg],
+                                    project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py",
+                                                   HERE / "fmu_src" / "drillsim_python_record.py", pkg],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                                     canHandleVariableCommunicationStepSize=True)
         front_so = compile_front(Path(tmp) / "front.so") if front and sys.platform.startswith("linux") else None
@@ -204,14 +274,15 @@ def variable_tables():
 
 
 def write_system(out_dir):
-    """models/DrillingSystem.ssd (FMUs beside it) and models/DrillingSystem.ssp (the SSD as
-    SystemStructure.ssd with the FMUs under resources/)."""
+    """models/DrillingSystem.ssd (FMUs beside it; the coordinator's) and models/DrillingSystem.ssp
+    (for other engines: the SSD as SystemStructure.ssd, standalone — the run bound without a
+    String too — with the FMUs under resources/)."""
     from drillsim.cosim.system import write_ssd, write_ssp
 
     out_dir = Path(out_dir)
     ssd = write_ssd(out_dir / "DrillingSystem.ssd", fmu_folder=".")
     with tempfile.TemporaryDirectory() as tmp:
-        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", fmu_folder="resources")
+        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", fmu_folder="resources", standalone=True)
         write_ssp(out_dir / "DrillingSystem.ssp", out_dir, inner)
     return ssd
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal
+from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
     PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, bit_linearisation, bit_step, drawworks_step,
@@ -51,7 +51,7 @@ class Var:
     causality: str          # "parameter" | "input" | "output"
     unit: str               # SI unit name (declared in build_fmu's UnitDefinitions)
     description: str
-    kind: str = "real"      # "real" | "bool" | "string"
+    kind: str = "real"      # "real" | "integer" | "bool" | "string"
     minimum: float | None = None
     maximum: float | None = None
 
@@ -96,6 +96,7 @@ PORTS = {
     "motor_mass_flow_invariant": dict(unit="m2/s2", description="C_i − C_o the flux was solved for"),
     "motor_mass_flow_slope": dict(unit="kg.s/m2", description="dW / d(C_i − C_o) at the solution"),
     "motor_torque": dict(unit="N.m", description="Motor torque B_m"),
+    "motor_time": dict(unit="s", description="Start of the step the motor's outputs were made in"),
     "transmitted_torque": dict(unit="N.m", description="Torque the rotor passes to the bit B_m − J_r (Ω − Ωⁿ)/Δt "
                                "(B_c while it turns, the holding torque while it is stuck)"),
     "nozzle_flow": dict(unit="m3/s", description="Flow of the nozzle linearisation point"),
@@ -153,8 +154,20 @@ def _ports(names, causality, suffix):
 
 # Scenario values a user would change, exposed on every unit (the SSP sets them alike on all,
 # so that every unit starts from the same steady state). Names are the scenario's dotted keys.
+# A shipped scenario by number, for hosts that pass no String start values (OMSimulator): fixed
+# numbers, a new scenario gets the next one.
+SCENARIO_NUMBERS = ("paper", "fig9", "fig10", "fig11", "fig12", "fig13")
+_NUMBERED = ", ".join(f"{k} {name}" for k, name in enumerate(SCENARIO_NUMBERS, start=1))
+
 SCENARIO_PARAMETERS = (
     Var("scenario", "parameter", "", "Shipped scenario name or path to a scenario TOML file", "string"),
+    Var("scenario_number", "parameter", "", "The shipped scenario by number (this or `scenario`, the last set "
+        f"counts): {_NUMBERED}; 0: as `scenario` says (a TOML file)", "integer", minimum=0,
+        maximum=len(SCENARIO_NUMBERS)),
+    Var("predict_lagged_inputs", "parameter", "",
+        "Predict the string's waves at its predicted state (the `_predicted` inputs) from the last two "
+        "communication points, v(t) + h (v(t) − v(t − h_prev)) / h_prev, instead of taking them as set: for a "
+        "master that only wires outputs to inputs (they then lag a step); no effect on the string", "bool"),
     Var("follow_scenario_schedules", "parameter", "",
         "Take surface controls and rock energy from the scenario's time tables (else from the inputs)", "bool"),
     Var("string.sections[0].length", "parameter", "m", "Drill-pipe length", minimum=0.0),
@@ -200,8 +213,8 @@ SCENARIO_PARAMETERS = (
 # Calculated by every unit from its parameters: what a master needs to pick a communication step.
 CALCULATED_PARAMETERS = (
     Var("solver_step", "calculatedParameter", "s",
-        "Time step Δt of the shared solver for these parameters (a communication step must be a whole "
-        "multiple of it)", minimum=0.0),
+        "Time step Δt of the shared solver for these parameters (a communication step is taken as whole "
+        "steps of it and one shorter step of the rest)", minimum=0.0),
 )
 
 _SCENARIO_DEFAULT = "paper"
@@ -212,10 +225,13 @@ class Unit:
 
     VARIABLES: tuple = ()
     DESCRIPTION = ""
+    STAMPS: tuple = ()   # outputs the unit writes itself, beside its compiled step's
 
     def __init__(self):
-        self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True}
+        self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True,
+                           "predict_lagged_inputs": False}
         self.overrides = {}
+        self.parameters_set = False  # whether a host set any parameter (else the default scenario runs)
         self.values = {}
         self.initialised = False
         self.terminated = False
@@ -241,6 +257,9 @@ class Unit:
     def get(self, name):
         v = self.variable(name)
         if v.causality == "parameter":
+            if name == "scenario_number":
+                scenario = self.parameters["scenario"]
+                return SCENARIO_NUMBERS.index(scenario) + 1 if scenario in SCENARIO_NUMBERS else 0
             if name in self.parameters:
                 return self.parameters[name]
             return self._scenario_value(name)
@@ -261,11 +280,20 @@ class Unit:
             why = v.refusal(value)
             if why:
                 raise UnitError(why)
+        elif v.kind == "integer":
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
+                    v.minimum <= value <= v.maximum):
+                raise UnitError(f"{name} = {value!r}: not a whole number in {v.minimum} … {v.maximum} "
+                                f"({_NUMBERED})")
+            value = int(value)
         if v.causality == "parameter":
             if self.initialised:
                 raise UnitError(f"{name} = {value!r}: parameters are fixed after initialisation")
             old = (dict(self.parameters), dict(self.overrides))
-            if name in ("scenario", "follow_scenario_schedules"):
+            if name == "scenario_number":
+                if value:  # 0 leaves the choice to `scenario` (what it reads while that names a file)
+                    self.parameters["scenario"] = SCENARIO_NUMBERS[value - 1]
+            elif name in ("scenario", "follow_scenario_schedules", "predict_lagged_inputs"):
                 self.parameters[name] = value
             else:
                 self.overrides[name] = value
@@ -275,6 +303,7 @@ class Unit:
                 self.parameters, self.overrides = old
                 self._configure()
                 raise
+            self.parameters_set = True
         else:
             self._ensure_started()
             self.values[name] = value
@@ -304,7 +333,7 @@ class Unit:
             except (SteadyStateError, CourantError) as err:
                 raise UnitError(f"scenario {self.parameters['scenario']!r} with these parameters: {err}") from None
             self.dt = self.steady.model.dt
-            self._checked_step = (None, 0)  # (h, solver steps in it) of check_step, for this dt
+            self._checked_step = (None, (0, 0.0))  # (h, its split) of check_step, for this dt
             self.values = {}
             self._start()
             for v in self.VARIABLES:  # a steady state: both stages of a step see the same values
@@ -322,6 +351,10 @@ class Unit:
         self.initialised = True
 
     def check_step(self, t, h):
+        """(whole solver steps, rest) making up the communication step h: h itself when it is a
+        whole multiple of the solver step (to 1e-6 of a step: a host's time base, libcosim's
+        integer nanoseconds, rounds it), else the whole steps it holds and one shorter step of
+        the rest (0 < rest < dt), so that any positive step is taken within the Courant limit."""
         if self.terminated:
             raise UnitError("do_step after terminate")
         if not self.initialised:
@@ -332,15 +365,39 @@ class Unit:
         refusal = step_refusal(h, self.dt)
         if refusal is not None:
             raise UnitError(refusal)
-        self._checked_step = (h, int(round(h / self.dt)))
-        return self._checked_step[1]
+        split = step_split(h, self.dt)
+        self._checked_step = (h, split)
+        return split
+
+    def predict_lagged_inputs(self, t, h):
+        """With the parameter predict_lagged_inputs: the `_predicted` twins of the string's waves
+        this unit takes, extrapolated from their values at this and the last communication point
+        to t + h, as the coordinator's linear extrapolation does (the same arithmetic, so the same
+        numbers); at the first step, as set. The history is kept among the values, so that a
+        rolled-back step and the FMU state carry it."""
+        if not self.parameters["predict_lagged_inputs"]:
+            return
+        names = type(self).__dict__.get("_LAGGED")
+        if names is None:
+            inputs = {v.name for v in self.VARIABLES if v.causality == "input"}
+            names = tuple(n for n in PREDICTED if n in inputs and n + "_predicted" in inputs)
+            type(self)._LAGGED = names
+        v = self.values
+        h_before = v.get("history.step", 0.0)
+        if h_before > 0.0:
+            scale = h / h_before
+            for name in names:
+                v[name + "_predicted"] = (v[name] - v["history." + name]) * scale + v[name]
+        for name in names:
+            v["history." + name] = v[name]
+        v["history.step"] = h
 
     def solver_steps(self, t, h):
-        """check_step for the units that march the solver: the number of solver steps in h."""
-        n = self.check_step(t, h)
+        """check_step for the units that march the solver: (whole solver steps, rest) in h."""
+        n, rest = self.check_step(t, h)
         if n > MAX_SOLVER_STEPS:
             raise UnitError(step_refusal(h, self.dt, MAX_SOLVER_STEPS))
-        return n
+        return n, rest
 
     def step(self, t, h):
         raise NotImplementedError
@@ -491,8 +548,37 @@ class StringHydraulicsUnit(_SolverUnit):
         else:
             self.values.update(zip(STRING_PUBLISHED[:STRING_ENDS], out[:STRING_ENDS].tolist()))
 
+    # each partner's velocity law and the string's own wave it is solved against in the
+    # predictor stage: equal when the law was made in this step (a Gauss-Seidel pass), not when
+    # the master lags it (Jacobi: made in the step before, against the waves before)
+    _LAW_WAVES = (("surface_velocity", lambda v: v["top_axial_invariant"]),
+                  ("motor_mass_flow", lambda v: v["pipe_invariant"] - v["annulus_invariant"]),
+                  ("stator_speed", lambda v: v["torsional_invariant"]),
+                  ("bit_velocity", lambda v: v["axial_invariant"]))
+
+    def predict_lagged_inputs(self, t, h):
+        """With the parameter predict_lagged_inputs: a partner's velocity law made in the step
+        before (its invariant is not the string's current wave) is extrapolated to this step from
+        the last two it received, L + h (L − L_prev) / h_prev, value, slope and invariant of both
+        stages alike."""
+        if not self.parameters["predict_lagged_inputs"]:
+            return
+        v = self.values
+        h_before = v.get("history.step", 0.0)
+        for law, wave in self._LAW_WAVES:
+            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in ("", "_predictor")]
+            received = [v[n] for n in names]
+            if h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v):
+                scale = h / h_before
+                for n in names:
+                    v[n] = (v[n] - v["history." + n]) * scale + v[n]
+            for n, x in zip(names, received):
+                v["history." + n] = x
+        v["history.step"] = h
+
     def step(self, t, h):
-        n = self.solver_steps(t, h)
+        n, rest = self.solver_steps(t, h)
+        self.predict_lagged_inputs(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         v = self.values
@@ -501,7 +587,10 @@ class StringHydraulicsUnit(_SolverUnit):
             s.ws.inputs[L.IN_PG] = v["back_pressure"]
             s.ws.inputs[L.IN_OMG] = v["rotary_speed"]
         s.ws.bvel[self._BVEL_AT] = self._read_bvel(v)
-        s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
+        if n:
+            s.advance(n, last_only=True)   # no rows: memory does not grow with the step (P2)
+        if rest:
+            s.advance_short(rest)
         self._publish()
 
 
@@ -540,6 +629,7 @@ class DrawworksUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
+        self.predict_lagged_inputs(t, h)
         offset = (_schedule_at(self.steady.model, S_BWG, t)
                   if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
         x = self._x
@@ -569,6 +659,7 @@ class PdmUnit(Unit):
                  "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", heun.PREDICTOR),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
                 "output", heun.PREDICTOR),
+        _port("motor_time", "output"),
         Var("motor_torque", "output", "N.m", "Motor torque B_m"),
         Var("motor_flow_rel", "output", "1", "Relative motor flow Q̄ = Q_i(L)/Q_nom"),
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
@@ -576,6 +667,7 @@ class PdmUnit(Unit):
                  "stator_speed_slope", "stator_speed_invariant"), "output", heun.PREDICTOR),
     )
     _CTX = PDM_CONTEXT
+    STAMPS = ("motor_time",)
 
     def _start(self):
         st = self.steady
@@ -592,6 +684,7 @@ class PdmUnit(Unit):
                                     ws.ctx_bottom[L.K_RHO_IN], m.params)
         self.values.update(bit)
         self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
+        self.values["motor_time"] = -self.dt
         self.values.update({
             "bit_speed": p["bit_speed_rad_s"], "motor_torque": p["tob_Nm"], "transmitted_torque": p["tob_Nm"],
             "stator_speed": p["stator_speed_rad_s"], "motor_mass_flow": p["mass_flow_kg_s"],
@@ -607,10 +700,12 @@ class PdmUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
+        self.predict_lagged_inputs(t, h)
         x = self._x
         x[:] = self._read(self.values)
         pdm_step(x, self.steady.model.params, t, h, self._out)
         self.values.update(zip(PDM_OUTPUTS, self._out.tolist()))
+        self.values["motor_time"] = t
 
 
 # ----------------------------------------------------------------------------- bit
@@ -628,6 +723,7 @@ class BitUnit(Unit):
         *_ports(("axial_invariant", "axial_impedance"), "input", heun.PREDICTED),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
                 heun.PREDICTOR),
+        _port("motor_time", "input"),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
@@ -667,7 +763,29 @@ class BitUnit(Unit):
         self.values.update(self.linearisation(ctx, p["bit_speed_rad_s"], p["wob_N"] > 0, False,
                                               p["intrinsic_energy_Pa"], p["tob_Nm"], q, rho, m.params))
         self.values["bit_torque_time"] = -self.dt  # the steady laws: made before the first step
+        self.values["motor_time"] = -self.dt
         self._read, self._x, self._out = _flat(BIT_INPUTS, BIT_OUTPUTS)
+
+    _MOTOR = tuple(n + stage for n in ("bit_speed", "transmitted_torque", "motor_flow", "motor_density")
+                   for stage in ("", "_predictor"))
+
+    def predict_lagged_inputs(self, t, h):
+        """The string's waves as every partner predicts them; and, with the parameter, the motor's
+        answers when they are of the step before (stamped `motor_time` < t: a master that steps Bit
+        beside Pdm, not after it), extrapolated from the last two received, x + h (x − x_prev) /
+        h_prev (the stuck flag as it is)."""
+        if not self.parameters["predict_lagged_inputs"]:
+            return
+        v = self.values
+        h_before = v.get("history.step", 0.0)
+        Unit.predict_lagged_inputs(self, t, h)
+        received = [v[n] for n in self._MOTOR]
+        if h_before > 0.0 and v["motor_time"] + 0.5 * h <= t:
+            scale = h / h_before
+            for n in self._MOTOR:
+                v[n] = (v[n] - v["history." + n]) * scale + v[n]
+        for n, x in zip(self._MOTOR, received):
+            v["history." + n] = x
 
     def _energy(self, t):
         m = self.steady.model
@@ -677,6 +795,7 @@ class BitUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
+        self.predict_lagged_inputs(t, h)
         m = self.steady.model
         x = self._x
         x[:] = self._read(self.values)
@@ -736,7 +855,7 @@ class DrillingSystemUnit(_SolverUnit):
         self.values["bit_depth"] = float(b[L.B_BIT_DEPTH])
 
     def step(self, t, h):
-        n = self.solver_steps(t, h)
+        n, rest = self.solver_steps(t, h)
         s = self.sim
         s.follow_schedules = bool(self.parameters["follow_scenario_schedules"])
         if not s.follow_schedules:
@@ -745,5 +864,9 @@ class DrillingSystemUnit(_SolverUnit):
             s.ws.inputs[L.IN_OMG] = self.values["rotary_speed"]
             s.ws.inputs[L.IN_BWG] = self.steady.control_base + self.values["control_torque_offset"]
             s.ws.inputs[L.IN_E] = self.values["intrinsic_energy"]
-        self._publish(s.advance(n, last_only=True)[0])
+        if n:
+            s.advance(n, last_only=True)
+        if rest:
+            s.advance_short(rest)
+        self._publish(s.last_row)
 
