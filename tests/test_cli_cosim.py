@@ -54,23 +54,27 @@ def test_fresh_fmus_pass_the_checks(models):
 
 
 def test_a_refused_step_exits_2_before_any_fmu_starts(models, tmp_path):
-    """0.0011 s is no whole multiple of fig9's solver step (1/600 s): the FMUs would refuse it
-    at their first fmi2DoStep. The command says so on one line, before it instantiates an FMU
-    (no FMU's log in the message) or makes its output folder."""
+    """The FMUs take any positive step (whole solver steps and one shorter one) but not one of
+    more than 2**53 solver steps, where h/Δt is no longer a whole number a float can tell:
+    1e14 s at fig9's 1/600 s. The command says so on one line, before it instantiates an FMU
+    (no FMU's log in the message) or makes its output folder; 0.0011 s, no whole multiple of
+    the solver step, passes the check."""
     out = tmp_path / "out"
     for command in ("cosim", "compare"):
-        line = _one_error_line(_drillsim(command, "fig9", "--step", "0.0011", "--models", str(models),
+        line = _one_error_line(_drillsim(command, "fig9", "--step", "1e14", "--models", str(models),
                                          "--out", str(out)))
-        assert "--step 0.0011" in line and "whole multiple of the solver step" in line
-        assert "0.00166666667 s" in line  # the step to give instead
+        assert "--step 100000000000000.0" in line and "more than 2**53" in line
         assert "fmi2" not in line and "drawworks" not in line
         assert not out.exists()
+    sc = load_scenario("fig9")
+    assert check_cosim_options(sc, models=models, steps=[0.0011], algorithm="gauss-seidel",
+                               extrapolation="linear") == models / "DrillingSystem.ssd"
 
 
 def test_a_refused_step_in_a_convergence_study_is_named(models, tmp_path):
-    line = _one_error_line(_drillsim("compare", "fig9", "--steps", "0.0016666666666666668,0.004",
+    line = _one_error_line(_drillsim("compare", "fig9", "--steps", "0.0016666666666666668,1e14",
                                      "--models", str(models), "--out", str(tmp_path / "out")))
-    assert "--steps 0.004" in line
+    assert "--steps 100000000000000.0" in line
 
 
 def test_unknown_algorithm_and_extrapolation_are_one_line_each(models, tmp_path):

@@ -139,16 +139,8 @@ def check_cosim_options(sc, *, models, steps=(None,), algorithm, extrapolation, 
         for h in given:
             refusal = step_refusal(h, dt, MAX_SOLVER_STEPS)
             if refusal is not None:
-                problems.append(f"{step_option} {h!r}: the FMUs refuse it ({refusal}): give one such as "
-                                f"{_nearest_multiple(h, dt):.9g} s, or leave {step_option} out for the "
-                                "solver step")
+                problems.append(f"{step_option} {h!r}: the FMUs refuse it ({refusal}): give a shorter one, "
+                                f"or leave {step_option} out for the solver step {dt:.9g} s")
     if problems:
         raise PreflightError(problems)
     return None if models is None else check_models(models)
-
-
-def _nearest_multiple(h, dt) -> float:
-    import math
-
-    n = max(1, round(h / dt)) if math.isfinite(h) and h > 0 else 1
-    return n * dt
