@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from drillsim.sweep.spec import DEFAULT_METRICS
+from drillsim.sweep.spec import DEFAULT_METRICS, STABILITY_METRIC
 
 #: An oscillation whose peak-to-peak (after removing a linear trend) is below this fraction of
 #: the signal's magnitude is no oscillation: its period is NaN.
@@ -59,6 +59,8 @@ def run_metrics(sc: dict, run_length: float, metrics_window: float,
 
     run_length = 0: the steady state only: the mean is the steady value, peak-to-peak 0, period
     NaN, stalled = 1 when the steady regime is "stalled", off_bottom = 0.
+    STABILITY_METRIC among metrics: ``max_growth_rate``, the largest growth rate σ (1/s) of the
+    steady state's modes (drillsim.stability; no time stepping).
     Raises what the solver raises (SteadyStateError, SolverDiverged, ...)."""
     import numpy as np
 
@@ -71,6 +73,10 @@ def run_metrics(sc: dict, run_length: float, metrics_window: float,
     st = steady_state(sc)
     sim = Simulation(sc, steady=st)
     out: dict = {}
+    if STABILITY_METRIC in metrics:
+        from drillsim.stability import stability_report
+        out[STABILITY_METRIC] = stability_report(sc, n_modes=1, steady=st)["max_growth_rate_per_s"]
+        metrics = tuple(m for m in metrics if m != STABILITY_METRIC)
     if run_length == 0.0:
         row = row_from_output(sim.last_row)
         for m in metrics:

@@ -19,6 +19,9 @@ WOB = "bit.wob_initial"
 MAPS = (("rop_m_per_h_mean", "mean ROP (m/h)", "m/h", "map_rop_mean.png"),
         ("bit_rpm_ptp", "bit-speed oscillation, peak-to-peak (rpm)", "rpm", "map_bit_rpm_ptp.png"))
 
+#: The map of the linear stability metric: its σ = 0 contour is drawn.
+STABILITY_MAP = ("max_growth_rate", "largest growth rate σ (1/s)", "1/s", "map_max_growth_rate.png")
+
 MAX_MAP_PANELS = 12
 
 
@@ -161,11 +164,13 @@ def _map_panel(ax, z, kx, ky, xs, ys, vmin, vmax):
 
 
 def plot_map(sweep: Sweep, ok: list[dict], col: str, what: str, unit: str, path, *,
-             some_failed: bool) -> bool:
+             some_failed: bool, contour_at=None) -> bool:
     """A map of metric `col` over the first two keys that take two or more values, one panel per
-    combination of the other varied keys (at most MAX_MAP_PANELS), one colour scale. False when
-    there is no such map to draw."""
+    combination of the other varied keys (at most MAX_MAP_PANELS), one colour scale, and the
+    contour of `col` = contour_at where given (σ = 0: stable on one side, growing on the other).
+    False when there is no such map to draw."""
     import matplotlib.pyplot as plt
+    import numpy as np
     from matplotlib.ticker import ScalarFormatter
 
     axes_keys = [k for k in sweep.keys if len(sweep.vary[k]) > 1][:2]
@@ -185,6 +190,10 @@ def plot_map(sweep: Sweep, ok: list[dict], col: str, what: str, unit: str, path,
     for i, (combo, z) in enumerate(zip(combos, grids)):
         ax = axs[i // ncol][i % ncol]
         im = _map_panel(ax, z, kx, ky, xs, ys, vmin, vmax)
+        if contour_at is not None and np.nanmin(z) < contour_at < np.nanmax(z) and min(z.shape) >= 2:
+            cs = ax.contour(np.arange(len(xs)), np.arange(len(ys)), z, levels=[contour_at],
+                            colors="r", linewidths=1.5)
+            ax.clabel(cs, fmt={contour_at: f"σ = {contour_at:g}"}, fontsize=8)
         if others:
             ax.set_title(", ".join(setting_text(k, v) for k, v in zip(others, combo)), fontsize=9)
     for j in range(len(combos), nrow * ncol):
@@ -209,7 +218,8 @@ def plot_sweep(sweep: Sweep, rows: list[dict], out_dir) -> list[str]:
       states this is the paper's Fig. 8 (sharp and blunt cutters for bit.wear_flat_width).
     - ``map_rop_mean.png`` and, for transient sweeps, ``map_bit_rpm_ptp.png`` when at least two
       keys take two or more values: maps over the first two of them (one panel per combination
-      of the other varied keys, at most 12).
+      of the other varied keys, at most 12); ``map_max_growth_rate.png`` likewise for a sweep of
+      the stability metric, with its σ = 0 contour.
 
     Axes and legends give the scenario values in drilling units (kN, rpm, mm, MPa).
     """
@@ -229,4 +239,8 @@ def plot_sweep(sweep: Sweep, rows: list[dict], out_dir) -> list[str]:
         p = out / fname
         if plot_map(sweep, ok, col, what, unit, p, some_failed=some_failed):
             paths.append(str(p))
+    col, what, unit, fname = STABILITY_MAP
+    if col in sweep.metrics and plot_map(sweep, ok, col, what, unit, out / fname, some_failed=some_failed,
+                                         contour_at=0.0):
+        paths.append(str(out / fname))
     return paths

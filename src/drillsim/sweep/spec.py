@@ -32,6 +32,10 @@ SWEEP_KEYS = ("base", "description", "run_length", "metrics_window", "vary", "se
 #: Results columns whose mean and peak-to-peak are extracted by default.
 DEFAULT_METRICS = ("rop_m_per_h", "bit_rpm", "wob_kN", "tob_kNm", "pdm_dp_MPa")
 
+#: The metric from the linearisation, no time stepping (drillsim.stability): the largest growth
+#: rate σ (1/s) of the operating point's modes, one column of that name.
+STABILITY_METRIC = "max_growth_rate"
+
 #: Columns after the metrics, in every sweep.csv.
 TAIL_COLUMNS = ("period_s", "stalled", "off_bottom", "wall_s", "error")
 
@@ -113,7 +117,7 @@ class Sweep:
     def columns(self) -> list[str]:
         cols = list(self.keys)
         for m in self.metrics:
-            cols += [f"{m}_mean", f"{m}_ptp"]
+            cols += [m] if m == STABILITY_METRIC else [f"{m}_mean", f"{m}_ptp"]
         return cols + list(TAIL_COLUMNS)
 
     def scenario(self, params: dict) -> dict:
@@ -287,9 +291,9 @@ def _durations(raw: dict, where: str, problems: list) -> tuple:
 
 
 def _metrics(raw: dict, where: str, problems: list) -> tuple:
-    """(metrics, period_of): results columns."""
+    """(metrics, period_of): results columns, and STABILITY_METRIC."""
     from drillsim.results import RESULT_COLUMNS
-    columns = [c for c in RESULT_COLUMNS if c != "time_s"]
+    columns = [c for c in RESULT_COLUMNS if c != "time_s"] + [STABILITY_METRIC]
     metrics = raw.get("metrics", list(DEFAULT_METRICS))
     if (not isinstance(metrics, list) or not metrics
             or not all(isinstance(m, str) for m in metrics)):
@@ -304,7 +308,7 @@ def _metrics(raw: dict, where: str, problems: list) -> tuple:
     if len(set(metrics)) != len(metrics):
         problems.append(f"{where}: metrics: a column is listed twice")
     period_of = raw.get("period_of", "bit_rpm")
-    if period_of not in columns:
+    if period_of not in columns or period_of == STABILITY_METRIC:
         problems.append(f"{where}: period_of = {period_of!r}: must be a results column "
                         f"({', '.join(columns)})")
     return tuple(metrics), period_of
