@@ -451,7 +451,11 @@ def bench(as_json, models, quick):
 
 @main.command("fmu-env")
 def fmu_env():
-    """Print the shell exports a non-Python FMI host needs to run drillsim FMUs."""
+    """Print shell exports that run drillsim FMUs in a non-Python FMI host with this Python.
+
+    Not needed for FMUs built by build_fmu.py: they load the Python they were built with by
+    themselves (or the one DRILLSIM_FMU_PYTHON names; docs/fmus.md). The manual route, e.g. for
+    FMUs built without the FMI front (--no-front)."""
     import site
     import sysconfig
 
