@@ -187,6 +187,13 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     p_o = c2 * (rho_o - rho0) + params[L.P_P0]
     _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params)
     hook = Tf[0]
+    if not hook > 0.0:
+        # the hook would have to push: the string cannot put this WOB on the bit. Off bottom
+        # at this flow the hook would carry hook + WOB (friction-free vertical balance)
+        raise SteadyStateError(
+            f"bit.wob_initial = {wob:.6g} N: more than the string can put on the bit (its buoyed weight "
+            f"below the hook, ≈ {(hook + wob) / 1e3:.4g} kN at this flow); the hook load would be "
+            f"{hook / 1e3:.4g} kN")
     brake = steady_brake_torque(hook, params[L.P_RW], params[L.P_BA])
     bstate[L.B_ROTOR] = omega_bit
     bstate[L.B_DRUM_U] = rop
