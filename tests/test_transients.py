@@ -103,11 +103,33 @@ def test_lift_off_and_contact_again():
 
 def test_motor_stalls_under_a_heavy_weight():
     """The brake is released by 60 kN·m: the WOB rises far past the motor's stall torque; the
-    bit stops (stall) or is carried by the string, and nothing becomes non-finite."""
-    sim, r = _rows("paper", 6.0, overrides=[
-        "surface.control_torque_offset={time=[0, 1, 1], value=[0, 0, -60e3]}"])
-    assert r["wob_kN"].max() > 100.0
+    bit stops (stall) or is carried by the string, and nothing becomes non-finite. While the bit
+    is held the motor pumps: B_m = Q̄ B_max + B_I ω_s/Ω_I (MODEL.md §5, eq. 24) at every sample,
+    with B_I = ΔP_I V/2π and ΔP_I = ΔP_d − k_p B_m from the recorded motor pressure drop."""
+    import math
+
+    from drillsim.solver import layout as L
+
+    sim = Simulation(load_scenario("paper", overrides=[
+        "surface.control_torque_offset={time=[0, 1, 1], value=[0, 0, -60e3]}"]))
+    out = np.array(sim.advance(int(round(6.0 / sim.dt))))
+    assert np.all(np.isfinite(out))
+    rows = np.array([row_from_output(o) for o in out])
+    r = {c: rows[:, i] for i, c in enumerate(RESULT_COLUMNS)}
+    # measured 223 kN (from 37); 200 kN leaves 10 % for how the impact rings
+    assert r["wob_kN"].max() > 200.0
     assert r["bit_rpm"].min() <= r["stator_rpm"].min() + 1e-9 or r["bit_rpm"].min() == 0.0
+    d = out[:, 1:1 + L.N_DIAG]
+    p = sim.model.params
+    stuck = (d[:, L.D_BIT_SPEED] == 0.0) & (d[:, L.D_ON_BOTTOM] > 0.0)
+    assert stuck.sum() > 100  # measured 444 of 3600
+    bm = d[stuck, L.D_MOTOR_TORQUE]
+    stator = d[stuck, L.D_STATOR]
+    idle_torque = (d[stuck, L.D_PDM_DP] - p[L.P_KP] * bm) * p[L.P_VDISP] / (2.0 * math.pi)
+    pumping = idle_torque * stator / p[L.P_OMI]
+    assert pumping.max() > 0.25 * p[L.P_BMAX]  # a real part of the torque (measured 0.47)
+    # measured 4.4e-16 (round-off of the sum); 1e-14 is ~20x that
+    assert np.max(np.abs((d[stuck, L.D_QREL] * p[L.P_BMAX] + pumping) / bm - 1.0)) < 1e-14
 
 
 def test_pump_stop_keeps_the_state_finite():
