@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import warnings
@@ -59,6 +60,11 @@ def _assert_finite_steady(st_):
     assert st_.point["regime"] in ("running", "stalled")
 
 
+# the forms a SteadyStateError takes (steady.py)
+_STEADY_SAYS = (r"no steady circulation: in the (pipe|annulus) at |no steady state for these values: \w+|"
+                r"no finite steady state for these values: \w+ not finite|steady state did not converge in \d+ iterations")
+
+
 @settings(max_examples=25, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(factors=st.dictionaries(st.sampled_from(PERTURBED), st.floats(-0.5, 0.5), min_size=1, max_size=8),
        wear=st.sampled_from([0.0, 0.0, 1e-3, 5e-3]),
@@ -76,53 +82,60 @@ def test_random_valid_scenario_gives_finite_steady_state_or_project_error(factor
     try:
         sc = load_scenario("paper", overrides=ov)
     except ScenarioError as err:
-        assert _problems(err), "a ScenarioError must say what is wrong"
+        # each problem names one of the keys set (none has been seen: the ranges are physical)
+        for line in _problems(err):
+            assert any(_shown(k) in line for k in ov), (line, ov)
         return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
             st_ = steady_state(sc)
         except SteadyStateError as err:
-            assert str(err)
+            assert re.match(_STEADY_SAYS, str(err)), str(err)
             return
     _assert_finite_steady(st_)
 
 
 # Extreme values that pass the schema (no upper bounds there) — each must give a finite steady
 # state or the project's error. Those marked failed when written (docs/robustness.md, bugs S1–S4).
+# The last entry is what each gives now: None a finite steady state, else what its
+# SteadyStateError says (a regular expression).
 _KNOWN = "non-project exception or non-finite steady state (docs/robustness.md)"
+_PIPE = r"no steady circulation: in the pipe at .* m the mud density falls to .*: the pump cannot drive it"
+_ANNULUS = _PIPE.replace("pipe", "annulus")
 EXTREMES = [
-    ("surface.pump_rate", 2.5, None),
-    ("surface.pump_rate", 25.0, None),
-    ("mud.yield_stress", 8e5, None),
-    ("mud.consistency", 3e5, None),
-    ("steel.youngs_modulus", 2.1e5, None),
-    ("bit.wob_initial", 3.7e10, None),
-    ("mud.density", 1.377e-3, None),
-    ("bit.nozzle_area", 5e-7, None),
-    ("pdm.rated_flow", 2.5e-8, None),
-    ("mud.sound_speed", 1e300, None),
-    ("mud.reference_pressure", 3e9, None),
-    ("steel.density", 1e-300, None),
-    ("numerics.cell_length", 1e-300, None),
-    ("steel.density", 1e300, None),
-    ("pdm.idle_speed", 1e-300, None),
-    ("surface.rotary_speed", 1e300, None),
+    ("surface.pump_rate", 2.5, None, _PIPE),
+    ("surface.pump_rate", 25.0, None, _PIPE),
+    ("mud.yield_stress", 8e5, None, _ANNULUS),
+    ("mud.consistency", 3e5, None, _PIPE),
+    ("steel.youngs_modulus", 2.1e5, None, _ANNULUS),
+    ("bit.wob_initial", 3.7e10, None, _PIPE),
+    ("mud.density", 1.377e-3, None, _PIPE),
+    ("bit.nozzle_area", 5e-7, None, _PIPE),
+    ("pdm.rated_flow", 2.5e-8, None, _PIPE),
+    ("mud.sound_speed", 1e300, None, r"no steady state for these values: OverflowError"),
+    ("mud.reference_pressure", 3e9, None, r"no steady state for these values: ValueError: math domain error"),
+    ("steel.density", 1e-300, None, r"no steady state for these values: ZeroDivisionError"),
+    ("numerics.cell_length", 1e-300, None, r"no steady state for these values: ValueError: Maximum allowed size"),
+    ("steel.density", 1e300, None, None),
+    ("pdm.idle_speed", 1e-300, None, None),
+    ("surface.rotary_speed", 1e300, None, r"no finite steady state for these values: bottomhole_pressure_Pa not finite"),
 ]
 
 
-@pytest.mark.parametrize("key,value", [
-    pytest.param(k, v, id=f"{k}={v:g}", marks=[pytest.mark.xfail(reason=f"{why}; {_KNOWN}", strict=False)]
-                 if why else []) for k, v, why in EXTREMES])
-def test_extreme_valid_value_gives_finite_steady_state_or_project_error(key, value):
+@pytest.mark.parametrize("key,value,says", [
+    pytest.param(k, v, says, id=f"{k}={v:g}",
+                 marks=[pytest.mark.xfail(reason=f"{why}; {_KNOWN}", strict=False)] if why else [])
+    for k, v, why, says in EXTREMES])
+def test_extreme_valid_value_gives_finite_steady_state_or_project_error(key, value, says):
     sc = load_scenario("paper", overrides={key: value})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        try:
-            st_ = steady_state(sc)
-        except SteadyStateError:
-            return
-    _assert_finite_steady(st_)
+        if says is None:
+            _assert_finite_steady(steady_state(sc))
+        else:
+            with pytest.raises(SteadyStateError, match=says):
+                steady_state(sc)
 
 
 def _shown(key):

@@ -595,7 +595,12 @@ def test_non_finite_always_refused(key, value):
 @settings(max_examples=200, deadline=None)
 @given(text=st.text(max_size=40))
 def test_random_override_text_never_crashes(text):
+    """Any text as an override: loaded, or refused with one problem that quotes it as typed
+    (`malformed` when it has no '=')."""
     try:
         load_scenario("paper", overrides=[text])
-    except ScenarioError:
-        pass
+    except ScenarioError as err:
+        typed = "`" + text.replace("\n", "\\n").replace("\r", "\\r") + "`"
+        assert len(err.problems) == 1 and typed in err.problems[0], (text, err.problems)
+        if "=" not in text:
+            assert err.problems[0] == f"override {typed}: malformed, expected dotted.key=VALUE"
