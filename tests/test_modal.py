@@ -15,6 +15,12 @@ from drillsim.scenario import load_scenario
 from drillsim.solver import layout as L
 from drillsim.steady import steady_state
 
+# Regression locks: a value marked "lock" is this code's own result, printed (with more digits) by
+#     .venv/bin/python -m pytest -q -s tests/test_modal.py -k <the test's name>
+# at the commit that wrote it; it guards against an unintended change, not the physics. The
+# physics that explains it is checked beside it (closed forms, MODEL.md §11, the lumped model,
+# the solver's own spectrum SOLVER_PENCIL).
+
 # the solver's measured growth of the first torsional mode at the paper's point (MUSCL, Δs 10 and
 # 5 m; matrix pencil, see SOLVER_PENCIL below; docs/validation.md's 0.1–0.2 came from envelopes)
 SOLVER_SIGMA = 0.099
@@ -132,6 +138,7 @@ def test_paper_torsional_periods(paper):
     fixed = modal.torsional_modes(paper, 3, bottom="fixed")
     print(f"torsion, fixed top, free bottom: {free.periods} s (MODEL.md §11: 3.22 s)")
     print(f"torsion, fixed-fixed: {fixed.periods} s (MODEL.md §11: 1.26 s; the paper's 2L/c 1.4 s)")
+    # locks (printed 3.21597, 1.25964); MODEL.md §11 and the lumped model below explain them
     assert free.periods[0] == pytest.approx(3.2160, abs=5e-4)
     assert free.periods[0] == pytest.approx(3.22, abs=0.01)
     assert fixed.periods[0] == pytest.approx(1.2596, abs=5e-4)
@@ -152,6 +159,8 @@ def test_paper_axial_periods(paper):
     print(f"axial, drum + clamped bit: {drum.periods} s (MODEL.md §11: 1.41 s)")
     print(f"axial, fixed-fixed: {fixed.periods} s (MODEL.md §11: 0.78 s)")
     print(f"axial, drum + free bit: {free_bit.periods} s")
+    # locks (printed 1.71661, 0.78273); the quarter-wave bound, MODEL.md §11's 0.78 s and the
+    # lumped model below explain them
     assert drum.periods[0] == pytest.approx(1.7166, abs=5e-4)
     assert drum.periods[0] > 4.0 * 2000.0 / c_a
     assert fixed.periods[0] == pytest.approx(0.7827, abs=5e-4)
@@ -169,6 +178,7 @@ def test_axial_with_bit_damper_decays(paper):
     modes = modal.axial_modes(paper, 3, top="drum", bottom="bit")
     print(modes)
     assert np.all(modes.growth_rates < 0.0)
+    # lock (printed 1.7147): the dashpot barely moves the clamped-bit period 1.7166 s above
     assert modes.periods[0] == pytest.approx(1.715, abs=0.01)
 
 
@@ -336,6 +346,8 @@ def test_first_torsional_mode_stability(points, stability):
         # with the whole axial string (drum on top) the WOB barely responds at the torsional
         # frequency: the mode is nearly neutral, slightly unstable
         assert 0.0 < full.growth_rate < 0.005
+        # lock (printed 3.1663, 3.1853, 3.1425 at the three points): near the free-bottom
+        # torsional period 3.216 s of test_paper_torsional_periods
         assert full.period == pytest.approx(3.17, abs=0.03)
         # without the mud's force on the string the analysis misses the solver's σ ≈ 0.1 1/s by
         # more than 30×; the coupled lines below recover it
@@ -384,7 +396,10 @@ def test_coupled_roots_in_the_torsional_band(paper, stability):
 # staggered energy-conserving grid.
 
 # The solver's spectrum at the paper's point, measured (matrix pencil of the stator speed, WOB and
-# PDM pressure drop over 2–35 s after a kick δω = 1e-4 rad/s of the whole string; period s, σ 1/s)
+# PDM pressure drop over 2–35 s after a kick δω = 1e-4 rad/s of the whole string; period s, σ 1/s).
+# A regression lock of the solver: `.venv/bin/python scripts/solver_pencil.py` measures it again
+# (periods to 0.002 s, σ to 1e-3 1/s: the fit's own spread); the slow
+# test_solver_growth_matches_the_coupled_lines re-measures the MUSCL Δs = 10 m pair.
 SOLVER_PENCIL = {
     ("muscl", 10.0): [(3.044, +0.0990), (3.270, -0.1033), (1.505, +0.2003), (0.569, +0.2471)],
     ("muscl", 5.0): [(3.044, +0.0990), (3.270, -0.1036), (1.505, +0.2010), (0.569, +0.2544)],
@@ -460,6 +475,7 @@ def test_poisson_ratio_zero_removes_the_poisson_coupling(paper, nu_zero):
     full = _first_pair(nu_zero)
     for z in full:
         print(f"nu = 0, MODEL.md (shoulder + end forces): T = {TWO_PI / z.imag:.4f} s, sigma = {z.real:+.5f}")
+    # locks (printed +0.07664, 2.7639 s); the solver's 2.764 s, +0.076 (docstring) explain them
     assert full[0].real == pytest.approx(0.0766, abs=0.003)
     assert TWO_PI / full[0].imag == pytest.approx(2.763, abs=0.005)
 
@@ -522,6 +538,8 @@ def test_paper_case_first_torsional_mode_grows_with_the_mud_forces(paper, stabil
         print(f"first torsional pair, {name}: T = {TWO_PI / z.imag:.4f} s, sigma = {z.real:+.5f} 1/s")
     print(f"transfer matrices without the mud's force: {stability[('37 kN, e 120 MPa', 'string', 'lines')]}")
     assert grow.real > 0.05                      # the sign: unstable
+    # locks (printed +0.09965, 3.0428 s, −0.10207, 3.2699 s); the solver's spectrum below
+    # (SOLVER_PENCIL) is the physics check
     assert grow.real == pytest.approx(0.0996, abs=0.002)
     assert TWO_PI / grow.imag == pytest.approx(3.043, abs=0.005)
     assert decay.real == pytest.approx(-0.102, abs=0.003)
@@ -569,6 +587,7 @@ def test_growth_with_and_without_the_poisson_coupling(points):
         assert table[(name, "MODEL.md, rigid walls")][0].real > full
         assert table[(name, "no Poisson coupling, elastic")][0].real > 0.04
         assert table[(name, "Poisson only (no shoulder/end forces), elastic")][0].real < 0.0
+    # locks (printed +0.1269, +0.0733); the orderings above are the physics
     assert table[("52 kN, e 120 MPa", "MODEL.md, elastic walls")][0].real == pytest.approx(0.1267, abs=0.002)
     assert table[("37 kN, e 180 MPa", "MODEL.md, elastic walls")][0].real == pytest.approx(0.0732, abs=0.002)
 
@@ -584,6 +603,8 @@ def test_other_growing_modes_at_the_paper_point(paper):
     for t, s in grow:
         print(f"growing: T = {t:.4f} s, sigma = {s:+.4f} 1/s")
     periods = [t for t, _s in grow]
+    # locks (printed 3.0430/+0.0997, 1.504/+0.200, 0.5690/+0.2600); SOLVER_PENCIL's 1.505 s and
+    # 0.569 s modes are the physics check
     for t_exp, s_exp, tol in ((3.043, 0.0997, 0.002), (1.504, 0.200, 0.004), (0.569, 0.262, 0.01)):
         i = int(np.argmin(np.abs(np.array(periods) - t_exp)))
         assert periods[i] == pytest.approx(t_exp, abs=0.005)
