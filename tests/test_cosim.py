@@ -64,13 +64,14 @@ def fig9_study(system):
 def test_cosimulation_converges_with_the_communication_step(fig9_study):
     """The partners close their laws against the string's waves extrapolated to the end of the
     step (the default, with Gauss–Seidel): the error against the monolithic run falls with the
-    step at an order ≥ 0.9 (measured 2.4), on the median nRMS of the key outputs."""
+    step at an order ≥ 2 (measured 2.38; 2 is the scheme's own order, what the extrapolation
+    must keep), on the median nRMS of the key outputs."""
     _mono, _runs, results = fig9_study
     errors = [cmp.summary_error(r) for r in results]
     order = cmp.observed_order([r["step_s"] for r in results], errors)
     print(f"median nRMS per step: {errors}, observed order {order:.3f}")
     assert errors[0] < errors[1] < errors[2]
-    assert order >= 0.9
+    assert order >= 2.0
 
 
 def test_cosimulation_stays_bounded_and_close(fig9_study):
@@ -128,18 +129,21 @@ def test_iterative_step_stays_the_monolithic_scheme_at_courant_0_7(system):
         assert out[key]["nrms"] <= 1e-8, key
 
 
-@pytest.mark.parametrize("name,t_end,limit", [("fig9", 20.0, 0.01), ("fig10", 20.0, 0.01), ("fig13", 10.0, 0.03)])
+# 10x the largest key output's nRMS as measured (fig9 7.5e-4, fig10 1.4e-4, fig13 1.55e-7)
+@pytest.mark.parametrize("name,t_end,limit", [("fig9", 20.0, 7.5e-3), ("fig10", 20.0, 1.5e-3), ("fig13", 10.0, 2e-6)])
 def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
-    """The targets at communication step = solver step, iterative algorithm: fig. 9 and fig. 10
-    over 20 s within 1 % nRMS on every key output, fig. 13 over 10 s within 3 % — or, where the
-    monolithic run's own round-off floor (its difference from itself started 1e-14 apart) is
-    larger than that, within twice the floor. Fig. 9 enters stick-slip at ≈ 16 s, where round-off
-    grows a thousandfold in 3 s: its floor over 20 s is 0.02–1.1 % (seeds, code revisions), and the
-    co-simulation's nRMS is of its order (measured: TOB 1.10e-2 against 1.10e-2 on one revision
+    """At communication step = solver step, iterative algorithm: fig. 9 and fig. 10 over 20 s,
+    fig. 13 over 10 s, every key output within 10x the largest nRMS measured (the first targets
+    were 1 %, 1 % and 3 %) — or, where the monolithic run's own round-off floor (its difference
+    from itself started 1e-14 apart) is larger than that, within twice the floor. Fig. 9 enters
+    stick-slip at ≈ 16 s, where round-off grows a thousandfold in 3 s: its floor over 20 s is
+    0.02–1.1 % (seeds, code revisions), and the co-simulation's nRMS is of its order (measured: TOB 1.10e-2 against 1.10e-2 on one revision
     of the solver's round-off, hook load 7.5e-4 against 4.3e-3 on the next). Over fig. 9's first
     15 s, before the stick-slip, the difference stays within 0.1 % or twice that span's own floor
     (measured: hook load 6.8e-4 against a floor of 4.3e-4, after its hardening at 1 s; 1.1e-3
-    and 4.1e-4 on earlier revisions); fig. 10 ≤ 1.4e-4 (its floor 4.3e-4), fig. 13 ≤ 1.5e-7."""
+    and 4.1e-4 on earlier revisions); fig. 10 ≤ 1.4e-4 (its floor 4.3e-4), fig. 13 ≤ 1.55e-7
+    (its floor 1.3e-8: the co-simulation is ~12x the floor there, a real difference, held at 10x
+    what it is)."""
     sc = load_scenario(name)
     mono, runs, results = cmp.compare(name, sc, ssd_path=system, t_end=t_end, steps=[None],
                                       algorithm="iterative")
@@ -158,7 +162,7 @@ def test_cosimulation_matches_the_monolithic_run(system, name, t_end, limit):
         print("first 15 s", {k: f"{head[k]['nrms']:.2e} (floor {head_floor[k]['nrms']:.2e})"
                              for k in cmp.KEY_OUTPUTS})
         for key in cmp.KEY_OUTPUTS:
-            assert head[key]["nrms"] <= max(0.1 * limit, 2.0 * head_floor[key]["nrms"]), key
+            assert head[key]["nrms"] <= max(1e-3, 2.0 * head_floor[key]["nrms"]), key
 
 
 def test_extrapolating_the_waves_beats_holding_them(system):

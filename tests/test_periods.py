@@ -77,7 +77,8 @@ def test_torsional_period_fixed_top_free_bottom(paper):
     measured = _period(t, x)
     expected = modal.torsional_modes(paper, n_modes=1, top="fixed", bottom="free").periods[0]
     print(f"torsional: measured {measured:.4f} s, modal {expected:.4f} s")
-    assert abs(measured / expected - 1.0) < 0.05
+    # measured 4.8e-6 (the grid and the spectral peak's interpolation); 5e-5 is 10x that
+    assert abs(measured / expected - 1.0) < 5e-5
 
 
 def test_axial_period_fixed_top_free_bottom(paper):
@@ -87,7 +88,8 @@ def test_axial_period_fixed_top_free_bottom(paper):
     measured = _period(t, x)
     expected = modal.axial_modes(paper, n_modes=1, top="fixed", bottom="free").periods[0]
     print(f"axial: measured {measured:.4f} s, modal {expected:.4f} s")
-    assert abs(measured / expected - 1.0) < 0.05
+    # measured 1.4e-6; 5e-5 is ~35x that, the torsional limit
+    assert abs(measured / expected - 1.0) < 5e-5
 
 
 def test_fluid_period_annulus_quarter_wave(paper):
@@ -99,4 +101,6 @@ def test_fluid_period_annulus_quarter_wave(paper):
     measured = _period(t, x)
     expected = modal.fluid_modes(paper, n_modes=1, bottom="closed", friction=False).periods[0]
     print(f"fluid: measured {measured:.4f} s, modal {expected:.4f} s")
-    assert abs(measured / expected - 1.0) < 0.10
+    # measured +4.4e-3: the solver's mud has friction, the modal line none (a systematic
+    # difference, not noise); 1e-2 is ~2x that
+    assert abs(measured / expected - 1.0) < 1e-2

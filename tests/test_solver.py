@@ -20,13 +20,14 @@ def paper_after_10s():
 
 
 def test_well_balanced_pressures_after_10s(paper_after_10s):
-    """No disturbance: after 10 s every cell pressure has moved by less than 1 Pa
-    (the paper reached 0.8 kPa)."""
+    """No disturbance: after 10 s every cell pressure has moved by less than 3e-5 Pa (measured
+    3.1e-6 Pa, ≈ 1e-13 of the pressures: round-off accumulated over the steps; 10x that; the
+    paper reached 0.8 kPa)."""
     sim, U0, rho0, _rows = paper_after_10s
     c2 = sim.model.params[L.P_C] ** 2
     drift = np.max(np.abs(c2 * (sim.rho - rho0)))
     print(f"max pressure drift after 10 s: {drift:.3e} Pa")
-    assert drift < 1.0
+    assert drift < 3e-5
 
 
 def test_well_balanced_velocities_after_10s(paper_after_10s):
@@ -34,17 +35,20 @@ def test_well_balanced_velocities_after_10s(paper_after_10s):
     for field in (L.V_I, L.V_O, L.U_AX, L.OMEGA):
         rel = np.max(np.abs(sim.U[field] - U0[field])) / np.max(np.abs(U0[field]))
         print(f"field {field}: relative velocity drift {rel:.3e}")
-        assert rel < 1e-9
+        # measured ≤ 3.7e-11 (the axial velocity; the others ≤ 3e-12); 10x that
+        assert rel < 4e-10
 
 
 def test_well_balanced_outputs_after_10s(paper_after_10s):
     sim, _U0, _rho0, rows = paper_after_10s
     p = sim.steady.point
     last = rows[-1, 1:1 + L.N_DIAG]
-    assert abs(last[L.D_SPP] - p["standpipe_pressure_Pa"]) < 1.0
-    assert abs(last[L.D_BHP] - p["bottomhole_pressure_Pa"]) < 1.0
-    assert abs(last[L.D_HOOK] - p["hook_load_N"]) < 1e-6 * p["hook_load_N"]
-    assert abs(last[L.D_WOB] - p["wob_N"]) < 1e-6 * p["wob_N"]
+    # measured: the pressures exactly the steady ones, hook load 7e-14 and WOB 1.8e-12 off;
+    # a few ulps of the pressures, and 10x the measured for the loads
+    assert abs(last[L.D_SPP] - p["standpipe_pressure_Pa"]) <= 4 * np.spacing(p["standpipe_pressure_Pa"])
+    assert abs(last[L.D_BHP] - p["bottomhole_pressure_Pa"]) <= 4 * np.spacing(p["bottomhole_pressure_Pa"])
+    assert abs(last[L.D_HOOK] - p["hook_load_N"]) < 1e-12 * p["hook_load_N"]
+    assert abs(last[L.D_WOB] - p["wob_N"]) < 2e-11 * p["wob_N"]
 
 
 def test_fluid_mass_balance_fig9():
@@ -57,8 +61,9 @@ def test_fluid_mass_balance_fig9():
     pumped = sim.pumped_mass
     print(f"mass change {change:.12e} kg, net inflow {pumped:.12e} kg, of {m_start:.6e} kg")
     assert abs(pumped) > 1e-3  # the transient really moved mass
-    # relative to the mud mass: summing 2 × 211 cell masses of ~300 kg rounds at ~1e-11 kg
-    assert abs(change - pumped) <= 1e-10 * m_start
+    # summing 2 × 211 cell masses of ~300 kg rounds at ~n ulp ≈ 2.4e-11 kg per sum, ~5e-11 kg
+    # for the two; measured 2.1e-11 kg; 1e-15 of the mud mass (1e-10 kg) is 2x that floor
+    assert abs(change - pumped) <= 1e-15 * m_start
 
 
 def _right_going_axial_pulse(sim, centre, width, amplitude=1e-3):
