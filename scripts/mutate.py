@@ -3,7 +3,8 @@ whether a test fails (the mutant is killed) or every test still passes (it survi
 
     python scripts/mutate.py src/drillsim/physics/pdm.py              # every mutant of a file
     python scripts/mutate.py src/drillsim/physics/rheology.py --function _critical_reynolds
-    python scripts/mutate.py src/drillsim/solver/boundary.py --function nozzle_law --jit \\
+    python scripts/mutate.py src/drillsim/solver/boundary.py          # its boundary laws
+    python scripts/mutate.py src/drillsim/solver/boundary.py --function _motor_newton --jit \\
         --tests tests/test_bottom_closure.py
     python scripts/mutate.py src/drillsim/physics/*.py --report docs/mutation-run.md
 
@@ -43,14 +44,22 @@ ROOT = Path(__file__).resolve().parents[1]
 # the tests that exercise each file's laws directly (fast, interpreted)
 TESTS = {
     "physics/rheology.py": ["tests/test_api13d_oracle.py", "tests/test_rheology.py",
-                            "tests/test_physics_laws.py", "tests/test_robustness.py::-k::rheology or fanning"],
+                            "tests/test_robustness.py::-k::rheology or fanning"],
     "physics/pdm.py": ["tests/test_motor.py", "tests/test_robustness.py::-k::pdm"],
     "physics/nozzle.py": ["tests/test_rheology.py", "tests/test_robustness.py::-k::nozzle"],
     "physics/bit.py": ["tests/test_physics_laws.py", "tests/test_robustness.py::-k::bit"],
     "physics/drawworks.py": ["tests/test_physics_laws.py", "tests/test_robustness.py::-k::drawworks"],
     "physics/friction.py": ["tests/test_physics_laws.py", "tests/test_robustness.py::-k::friction"],
     "physics/conduit.py": ["tests/test_physics_laws.py"],
-    "solver/boundary.py": ["tests/test_bottom_closure.py", "tests/test_steady.py"],
+    "solver/boundary.py": ["tests/test_boundary_laws.py"],
+}
+# where a file is more than laws: the functions mutated unless --function says otherwise (the
+# bottom closure's Newton and bracketed solves are numerics, checked compiled against each other
+# by tests/test_bottom_closure.py)
+FUNCTIONS = {
+    "solver/boundary.py": ["top_fluid_and_rotation", "top_axial_from_velocity", "drum_step",
+                           "bit_on_bottom", "bit_torque_law", "bit_response", "nozzle_law",
+                           "bottom_faces", "bottomhole_pressure"],
 }
 
 BINOPS = {ast.Add: (ast.Sub, "+", "-"), ast.Sub: (ast.Add, "-", "+"), ast.Mult: (ast.Div, "*", "/"),
@@ -271,7 +280,8 @@ def main(argv=None):
         for path in args.files:
             path = path.resolve()
             rel = str(path.relative_to(ROOT / "src" / "drillsim"))
-            mutants = mutants_of(path, set(args.function) if args.function else None)
+            only = args.function or FUNCTIONS.get(rel)
+            mutants = mutants_of(path, set(only) if only else None)
             tests = args.tests or TESTS.get(rel, [])
             print(f"{rel}: {len(mutants)} mutants, tests {tests}", flush=True)
             if args.list:
