@@ -249,6 +249,35 @@ def _run_pytest(src_copy, tests, jit, deselect=(), junit=None, cache_dir=None, s
     return failed_any, ""
 
 
+def _forked_pytest(src_copy, tests, deselect):
+    """_run_pytest without a new interpreter: a forked child of this process (numpy, scipy,
+    hypothesis, numba and pytest already imported, drillsim not) imports the mutated copy."""
+    pid = os.fork()
+    if pid == 0:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(devnull, 2)
+            sys.path.insert(0, str(src_copy))
+            os.chdir(ROOT)
+            import pytest
+            for files, expr in _pytest_args(tests):
+                if not (ROOT / files[0]).exists():
+                    continue
+                cmd = ["-q", "-p", "no:cacheprovider", "--no-header", "-o", "addopts=", "-x", *files]
+                if expr:
+                    cmd += ["-k", expr]
+                for d in deselect:
+                    cmd += ["--deselect", d]
+                if pytest.main(cmd) not in (0, 5):
+                    os._exit(1)
+            os._exit(0)
+        except BaseException:
+            os._exit(1)
+    _pid, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status) != 0
+
+
 def _baseline_failures(src_copy, tests, jit, tmp, cache_dir):
     junit = str(Path(tmp) / "baseline")
     _run_pytest(src_copy, tests, jit, junit=junit, cache_dir=cache_dir, stop_first=False)
@@ -263,6 +292,31 @@ def _baseline_failures(src_copy, tests, jit, tmp, cache_dir):
     return failing
 
 
+def _hand_made(args):
+    (path,) = args.files
+    path = path.resolve()
+    rel = str(path.relative_to(ROOT / "src" / "drillsim"))
+    old, new = args.edit
+    text = path.read_text()
+    if text.count(old) != 1:
+        raise SystemExit(f"{rel}: {old!r} occurs {text.count(old)} times, not once")
+    tests = args.tests or TESTS.get(rel, [])
+    with tempfile.TemporaryDirectory(prefix="drillsim-mutants-") as tmp:
+        src_copy = Path(tmp) / "src"
+        shutil.copytree(ROOT / "src", src_copy, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        cache = str(Path(tmp) / "numba")
+        deselect = _baseline_failures(src_copy, tests, args.jit, tmp, cache)
+        shutil.rmtree(cache, ignore_errors=True)
+        (src_copy / "drillsim" / rel).write_text(text.replace(old, new))
+        failing = _baseline_failures(src_copy, tests, args.jit, tmp, str(Path(tmp) / "numba-mutant"))
+    failing = sorted(set(failing) - set(deselect))
+    print(f"{rel}: {old!r} -> {new!r}: {len(failing)} tests fail"
+          f"{' (compiled)' if args.jit else ' (interpreted)'}")
+    for f in failing:
+        print(f"  {f}")
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("files", nargs="+", type=Path)
@@ -271,7 +325,21 @@ def main(argv=None):
     ap.add_argument("--jit", action="store_true", help="compile with numba instead of interpreting")
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
     ap.add_argument("--report", type=Path, help="write the survivors as Markdown here")
+    ap.add_argument("--edit", nargs=2, metavar=("OLD", "NEW"),
+                    help="one hand-made mutant: replace the text OLD (once in the one file given) "
+                         "by NEW and report every test that fails")
     args = ap.parse_args(argv)
+    if args.edit:
+        return _hand_made(args)
+    if not args.jit and not args.list:
+        # what every forked mutant run needs, imported once (drillsim itself is not)
+        os.environ["NUMBA_DISABLE_JIT"] = "1"
+        os.environ["DRILLSIM_STEADY_CACHE"] = "0"
+        import hypothesis  # noqa: F401
+        import numba  # noqa: F401
+        import numpy  # noqa: F401
+        import pytest  # noqa: F401
+        import scipy.optimize  # noqa: F401
 
     results = []
     with tempfile.TemporaryDirectory(prefix="drillsim-mutants-") as tmp:
@@ -299,7 +367,10 @@ def main(argv=None):
                 target.write_text(original[:m.start] + m.new + original[m.end:])
                 cache = str(Path(tmp) / f"numba-{k}")
                 t0 = time.time()
-                killed, _out = _run_pytest(src_copy, tests, args.jit, deselect=deselect, cache_dir=cache)
+                if args.jit:
+                    killed, _out = _run_pytest(src_copy, tests, True, deselect=deselect, cache_dir=cache)
+                else:
+                    killed = _forked_pytest(src_copy, tests, deselect)
                 shutil.rmtree(cache, ignore_errors=True)
                 results.append((m, killed))
                 print(f"  {'killed  ' if killed else 'SURVIVED'} {m.path}:{m.line} {m.function}: {m.what}"
