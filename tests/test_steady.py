@@ -44,6 +44,11 @@ def _rel(a, b):
     return abs(a - b) / abs(b)
 
 
+# the steady point is the scheme's fixed point, converged to round-off: measured ≤ 3.9e-16 on
+# every closed form below that uses this (most are exactly 0); 10x that
+ROUNDOFF = 4e-15
+
+
 # ------------------------------------------------------------------------ laws, from MODEL.md
 
 
@@ -76,7 +81,7 @@ def _surface(sc, key):
 def test_closed_form_sharp_bit(wob, energy):
     """Eqs. 37–40 for the sharp bit: h = G_b/(r_b e ζ), TOB = ½ r_b² e h,
     Ω = ω_g + Q̄ Ω_I [1 − (TOB/(Q̄ B_max))^β], ROP = h Ω/2π, with the Q̄ of the steady state;
-    each to 1e-9 relative."""
+    each to round-off (ROUNDOFF)."""
     sc, st = _steady("paper", f"bit.wob_initial={wob!r}", f"formation.intrinsic_energy={energy!r}")
     pt = st.point
     rb = 0.5 * sc["bit"]["diameter"]
@@ -95,10 +100,10 @@ def test_closed_form_sharp_bit(wob, energy):
     assert pt["regime"] == "running"
     assert pt["wob_N"] == wob
     assert pt["stator_speed_rad_s"] == omega_g
-    assert _rel(pt["depth_of_cut_m"], h) <= 1e-9
-    assert _rel(pt["tob_Nm"], tob) <= 1e-9
-    assert _rel(pt["bit_speed_rad_s"], omega) <= 1e-9
-    assert _rel(pt["rop_m_per_s"], rop) <= 1e-9
+    assert _rel(pt["depth_of_cut_m"], h) <= ROUNDOFF
+    assert _rel(pt["tob_Nm"], tob) <= ROUNDOFF
+    assert _rel(pt["bit_speed_rad_s"], omega) <= ROUNDOFF
+    assert _rel(pt["rop_m_per_s"], rop) <= ROUNDOFF
 
 
 def test_pure_law_at_rated_flow():
@@ -121,12 +126,12 @@ def test_pure_law_at_rated_flow():
         # eq. 40: the motor's inverse characteristic gives the torque, the bit law the ROP
         rop_inv = (omega * qrel * b_max / (math.pi * rb * rb * e)
                    * (1.0 - (omega - omega_g) / (qrel * om_i)) ** (1.0 / beta))
-        assert _rel(rop_inv, rop) <= 1e-12
+        assert _rel(rop_inv, rop) <= ROUNDOFF
         # the library's laws
         d_omega = relative_speed(tob, qrel, om_i, b_max, beta, slope)
-        assert _rel(omega_g + d_omega, omega) <= 1e-12
-        assert _rel(motor_torque(omega - omega_g, qrel, om_i, b_max, beta, slope), tob) <= 1e-12
-        assert _rel(rop_from_bit_speed(omega, tob, rb, e, zeta, kappa, wear, mug), rop) <= 1e-12
+        assert _rel(omega_g + d_omega, omega) <= ROUNDOFF
+        assert _rel(motor_torque(omega - omega_g, qrel, om_i, b_max, beta, slope), tob) <= ROUNDOFF
+        assert _rel(rop_from_bit_speed(omega, tob, rb, e, zeta, kappa, wear, mug), rop) <= ROUNDOFF
         return h, tob, omega, rop
 
     h, tob, omega, rop = rop_of(37e3)
@@ -145,10 +150,10 @@ def test_rop_scales_inversely_with_intrinsic_energy():
     _, st120 = _steady("paper")
     _, st180 = _steady("paper", "formation.intrinsic_energy=180e6")
     a, b = st120.point, st180.point
-    assert _rel(b["rop_m_per_s"], a["rop_m_per_s"] * 120.0 / 180.0) <= 1e-9
-    assert _rel(b["depth_of_cut_m"], a["depth_of_cut_m"] * 120.0 / 180.0) <= 1e-9
+    assert _rel(b["rop_m_per_s"], a["rop_m_per_s"] * 120.0 / 180.0) <= ROUNDOFF
+    assert _rel(b["depth_of_cut_m"], a["depth_of_cut_m"] * 120.0 / 180.0) <= ROUNDOFF
     for key in ("tob_Nm", "bit_speed_rad_s", "motor_flow_rel", "standpipe_pressure_Pa"):
-        assert _rel(b[key], a[key]) <= 1e-9, key
+        assert _rel(b[key], a[key]) <= ROUNDOFF, key
 
 
 # ------------------------------------------------------------------------ 2. blunt bit
@@ -164,7 +169,7 @@ def test_closed_form_blunt_bit(wob, branch, overrides):
     """Worn cutters, l = 2.1 mm (fig. 11): at 37 kN h ≥ l/κ, G_b = r_b e (ζ h + l),
     TOB = ½ r_b² e (h + μγ l); at 20 kN h < l/κ, G_b = r_b e h (ζ + κ),
     TOB = ½ r_b² e h (1 + μγ κ); μγ = bit.wear_friction × bit.orientation_constant (the
-    overrides make the product 0.585, unlike either factor). Each to 1e-9 relative."""
+    overrides make the product 0.585, unlike either factor). Each to round-off (ROUNDOFF)."""
     sc, st = _steady("paper", "bit.wear_flat_width=2.1e-3", f"bit.wob_initial={wob!r}", *overrides)
     pt = st.point
     rb, e, zeta, kappa, wear, _ = _bit_law(sc)
@@ -182,10 +187,10 @@ def test_closed_form_blunt_bit(wob, branch, overrides):
     qrel = pt["motor_flow_rel"]
     omega = _bit_speed(sc, tob, qrel, _surface(sc, "rotary_speed"))
     assert pt["regime"] == "running"
-    assert _rel(pt["depth_of_cut_m"], h) <= 1e-9
-    assert _rel(pt["tob_Nm"], tob) <= 1e-9
-    assert _rel(pt["bit_speed_rad_s"], omega) <= 1e-9
-    assert _rel(pt["rop_m_per_s"], h * omega / TWO_PI) <= 1e-9
+    assert _rel(pt["depth_of_cut_m"], h) <= ROUNDOFF
+    assert _rel(pt["tob_Nm"], tob) <= ROUNDOFF
+    assert _rel(pt["bit_speed_rad_s"], omega) <= ROUNDOFF
+    assert _rel(pt["rop_m_per_s"], h * omega / TWO_PI) <= ROUNDOFF
 
 
 def test_fig11_is_the_blunt_paper_case():
@@ -194,7 +199,7 @@ def test_fig11_is_the_blunt_paper_case():
     _, b = _steady("paper", "bit.wear_flat_width=2.1e-3")
     for key in ("depth_of_cut_m", "tob_Nm", "bit_speed_rad_s", "rop_m_per_s", "hook_load_N",
                 "standpipe_pressure_Pa"):
-        assert _rel(a.point[key], b.point[key]) <= 1e-12, key
+        assert _rel(a.point[key], b.point[key]) <= ROUNDOFF, key
 
 
 # ------------------------------------------------------------------------ hydrostatics
@@ -287,18 +292,19 @@ def test_pump_off_is_hydrostatic(name):
     assert pt["mass_flow_kg_s"] == 0.0
     assert np.all(st.profiles["pipe_velocity_m_s"] == 0.0)
     assert np.all(st.profiles["annulus_velocity_m_s"] == 0.0)
-    assert _rel(pt["bottomhole_pressure_Pa"], float(_hydrostatic_pressure(sc, traj(2110.0)[2]))) <= 1e-9
+    # measured 3.4e-14 (the hydrostatic integral over the cells); 10x that
+    assert _rel(pt["bottomhole_pressure_Pa"], float(_hydrostatic_pressure(sc, traj(2110.0)[2]))) <= 4e-13
     assert abs(pt["standpipe_pressure_Pa"] - _surface(sc, "back_pressure")) <= 1e-6
 
 
 def test_pump_off_hook_load_is_buoyed_weight_vertical():
     """Vertical well, pump off: hook load T_e(0) = buoyed weight − WOB (no motion, so no
     friction, no fluid shear), the buoyed weight from the exact integral over the string
-    sections; 1e-9 relative. The surface torque vanishes with the motor torque."""
+    sections; 1e-13 relative (measured 1.0e-14). The surface torque vanishes with the motor torque."""
     sc, st = _steady("paper", *PUMP_OFF)
     traj, _ = _planar_trajectory(sc)
     expected = _buoyed_weight_hydrostatic(sc, traj) - sc["bit"]["wob_initial"]
-    assert _rel(st.point["hook_load_N"], expected) <= 1e-9
+    assert _rel(st.point["hook_load_N"], expected) <= 1e-13
     assert st.point["surface_torque_Nm"] == 0.0
 
 
@@ -368,14 +374,14 @@ def _loop(sc, st):
 def test_motor_and_nozzle_pressure_drops(name):
     """ΔP_d = ξ_d ρ_i(L) Q_i(L) + k_p B_m (eqs. 24–25, k_p = Ω_I/Q_nom) and
     ΔP_h = ρ Q²/(2 C_d² A_n²) at the motor's flow Q_i(L) = Q̄ Q_nom and ρ_i(L) = W/Q_i(L);
-    the pump's mass flux W = ρ_sp Q_g with P_sp = c²(ρ_sp − ρ0) + P0. 1e-12 relative."""
+    the pump's mass flux W = ρ_sp Q_g with P_sp = c²(ρ_sp − ρ0) + P0. To round-off (ROUNDOFF)."""
     sc, st = _steady(name)
     lp = _loop(sc, st)
     pt, mud = st.point, sc["mud"]
-    assert _rel(pt["motor_dp_Pa"], lp["motor_dp"]) <= 1e-12
-    assert _rel(pt["nozzle_dp_Pa"], lp["nozzle_dp"]) <= 1e-12
+    assert _rel(pt["motor_dp_Pa"], lp["motor_dp"]) <= ROUNDOFF
+    assert _rel(pt["nozzle_dp_Pa"], lp["nozzle_dp"]) <= ROUNDOFF
     p_sp = lp["c2"] * (lp["rho_sp"] - mud["density"]) + mud["reference_pressure"]
-    assert _rel(pt["standpipe_pressure_Pa"], p_sp) <= 1e-12
+    assert _rel(pt["standpipe_pressure_Pa"], p_sp) <= ROUNDOFF
     assert pt["pump_rate_m3_s"] == _surface(sc, "pump_rate")
 
 
@@ -413,7 +419,7 @@ def test_circulation_loop_in_bernoulli_form(name):
     r_o_bot = r_o_top + float(np.sum(ds * (-p_o / lp["rho_o"])))
     rho_o_bot = rho0 * math.exp((r_o_bot + g * y_bit - 0.5 * lp["v_o"][-1] ** 2) / c2)
     bhp = c2 * (rho_o_bot - rho0) + p0
-    assert _rel(pt["bottomhole_pressure_Pa"], bhp) <= 1e-11
+    assert _rel(pt["bottomhole_pressure_Pa"], bhp) <= ROUNDOFF
 
     k_p = pdm["idle_speed"] / pdm["rated_flow"]
     cd_an = bit["discharge_coefficient"] * bit["nozzle_area"]
@@ -425,13 +431,13 @@ def test_circulation_loop_in_bernoulli_form(name):
         r_i_bot = r_o_bot + dp / rho_b
         v_b = W / (rho_b * lp["a_i_bot"])
         rho_b = rho0 * math.exp((r_i_bot + g * y_bit - 0.5 * v_b * v_b) / c2)
-    assert _rel(pt["motor_flow_rel"], W / rho_b / pdm["rated_flow"]) <= 1e-11
+    assert _rel(pt["motor_flow_rel"], W / rho_b / pdm["rated_flow"]) <= ROUNDOFF
 
     r_i_top = r_i_bot - float(np.sum(ds * (-p_i / lp["rho_i"])))
     rho_sp = rho0 * math.exp((r_i_top - 0.5 * lp["v_sp"] ** 2) / c2)
     p_sp = c2 * (rho_sp - rho0) + p0
-    assert _rel(pt["standpipe_pressure_Pa"], p_sp) <= 1e-11
-    assert _rel(rho_sp * lp["q_g"], W) <= 1e-11  # the pump's mass flux closes the loop
+    assert _rel(pt["standpipe_pressure_Pa"], p_sp) <= ROUNDOFF
+    assert _rel(rho_sp * lp["q_g"], W) <= ROUNDOFF  # the pump's mass flux closes the loop
 
 
 def _kinetic(rho_cells, v_cells, rho_start, v_start, rho_end, v_end):
@@ -557,7 +563,7 @@ def test_axial_balance_of_the_profile(name):
     t_pred = -pt["wob_N"] + below + 0.5 * inc
     hook = pt["hook_load_N"]
     assert np.max(np.abs(st.profiles["effective_tension_N"] - t_pred)) <= 1e-9 * hook
-    assert _rel(hook, -pt["wob_N"] + float(np.sum(inc))) <= 1e-9
+    assert _rel(hook, -pt["wob_N"] + float(np.sum(inc))) <= 2e-12  # measured 1.4e-13; 10x
 
 
 def _soft_string(sc, st, substeps=10):
@@ -678,7 +684,7 @@ def test_surface_torque_vertical_equals_tob():
     """Vertical well: no contact force, so B(0) = B(L): surface torque = TOB (1e-12)."""
     for name in ("paper", "fig11"):
         _, st = _steady(name)
-        assert _rel(st.point["surface_torque_Nm"], st.point["tob_Nm"]) <= 1e-12
+        assert _rel(st.point["surface_torque_Nm"], st.point["tob_Nm"]) <= ROUNDOFF
         assert np.all(np.abs(st.profiles["torque_Nm"] + st.point["tob_Nm"]) <= 1e-9 * st.point["tob_Nm"])
 
 
@@ -699,7 +705,7 @@ def test_surface_torque_j_well():
     below = np.concatenate([np.cumsum(inc[::-1])[::-1][1:], [0.0]])
     b_pred = -pt["tob_Nm"] - below - 0.5 * inc
     assert np.max(np.abs(st.profiles["torque_Nm"] - b_pred)) <= 1e-9 * pt["surface_torque_Nm"]
-    assert _rel(pt["surface_torque_Nm"], pt["tob_Nm"] + float(np.sum(inc))) <= 1e-9
+    assert _rel(pt["surface_torque_Nm"], pt["tob_Nm"] + float(np.sum(inc))) <= ROUNDOFF
 
 
 # ------------------------------------------------------------------------ drawworks
@@ -713,8 +719,8 @@ def test_brake_torque_holds_the_drum(name, overrides):
     sc, st = _steady(name, *overrides)
     dw = sc["drawworks"]
     expected = dw["drum_radius"] * st.point["hook_load_N"] + dw["block_torque"]
-    assert _rel(st.point["brake_torque_Nm"], expected) <= 1e-12
-    assert _rel(st.control_base, expected) <= 1e-12
+    assert _rel(st.point["brake_torque_Nm"], expected) <= ROUNDOFF
+    assert _rel(st.control_base, expected) <= ROUNDOFF
 
 
 # ------------------------------------------------------------------------ the scheme's fixed point
