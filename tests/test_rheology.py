@@ -355,3 +355,16 @@ def test_blend_root_series_is_exact_to_the_last_bit_where_it_replaces_pow():
     below = R._pnorm12(R._SERIES_MAX ** (1 / 12) * (1 - 1e-12), 1.0)
     above = R._pnorm12(R._SERIES_MAX ** (1 / 12) * (1 + 1e-12), 1.0)
     assert abs(above - below) <= 1e-15
+
+
+def test_blend_norms_at_their_edges():
+    """The blend's two norms, (a¹² + b¹²)^(1/12) and (a⁻⁸ + b⁻⁸)^(−1/8), where a term is 0 or
+    infinite (the fluid at rest: f_lam = 16/Re_G = ∞, f_tr = 0), and where the terms are equal."""
+    R, inf = rheology, math.inf
+    assert R._pnorm12(0.0, 0.0) == 0.0
+    assert R._pnorm12(0.0, 3.0) == 3.0 and R._pnorm12(3.0, 0.0) == 3.0
+    assert R._pnorm12(inf, 2.0) == inf and R._pnorm12(2.0, inf) == inf
+    assert R._inv_pnorm8(0.0, 5.0) == 0.0 and R._inv_pnorm8(5.0, 0.0) == 0.0
+    assert R._inv_pnorm8(2.0, inf) == 2.0 and R._inv_pnorm8(inf, 2.0) == 2.0
+    assert R._pnorm12(1.5, 1.5) == pytest.approx(1.5 * 2.0 ** (1.0 / 12.0), rel=1e-15)
+    assert R._inv_pnorm8(1.5, 1.5) == pytest.approx(1.5 * 2.0 ** (-1.0 / 8.0), rel=1e-15)
