@@ -47,7 +47,8 @@ def _ctx(depth=0.0, c_a=-37e3):
 def test_surface_pump_choke_and_rotary_table():
     """Pipe: W = ρ Q_g and R(ρ, Q_g/A) = C_i + z_i W, the standpipe pressure P(ρ); annulus:
     ρ from P_g and R = C_o + z_o W_o at the root near zero flow; torsion B = C_t − Z_t ω_g."""
-    ctx, p = _ctx(), _params()
+    y0 = 30.0   # a string top below the datum: the hydrostatic term counts
+    ctx, p = _ctx(depth=y0), _params()
     face, diag = np.zeros(L.N_FACEVAL), np.zeros(L.N_DIAG)
     q, p_back, om = 0.025, 2e5, 6.28
     B.top_fluid_and_rotation(ctx, q, p_back, om, p, face, diag)
@@ -55,12 +56,12 @@ def test_surface_pump_choke_and_rotary_table():
     zw = ctx[L.K_ZI] * face[L.Q_WI]
     assert face[L.Q_RI] == pytest.approx(ctx[L.K_CI] + zw, rel=ROUNDOFF)
     # C + zW cancels two terms of ≈ 7e9: R is exact to ~1e-14 of them
-    assert _r(rho, q / ctx[L.K_AREA_IN], 0.0) == pytest.approx(face[L.Q_RI], abs=1e-14 * zw)
+    assert _r(rho, q / ctx[L.K_AREA_IN], y0) == pytest.approx(face[L.Q_RI], abs=1e-14 * zw)
     assert diag[L.D_SPP] == pytest.approx(C * C * (rho - RHO0) + P0, rel=ROUNDOFF)
     rho_o = RHO0 + (p_back - P0) / C**2
     w_o = face[L.Q_WO]
     assert face[L.Q_RO] == pytest.approx(ctx[L.K_CO] + ctx[L.K_ZO] * w_o, rel=ROUNDOFF)
-    assert _r(rho_o, w_o / (rho_o * ctx[L.K_AREA_OUT]), 0.0) == pytest.approx(
+    assert _r(rho_o, w_o / (rho_o * ctx[L.K_AREA_OUT]), y0) == pytest.approx(
         face[L.Q_RO], abs=1e-14 * abs(ctx[L.K_ZO] * w_o))
     assert w_o < 0.0 and abs(w_o / rho_o) < 0.1   # returns up the annulus, the small root
     assert diag[L.D_FLOW_OUT] == pytest.approx(-w_o / rho_o, rel=ROUNDOFF)
@@ -90,6 +91,9 @@ def test_surface_axial_face_and_drum():
     (2105.0 - 0.1, -37e3, False),          # 10 cm above: not reached within the step
     (2105.0 - 0.9 * 1e-3 * 37e3 / 1.5e5, -37e3, True),   # reached within the step
     (2105.0 - 1.1 * 1e-3 * 37e3 / 1.5e5, -37e3, False),
+    (2105.0, 0.0, False),                  # resting on the bottom, not pressed
+    (2105.0, -0.5, True),                  # pressed by half a newton
+    (2105.0, -1e-3, True),                 # moves 7e-12 m in the step: within the tolerance
 ])
 def test_bit_on_bottom(bit_depth, c_a, expected):
     """On bottom when −C_a > 0 and the free bit, u = −C_a/Z, reaches the hole within Δt."""
@@ -97,10 +101,11 @@ def test_bit_on_bottom(bit_depth, c_a, expected):
 
 
 @pytest.mark.parametrize("omega", [0.0, 4.0, 20.0])
-def test_bit_response_on_and_off_bottom_and_stuck(omega):
+@pytest.mark.parametrize("push", [37e3, 150e3])   # the cutting and the contact branch
+def test_bit_response_on_and_off_bottom_and_stuck(omega, push):
     """On bottom: G_b = −C_a − Zu = law(h), u = hΩ/2π, B_c = law(h), dB_c/dΩ = the derivative;
     stuck: u = 0, G_b = −C_a; off bottom: no forces and u = −C_a/Z."""
-    ctx, p, e = _ctx(), _params(), 120e6
+    ctx, p, e = _ctx(c_a=-push), _params(), 120e6
     law = (RB, e, ZETA, KAPPA, WEAR, MUG)
     h, u, wob, tob, dtob = B.bit_response(omega, False, True, ctx, e, p)
     push = -ctx[L.K_CA]
@@ -112,8 +117,8 @@ def test_bit_response_on_and_off_bottom_and_stuck(omega):
     fd = (B.bit_response(omega + eps, False, True, ctx, e, p)[3]
           - B.bit_response(max(omega - eps, 0.0), False, True, ctx, e, p)[3]) / (omega + eps - max(omega - eps, 0.0))
     assert dtob == pytest.approx(fd, rel=1e-5)
-    assert B.bit_response(omega, True, True, ctx, e, p)[:3] == (0.0, 0.0, push)
-    assert math.isnan(B.bit_response(omega, True, True, ctx, e, p)[3])
+    stuck = B.bit_response(omega, True, True, ctx, e, p)
+    assert stuck[:3] == (0.0, 0.0, push) and math.isnan(stuck[3]) and stuck[4] == 0.0
     assert B.bit_response(omega, False, False, ctx, e, p) == (0.0, push / ctx[L.K_ZA], 0.0, 0.0, 0.0)
 
 
