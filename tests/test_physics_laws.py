@@ -44,7 +44,7 @@ def test_bit_law_is_continuous_at_the_contact_depth_and_sharp_cutters_cut_from_z
     assert bit.torque_on_bit(h, *sharp) == pytest.approx(0.5 * RB**2 * E * h, rel=ROUNDOFF)
 
 
-@pytest.mark.parametrize("h", [1e-4, 2e-3, 1e-2])
+@pytest.mark.parametrize("h", [1e-4, 2e-3, 4e-3, 1e-2])   # 4e-3: just past the contact depth 3.3e-3
 def test_depth_of_cut_at_wob_and_rop_invert_the_law(h):
     """depth_of_cut_at_wob(G_b(h)) = h; rop_from_bit_speed at B_m = B_c(h) is hΩ/2π (eq. 40)."""
     omega = 20.0
@@ -54,7 +54,7 @@ def test_depth_of_cut_at_wob_and_rop_invert_the_law(h):
 
 
 @pytest.mark.parametrize("push", [5e3, 37e3, 150e3])
-@pytest.mark.parametrize("omega", [0.0, 5.0, 25.0])
+@pytest.mark.parametrize("omega", [0.0, 2e-5, 5.0, 25.0])   # 2e-5: ZΩ/2π = 0.5 N·s/m
 def test_depth_of_cut_against_string(push, omega):
     """G_b = −C_a − Z u with u = hΩ/2π (MODEL.md §8): the h returned meets both."""
     z = 1.5e5
