@@ -86,13 +86,14 @@ def _speed_for(re_target, tau_y, k, n, d_hyd, alpha):
 
 
 def _regime_points(n):
-    """Re_G where each term dominates: laminar; transitional at Re_c (f_tr = f_lam) and halfway
+    """Re_G where each term dominates: laminar (below Re_G = 1 too, where the kernels take their
+    overflow-free form); transitional at Re_c (f_tr = f_lam) and halfway
     (geometrically) to Re_x, where f_tr = f_tu; turbulent at 3 Re_x and 1e5."""
     re_c = 3470.0 - 1370.0 * n
     a = (math.log10(n) + 3.93) / 50.0
     b = (1.75 - math.log10(n)) / 7.0
     re_x = (a * re_c**2 / 16.0) ** (1.0 / (1.0 + b))
-    return {"laminar": 200.0, "transition_at_re_c": re_c, "transition": math.sqrt(re_c * re_x),
+    return {"creeping": 0.5, "laminar": 200.0, "transition_at_re_c": re_c, "transition": math.sqrt(re_c * re_x),
             "turbulent": 3.0 * re_x, "turbulent_far": 1e5}
 
 
@@ -109,8 +110,8 @@ def test_oracle_turbulent_factor_reproduces_a_published_worksheet_value():
     assert f_tu == pytest.approx(0.00483, abs=5e-6)
 
 
-@pytest.mark.parametrize("regime", ["laminar", "transition_at_re_c", "transition", "turbulent",
-                                    "turbulent_far"])
+@pytest.mark.parametrize("regime", ["creeping", "laminar", "transition_at_re_c", "transition",
+                                    "turbulent", "turbulent_far"])
 @pytest.mark.parametrize("geometry", ["pipe", "annulus"])
 @pytest.mark.parametrize("mud", MUDS, ids=lambda m: f"n{m[0]}")
 def test_loss_matches_the_standard_in_every_regime(mud, geometry, regime):
@@ -121,7 +122,7 @@ def test_loss_matches_the_standard_in_every_regime(mud, geometry, regime):
     expected, re, (f_lam, f_tr, f_tu) = _si(v, tau_y, k, n, d_hyd, alpha)
     # the point is in the regime it is named for: that regime's term sets the blend
     f_p = min(f_tr, f_tu)
-    if regime == "laminar":
+    if regime in ("creeping", "laminar"):
         assert f_lam > 10.0 * f_p
     elif regime.startswith("transition"):
         assert f_lam * (1.0 - 1e-12) <= f_tr <= f_tu
@@ -168,3 +169,13 @@ def test_each_constant_moves_the_loss_beyond_the_tolerances(n):
     moved_a = max(abs(blend_with(re, re_c, (-math.log10(n) + 3.93) / 50.0) / _blend(re, n)[0] - 1.0)
                   for re in points)
     assert min(moved_re_c, moved_a) > 5e-3
+
+
+@pytest.mark.parametrize("geometry", ["pipe", "annulus"])
+def test_reynolds_number_at_rest_and_at_one_metre_per_second(geometry):
+    """Re_G = 0 at rest, and at V = 1 m/s the standard's 8ρV²/τ_w like any other speed."""
+    n, tau_y, k = MUDS[0]
+    d_hyd, alpha, _od = GEOMETRIES[geometry]
+    assert generalized_reynolds(0.0, RHO, tau_y, k, n, d_hyd, alpha) == 0.0
+    assert generalized_reynolds(1.0, RHO, tau_y, k, n, d_hyd, alpha) == pytest.approx(
+        _si(1.0, tau_y, k, n, d_hyd, alpha)[1], rel=ROUNDOFF)
