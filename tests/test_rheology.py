@@ -368,3 +368,11 @@ def test_blend_norms_at_their_edges():
     assert R._inv_pnorm8(2.0, inf) == 2.0 and R._inv_pnorm8(inf, 2.0) == 2.0
     assert R._pnorm12(1.5, 1.5) == pytest.approx(1.5 * 2.0 ** (1.0 / 12.0), rel=1e-15)
     assert R._inv_pnorm8(1.5, 1.5) == pytest.approx(1.5 * 2.0 ** (-1.0 / 8.0), rel=1e-15)
+
+
+def test_derivative_at_rest_is_the_documented_secant():
+    """At v = 0, where the loss jumps by its yield plateau, dp/dv is the secant p(1e-9)/1e-9."""
+    for dh, al in [(D_PIPE, 0.0), (D_HOLE - D_OD, 1.0)]:
+        p = hb_pressure_gradient(1e-9, RHO, TAU_Y, K_HB, N_HB, dh, al)
+        d = hb_pressure_gradient_dv(0.0, RHO, TAU_Y, K_HB, N_HB, dh, al)
+        assert d == pytest.approx(p / 1e-9, rel=1e-12)
