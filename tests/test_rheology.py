@@ -259,9 +259,10 @@ def test_derivative_matches_independent_difference(v):
         assert d == pytest.approx(ref, rel=1e-5)
 
 
-def test_derivative_newtonian_laminar_closed_form():
+@pytest.mark.parametrize("mu", [0.05, 1e-5])   # 1e-5: a slope below 1 Pa s/m^2
+def test_derivative_newtonian_laminar_closed_form(mu):
     """n = 1, tau_y = 0 laminar: dp/dv = 32 mu / D^2."""
-    mu, rho, d = 0.05, 1000.0, 0.1
+    rho, d = 1000.0, 0.1
     v = 5.0 * mu / (rho * d)
     assert hb_pressure_gradient_dv(v, rho, 0.0, mu, 1.0, d, 0.0) == pytest.approx(
         32.0 * mu / d**2, rel=1e-8)
