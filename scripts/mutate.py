@@ -228,7 +228,7 @@ def _run_pytest(src_copy, tests, jit, deselect=(), junit=None, cache_dir=None, s
     else:
         env["NUMBA_DISABLE_JIT"] = "1"
     failed_any = False
-    for files, expr in _pytest_args(tests):
+    for i, (files, expr) in enumerate(_pytest_args(tests)):
         if not (ROOT / files[0]).exists():
             continue
         cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--no-header",
@@ -240,7 +240,7 @@ def _run_pytest(src_copy, tests, jit, deselect=(), junit=None, cache_dir=None, s
         for d in deselect:
             cmd += ["--deselect", d]
         if junit:
-            cmd += [f"--junitxml={junit}.{len(files[0])}.{abs(hash(expr))}.xml"]
+            cmd += [f"--junitxml={junit}.{i}.xml"]
         r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
         if r.returncode not in (0, 5):   # 5: nothing collected
             failed_any = True
