@@ -259,9 +259,10 @@ def test_derivative_matches_independent_difference(v):
         assert d == pytest.approx(ref, rel=1e-5)
 
 
-def test_derivative_newtonian_laminar_closed_form():
+@pytest.mark.parametrize("mu", [0.05, 1e-5])   # 1e-5: a slope below 1 Pa s/m^2
+def test_derivative_newtonian_laminar_closed_form(mu):
     """n = 1, tau_y = 0 laminar: dp/dv = 32 mu / D^2."""
-    mu, rho, d = 0.05, 1000.0, 0.1
+    rho, d = 1000.0, 0.1
     v = 5.0 * mu / (rho * d)
     assert hb_pressure_gradient_dv(v, rho, 0.0, mu, 1.0, d, 0.0) == pytest.approx(
         32.0 * mu / d**2, rel=1e-8)
@@ -355,3 +356,24 @@ def test_blend_root_series_is_exact_to_the_last_bit_where_it_replaces_pow():
     below = R._pnorm12(R._SERIES_MAX ** (1 / 12) * (1 - 1e-12), 1.0)
     above = R._pnorm12(R._SERIES_MAX ** (1 / 12) * (1 + 1e-12), 1.0)
     assert abs(above - below) <= 1e-15
+
+
+def test_blend_norms_at_their_edges():
+    """The blend's two norms, (a¹² + b¹²)^(1/12) and (a⁻⁸ + b⁻⁸)^(−1/8), where a term is 0 or
+    infinite (the fluid at rest: f_lam = 16/Re_G = ∞, f_tr = 0), and where the terms are equal."""
+    R, inf = rheology, math.inf
+    assert R._pnorm12(0.0, 0.0) == 0.0
+    assert R._pnorm12(0.0, 3.0) == 3.0 and R._pnorm12(3.0, 0.0) == 3.0
+    assert R._pnorm12(inf, 2.0) == inf and R._pnorm12(2.0, inf) == inf
+    assert R._inv_pnorm8(0.0, 5.0) == 0.0 and R._inv_pnorm8(5.0, 0.0) == 0.0
+    assert R._inv_pnorm8(2.0, inf) == 2.0 and R._inv_pnorm8(inf, 2.0) == 2.0
+    assert R._pnorm12(1.5, 1.5) == pytest.approx(1.5 * 2.0 ** (1.0 / 12.0), rel=1e-15)
+    assert R._inv_pnorm8(1.5, 1.5) == pytest.approx(1.5 * 2.0 ** (-1.0 / 8.0), rel=1e-15)
+
+
+def test_derivative_at_rest_is_the_documented_secant():
+    """At v = 0, where the loss jumps by its yield plateau, dp/dv is the secant p(1e-9)/1e-9."""
+    for dh, al in [(D_PIPE, 0.0), (D_HOLE - D_OD, 1.0)]:
+        p = hb_pressure_gradient(1e-9, RHO, TAU_Y, K_HB, N_HB, dh, al)
+        d = hb_pressure_gradient_dv(0.0, RHO, TAU_Y, K_HB, N_HB, dh, al)
+        assert d == pytest.approx(p / 1e-9, rel=1e-12)
