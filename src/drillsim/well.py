@@ -336,49 +336,12 @@ def build_well(sc) -> Well:
     ``sc["numerics"]["cell_length"]``. If the first survey station is below MD 0, the hole above
     it is taken straight in its direction and the surface is the TVD origin.
     """
-    ssec = list(sc["string"]["sections"])
-    hsec = list(sc["hole"]["sections"])
-    if not ssec or not hsec:
-        raise ValueError("string and hole need at least one section each")
-    dx = float(sc["numerics"]["cell_length"])
-    if not dx > 0.0:
-        raise ValueError("numerics.cell_length must be positive")
-
-    s_len = np.array([float(s["length"]) for s in ssec])
-    if np.any(s_len <= 0.0):
-        raise ValueError("string section lengths must be positive")
-    s_end = np.cumsum(s_len)
-    L = float(s_end[-1])
-    s_end[-1] = L
-    h_depth = np.array([float(h["depth"]) for h in hsec])
-    if np.any(np.diff(h_depth) <= 0.0):
-        raise ValueError("hole section depths must be strictly increasing")
-    if L > h_depth[-1] + _BREAK_MERGE_TOL:
-        raise ValueError(f"string length {L} m exceeds the hole depth {h_depth[-1]} m")
-
-    # ---- faces
-    bp = _break_points(s_end, h_depth, L)
-    pieces = []
-    for a, b in zip(bp[:-1], bp[1:]):
-        m = max(1, int(round((b - a) / dx)))
-        pieces.append(np.linspace(a, b, m + 1)[:-1])
-    face_md = np.concatenate(pieces + [np.array([L])])
+    ssec, hsec, s_end, h_depth, L, dx = _sections(sc)
+    face_md = _face_grid(s_end, h_depth, L, dx)
     n = face_md.size - 1
     md = 0.5 * (face_md[:-1] + face_md[1:])
     cell_length = np.diff(face_md)
-
-    # ---- trajectory
-    stations = np.asarray(sc["trajectory"]["stations"], dtype=np.float64)
-    if stations.ndim == 2 and stations.shape[0] >= 1 and stations[0, 0] > 0.0:
-        stations = np.vstack([[0.0, stations[0, 1], stations[0, 2]], stations])
-    md0 = float(stations[0, 0])
-    inc_f, _, _, _, pos_f = _survey_with_derivatives(stations, face_md)
-    inc_c, azi_c, dinc_c, dazi_c, pos_c = _survey_with_derivatives(stations, md)
-    # origin at MD 0 (identical to the first station when it is at MD 0)
-    if md0 != 0.0:
-        _, _, _, _, p0 = _survey_with_derivatives(stations, np.array([0.0]))
-        pos_f = pos_f - p0[0]
-        pos_c = pos_c - p0[0]
+    inc_f, pos_f, inc_c, azi_c, dinc_c, dazi_c, pos_c = _trajectory(sc, face_md, md)
 
     # ---- sections per cell (by cell centre)
     string_section = np.searchsorted(s_end, md, side="right").astype(np.int64)
@@ -395,18 +358,8 @@ def build_well(sc) -> Well:
     od = per_string("outer_diameter")
     idi = per_string("inner_diameter")
     hole_d = per_hole("diameter")
-    mu = per_hole("friction_factor")
-    cased = per_hole("cased", lambda v: 1.0 if bool(v) else 0.0)
-    gw = per_hole("wall_shear_modulus")
-
     bore = 0.25 * np.pi * idi**2
     outer = 0.25 * np.pi * od**2
-    steel = outer - bore
-    annulus = 0.25 * np.pi * (hole_d**2 - od**2)
-    ip = np.pi / 32.0 * (od**4 - idi**4)
-
-    joint_faces = (np.nonzero(np.diff(string_section))[0] + 1).astype(np.int64)
-    shoe_faces = (np.nonzero(np.diff(hole_section))[0] + 1).astype(np.int64)
 
     f = _readonly
     return Well(
@@ -429,16 +382,68 @@ def build_well(sc) -> Well:
         pipe_od=f(od),
         pipe_id=f(idi),
         hole_diameter=f(hole_d),
-        friction_factor=f(mu),
-        cased=f(cased),
-        wall_shear_modulus=f(gw),
+        friction_factor=f(per_hole("friction_factor")),
+        cased=f(per_hole("cased", lambda v: 1.0 if bool(v) else 0.0)),
+        wall_shear_modulus=f(per_hole("wall_shear_modulus")),
         bore_area=f(bore),
         pipe_outer_area=f(outer),
-        steel_area=f(steel),
-        annulus_area=f(annulus),
-        polar_moment=f(ip),
+        steel_area=f(outer - bore),
+        annulus_area=f(0.25 * np.pi * (hole_d**2 - od**2)),
+        polar_moment=f(np.pi / 32.0 * (od**4 - idi**4)),
         string_section=f(string_section, np.int64),
         hole_section=f(hole_section, np.int64),
-        joint_faces=f(joint_faces, np.int64),
-        shoe_faces=f(shoe_faces, np.int64),
+        joint_faces=f((np.nonzero(np.diff(string_section))[0] + 1).astype(np.int64), np.int64),
+        shoe_faces=f((np.nonzero(np.diff(hole_section))[0] + 1).astype(np.int64), np.int64),
     )
+
+
+def _sections(sc):
+    """The string and hole sections, checked: (string sections, hole sections, string section
+    ends (MD), hole section depths, string length L, cell length Δs)."""
+    ssec = list(sc["string"]["sections"])
+    hsec = list(sc["hole"]["sections"])
+    if not ssec or not hsec:
+        raise ValueError("string and hole need at least one section each")
+    dx = float(sc["numerics"]["cell_length"])
+    if not dx > 0.0:
+        raise ValueError("numerics.cell_length must be positive")
+    s_len = np.array([float(s["length"]) for s in ssec])
+    if np.any(s_len <= 0.0):
+        raise ValueError("string section lengths must be positive")
+    s_end = np.cumsum(s_len)
+    L = float(s_end[-1])
+    s_end[-1] = L
+    h_depth = np.array([float(h["depth"]) for h in hsec])
+    if np.any(np.diff(h_depth) <= 0.0):
+        raise ValueError("hole section depths must be strictly increasing")
+    if L > h_depth[-1] + _BREAK_MERGE_TOL:
+        raise ValueError(f"string length {L} m exceeds the hole depth {h_depth[-1]} m")
+    return ssec, hsec, s_end, h_depth, L, dx
+
+
+def _face_grid(s_end, h_depth, L, dx):
+    """The faces' MD: every string joint and casing shoe on a face, the cells between two
+    breaks of equal length as near dx as a whole number of them allows."""
+    bp = _break_points(s_end, h_depth, L)
+    pieces = []
+    for a, b in zip(bp[:-1], bp[1:]):
+        m = max(1, int(round((b - a) / dx)))
+        pieces.append(np.linspace(a, b, m + 1)[:-1])
+    return np.concatenate(pieces + [np.array([L])])
+
+
+def _trajectory(sc, face_md, md):
+    """Inclination and position at the faces, and inclination, azimuth, their derivatives and
+    position at the centres, from the survey (minimum curvature), origin at MD 0."""
+    stations = np.asarray(sc["trajectory"]["stations"], dtype=np.float64)
+    if stations.ndim == 2 and stations.shape[0] >= 1 and stations[0, 0] > 0.0:
+        stations = np.vstack([[0.0, stations[0, 1], stations[0, 2]], stations])
+    md0 = float(stations[0, 0])
+    inc_f, _, _, _, pos_f = _survey_with_derivatives(stations, face_md)
+    inc_c, azi_c, dinc_c, dazi_c, pos_c = _survey_with_derivatives(stations, md)
+    # origin at MD 0 (identical to the first station when it is at MD 0)
+    if md0 != 0.0:
+        _, _, _, _, p0 = _survey_with_derivatives(stations, np.array([0.0]))
+        pos_f = pos_f - p0[0]
+        pos_c = pos_c - p0[0]
+    return inc_f, pos_f, inc_c, azi_c, dinc_c, dazi_c, pos_c
