@@ -1,7 +1,8 @@
 """Is an operating point stable, and which mode grows: the least damped modes of the coupled
 lines' linearisation (drillsim.modal.coupled_line_stability) about a scenario's steady state,
-with what moves in each (its energy by part of the system), as `drillsim stability` reports
-them. No time stepping: a point costs one steady state and two sparse eigen-sweeps."""
+with the scenario's top drive at the string's top, and what moves in each mode (its energy by
+part of the system), as `drillsim stability` reports them. No time stepping: a point costs one
+steady state and two sparse eigen-sweeps."""
 
 from __future__ import annotations
 
@@ -12,6 +13,23 @@ import math
 OMEGA_RANGE = (0.5, 12.0)
 #: The grids (m) extrapolated to h → 0 (second order).
 GRIDS = (10.0, 5.0)
+
+
+def top_torsion(sc, steady):
+    """The string's top torsion port in the linearisation: the rotary table's prescribed speed
+    ("fixed"), or the scenario's top drive (`[top_drive]`, mode pi or impedance) as a
+    modal.TopDrive, its impedance tuning against Z_t = I_p √(ρ G) of the top cell."""
+    from drillsim.modal.line_system import TopDrive
+    from drillsim.solver import layout as L
+
+    td = sc.get("top_drive")
+    if not td or td.get("mode", "prescribed") == "prescribed":
+        return "fixed"
+    z_t = float(steady.model.cells[L.C_ZT, 0]) * float(td.get("impedance_scale", 1.0))
+    return TopDrive(inertia=float(td["inertia"]), kp=float(td["kp"]), ki=float(td["ki"]),
+                    torque_lag=float(td.get("torque_lag", 0.0)),
+                    impedance=z_t if td["mode"] == "impedance" else None,
+                    filter_time=1.0 / (2.0 * math.pi * float(td.get("filter_corner_frequency", 0.05))))
 
 
 def stability_report(sc, *, n_modes=5, steady=None) -> dict:
@@ -25,7 +43,7 @@ def stability_report(sc, *, n_modes=5, steady=None) -> dict:
     if not (isinstance(n_modes, int) and n_modes >= 1):
         raise ValueError(f"n_modes = {n_modes!r}: a whole number ≥ 1")
     st = steady if steady is not None else steady_state(sc)
-    result = coupled_line_stability(st, omega_range=OMEGA_RANGE, hs=GRIDS)
+    result = coupled_line_stability(st, omega_range=OMEGA_RANGE, hs=GRIDS, top_torsion=top_torsion(sc, st))
     m = result.modes
     order = sorted(range(len(m.eigenvalues)), key=lambda i: -m.eigenvalues[i].real)
     modes = [{"period_s": float(2.0 * math.pi / m.eigenvalues[i].imag),

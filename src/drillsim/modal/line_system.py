@@ -164,7 +164,9 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
       rotor            J_r of the PDM rotor (False: algebraic rotor)
       top_axial        "drum" δT_e(0) = M_w du(0)/dt, "fixed", "free"
       top_pipe         "pump" δQ_i(0) = 0, "open" δp_i(0) = 0 (the annulus: δp_o(0) = 0)
-      top_torsion      "fixed" δω(0) = 0, "free"
+      top_torsion      "fixed" δω(0) = 0, "free", or a top drive (MODEL.md §12) as a TopDrive: its
+                       inertia on the top node, PI speed loop, torque lag, and for the
+                       impedance tuning the reference ω_g − (T_s − T̄_s)/Z with T̄_s low-passed
       bottom           "motor" (bit + PDM + nozzles, bottom_linear_system's laws), "passive"
                        (axial clamped, fluid open δp_i = δp_o, torsion free), or a dict
                        {"axial": bit|clamped|free, "fluid": motor|nozzle|open|closed,
@@ -200,7 +202,8 @@ def coupled_line_system(steady, h=5.0, *, poisson=True, shoulders=True, elastic_
     P = 1.0 if poisson else 0.0
     fr = 1.0 if friction else 0.0
     sh = 1.0 if (wall_shear and friction) else 0.0
-    asm = _Assembly(pr, h, motor_torque_lag > 0.0)
+    drive = top_torsion if isinstance(top_torsion, TopDrive) else None
+    asm = _Assembly(pr, h, motor_torque_lag > 0.0, drive)
     co = bottom_coefficients(steady)
     dw = model.scenario["drawworks"]
     ri, ro = fr * pr["r_i"], fr * pr["r_o"]
@@ -241,7 +244,7 @@ class _Assembly:
     """The unknowns' layout of the staggered grid and the entries of E and A as they are
     added (COO triplets, summed where repeated), with the grid's quadratures."""
 
-    def __init__(self, pr, h, lagged_motor):
+    def __init__(self, pr, h, lagged_motor, drive=None):
         self.pr, self.h, self.n = pr, h, pr["n"]
         nn = self.n + 1
         self.off = {}
@@ -259,6 +262,13 @@ class _Assembly:
         if lagged_motor:
             self.extra["lagged_motor_torque"] = k
             k += 1
+        if drive is not None:
+            names = ["drive_integral", "drive_torque", "quill_torque"]
+            if drive.impedance is not None:
+                names.append("filtered_quill_torque")
+            for name in names:
+                self.extra[name] = k
+                k += 1
         self.nx = k
         self.Erow, self.Ecol, self.Eval = [], [], []
         self.Arow, self.Acol, self.Aval = [], [], []
@@ -440,13 +450,17 @@ def _torsion_rows(asm, top_torsion, bottom_torsion):
     W, B = off["omega"], off["torque"]
     rip, gip = pr["rip"], pr["gip"]
     a_, e_ = asm.a_, asm.e_
+    drive = top_torsion if isinstance(top_torsion, TopDrive) else None
     for nd in range(n + 1):
         row = W + nd
+        if nd == 0 and drive is not None:
+            _top_drive_rows(asm, drive)
+            continue
         if nd == 0 and top_torsion == "fixed":
             a_(row, W, 1.0)
             continue
         if nd == 0 and top_torsion != "free":
-            raise ValueError(f"top_torsion {top_torsion!r}: 'fixed' or 'free'")
+            raise ValueError(f"top_torsion {top_torsion!r}: 'fixed', 'free' or a TopDrive")
         if nd == n and bottom_torsion == "fixed":
             a_(row, W + n, 1.0)
             continue
@@ -465,6 +479,65 @@ def _torsion_rows(asm, top_torsion, bottom_torsion):
         e_(row, B + c, h / gip[c])
         a_(row, W + c + 1, 1.0)
         a_(row, W + c, -1.0)
+
+
+@dataclass(frozen=True)
+class TopDrive:
+    """A top drive at the string's top torsion port, linearised about its steady state (speed
+    ω_g, motor torque = surface torque; the torque limit inactive): MODEL.md §12.
+
+        (m_half + J) dω(0)/dt = B_c0 + T_m          rigid quill: drive and top half cell move as one
+        T_s = (m_half T_m − J B_c0)/(m_half + J)     the quill torque (−B(0) of the string)
+        dI/dt = ω_ref − ω(0),  T_cmd = k_p (ω_ref − ω(0)) + k_i I,  τ_m dT_m/dt = T_cmd − T_m
+        impedance: ω_ref = −(T_s − T̄_s)/Z,  τ_f dT̄_s/dt = T_s − T̄_s   (pi: ω_ref = 0)
+    """
+    inertia: float              # J_td, kg·m²
+    kp: float                   # N·m·s/rad
+    ki: float                   # N·m/rad
+    torque_lag: float = 0.0     # τ_m, s (0: T_m = T_cmd)
+    impedance: float | None = None    # Z of the reference, N·m·s (None: a plain PI)
+    filter_time: float = 1.0    # τ_f, s
+
+    def __post_init__(self):
+        if not self.inertia >= 0.0 or not self.kp >= 0.0 or not self.ki >= 0.0 or not self.torque_lag >= 0.0:
+            raise ValueError(f"top drive {self}: inertia, gains and lag must be ≥ 0")
+        if self.impedance is not None and not (self.impedance > 0.0 and self.filter_time > 0.0):
+            raise ValueError(f"top drive {self}: the impedance and the filter time must be > 0")
+
+
+def _top_drive_rows(asm, drive):
+    """The top node with the drive on it, and the drive's controller (TopDrive)."""
+    pr, off, extra = asm.pr, asm.off, asm.extra
+    W, B = off["omega"], off["torque"]
+    a_, e_ = asm.a_, asm.e_
+    m_half = asm.half_sum(pr["rip"], 0)
+    xi, xm, xs = extra["drive_integral"], extra["drive_torque"], extra["quill_torque"]
+    e_(W, W, m_half + drive.inertia)
+    a_(W, B, 1.0)
+    a_(W, xm, 1.0)
+    # the quill torque, algebraic
+    a_(xs, xs, m_half + drive.inertia)
+    a_(xs, xm, -m_half)
+    a_(xs, B, drive.inertia)
+    # ω_ref − ω(0) as coefficients of the unknowns
+    err = {W: -1.0}
+    if drive.impedance is not None:
+        xf = extra["filtered_quill_torque"]
+        err[xs] = -1.0 / drive.impedance
+        err[xf] = 1.0 / drive.impedance
+        e_(xf, xf, drive.filter_time)
+        a_(xf, xf, -1.0)
+        a_(xf, xs, 1.0)
+    e_(xi, xi, 1.0)
+    for col, v in err.items():
+        a_(xi, col, v)
+    # τ_m dT_m/dt = k_p (ω_ref − ω) + k_i I − T_m
+    if drive.torque_lag > 0.0:
+        e_(xm, xm, drive.torque_lag)
+    a_(xm, xm, -1.0)
+    a_(xm, xi, drive.ki)
+    for col, v in err.items():
+        a_(xm, col, drive.kp * v)
 
 
 def _bottom_rows(asm, bot, co, rotor, motor_torque_lag):
@@ -521,6 +594,9 @@ def _scaled(E, A, extra, co):
     dyn = diag > 0
     d[dyn] = 1.0 / np.sqrt(diag[dyn])
     typical = {xr: 1.0, xm: co.motor_torque, xc: co.motor_torque, xh: co.depth_of_cut, xg: co.wob}
+    for name in ("drive_torque", "quill_torque"):
+        if name in extra:
+            typical[extra[name]] = co.motor_torque
     for x_, v in typical.items():
         if not dyn[x_]:
             d[x_] = v
