@@ -62,7 +62,8 @@ def _assert_finite_steady(st_):
 
 # the forms a SteadyStateError takes (steady.py)
 _STEADY_SAYS = (r"no steady circulation: in the (pipe|annulus) at |no steady state for these values: \w+|"
-                r"no finite steady state for these values: \w+ not finite|steady state did not converge in \d+ iterations")
+                r"no finite steady state for these values: \w+ not finite|steady state did not converge in \d+ iterations|"
+                r"bit\.wob_initial = \S+ N: more than the string can put on the bit")
 
 
 @settings(max_examples=25, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])

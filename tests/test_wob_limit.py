@@ -32,3 +32,12 @@ def test_a_wob_above_the_buoyed_weight_is_refused_naming_the_key():
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "bit.wob_initial" in proc.stderr and "buoyed weight" in proc.stderr
+
+
+def test_mud_that_lifts_the_string_by_itself_is_refused_as_such():
+    """A mud 67 times as consistent pumped at 30 L/s: its friction and pressure forces on the
+    string exceed the string's buoyed weight, so even off bottom the hook would have to push;
+    the refusal says the mud, not the WOB, is the cause."""
+    with pytest.raises(SteadyStateError, match=r"no steady state for these values: the mud's pressure forces "
+                                               r"lift the string \(off bottom the hook would carry -\d"):
+        steady_state(load_scenario("paper", overrides=["mud.consistency=20", "surface.pump_rate=0.03"]))

@@ -188,12 +188,7 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     _assemble(U, rho, rho_i, rho_o, p_i, p_o, strain, theta, W, rop, omega_g, cells, params)
     hook = Tf[0]
     if not hook > 0.0:
-        # the hook would have to push: the string cannot put this WOB on the bit. Off bottom
-        # at this flow the hook would carry hook + WOB (friction-free vertical balance)
-        raise SteadyStateError(
-            f"bit.wob_initial = {wob:.6g} N: more than the string can put on the bit (its buoyed weight "
-            f"below the hook, ≈ {(hook + wob) / 1e3:.4g} kN at this flow); the hook load would be "
-            f"{hook / 1e3:.4g} kN")
+        _refuse_pushing_hook(hook, wob)
     brake = steady_brake_torque(hook, params[L.P_RW], params[L.P_BA])
     bstate[L.B_ROTOR] = omega_bit
     bstate[L.B_DRUM_U] = rop
@@ -241,6 +236,23 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     }
     return SteadyState(model=model, point=point, profiles=profiles, U=U, rho=rho, bstate=bstate,
                        inputs=inputs, control_base=brake, residual=residual, iterations=it)
+
+
+def _refuse_pushing_hook(hook, wob):
+    """A steady state whose hook load T_e(0) is not positive would need the hook to push the
+    string down: refused. Off bottom at the same flow the hook would carry hook + WOB, the
+    buoyed weight less the mud's pressure forces; where even that is not positive the mud lifts
+    the string by itself, else the WOB is more than the string can give."""
+    off_bottom = hook + wob
+    if not off_bottom > 0.0:
+        raise SteadyStateError(
+            f"no steady state for these values: the mud's pressure forces lift the string (off bottom the "
+            f"hook would carry {off_bottom / 1e3:.4g} kN), so the hook would have to push it down "
+            f"(hook load {hook / 1e3:.4g} kN)")
+    raise SteadyStateError(
+        f"bit.wob_initial = {wob:.6g} N: more than the string can put on the bit at this flow: off bottom "
+        f"the hook would carry ≈ {off_bottom / 1e3:.4g} kN (its buoyed weight less the mud's pressure "
+        f"forces), so the hook load would be {hook / 1e3:.4g} kN")
 
 
 def _initial_boundary(model):
