@@ -11,7 +11,7 @@ import numpy as np
 
 from drillsim.results import row_from_output, RESULT_COLUMNS
 from drillsim.solver import layout as L
-from drillsim.solver.ports import system_ports
+from drillsim.solver.ports import scenario_ports
 from drillsim.solver.stepper import Workspace, advance
 from drillsim.steady import SteadyState, steady_state
 
@@ -46,7 +46,7 @@ class Simulation:
         self.ws.diag[:] = 0.0
         self.step_index = 0
         self.time_offset = np.zeros(1)  # the time of the shorter steps taken (advance_short)
-        self.ports = system_ports()   # the port laws closing the string's ends (solver.ports)
+        self.ports = scenario_ports(sc)   # the port laws closing the string's ends (solver.ports)
         self.follow_schedules = True
         self.last_row = self._initial_row()
 
@@ -78,6 +78,8 @@ class Simulation:
         d[L.D_SRP] = p["rop_m_per_s"]
         d[L.D_BIT_SPEED] = p["bit_speed_rad_s"]
         d[L.D_MOTOR_TORQUE] = p["tob_Nm"]
+        d[L.D_TOP_SPEED] = p["rotary_speed_rad_s"]
+        d[L.D_TD_TORQUE] = p["surface_torque_Nm"]
         b[:] = self.bstate
         return out
 

@@ -28,7 +28,7 @@ from drillsim.physics.pdm import idle_pressure_drop, motor_torque, pumping_slope
 from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
 from drillsim.solver.model import Model, build_model
-from drillsim.solver.ports import system_ports
+from drillsim.solver.ports import scenario_ports
 from drillsim.solver.layout import N_INPUT
 from drillsim.solver.stepper import Workspace, evaluate_inputs, evaluate_stage
 
@@ -199,8 +199,10 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     bstate[L.B_DRUM_U] = rop
     bstate[L.B_BRAKE] = brake
     bstate[L.B_MOTOR_TORQUE] = motor
+    surface_torque = -Bf[0]
+    _top_drive_steady(sc["top_drive"], bstate, omega_g, surface_torque)
     inputs[L.IN_BWG] += brake
-    residual, diag = _scheme_residual(model, U, rho, bstate, inputs, ws)
+    residual, diag = _scheme_residual(model, U, rho, bstate, inputs, ws, scenario_ports(sc))
 
     qb = W / rho_b
     nozzle_dp = nozzle_pressure_drop(qb, rho_b, params[L.P_AN], params[L.P_CD])
@@ -218,7 +220,7 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
         "standpipe_pressure_Pa": float(diag[L.D_SPP]),
         "bottomhole_pressure_Pa": float(diag[L.D_BHP]),
         "hook_load_N": hook,
-        "surface_torque_Nm": -Bf[0],
+        "surface_torque_Nm": surface_torque,
         "brake_torque_Nm": brake,
         "motor_flow_rel": qb / params[L.P_QNOM],
         "pump_rate_m3_s": q_pump,
@@ -361,11 +363,25 @@ def _torque_up(model, motor, rop, omega_g, rho_i, rho_o, T, B, Bf, theta):
         theta[j] = B[j] / cells[L.C_GIP, j]
 
 
-def _scheme_residual(model, U, rho, bstate, inputs, ws):
+def _top_drive_steady(td, bstate, omega_g, surface_torque):
+    """The top drive at the operating point: ω_td = ω_g, T_m = T_s, its integral term carrying
+    the whole command (T_i = T_s at zero speed error), T̄_s = T_s. A torque limit at or below T_s
+    leaves no steady state."""
+    if td["mode"] != "prescribed" and not abs(surface_torque) < td["torque_limit"]:
+        raise SteadyStateError(
+            f"top_drive.torque_limit = {td['torque_limit']:.6g} N·m: must exceed the steady surface "
+            f"torque {abs(surface_torque):.6g} N·m")
+    bstate[L.B_TD_SPEED] = omega_g
+    bstate[L.B_TD_INTEGRAL] = surface_torque
+    bstate[L.B_TD_TORQUE] = surface_torque
+    bstate[L.B_TD_FILTERED] = surface_torque
+
+
+def _scheme_residual(model, U, rho, bstate, inputs, ws, ports):
     """One evaluation of the scheme at the state: its scaled largest rate (the steady
     residual) and the diagnostics of the closures."""
     b_new = np.zeros(L.N_BSTATE)
-    evaluate_stage(U, rho, bstate, inputs, model.dt, system_ports(), ws.bvel, 0, model.cells, model.faces,
+    evaluate_stage(U, rho, bstate, inputs, model.dt, ports, ws.bvel, 0, model.cells, model.faces,
                    model.params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
                    ws.face_top, ws.face_bottom, b_new, ws.diag, ws.ctx_top, ws.ctx_bottom,
                    ws.bitlaw, ws.nozzle)

@@ -573,6 +573,12 @@ def _cross_checks(sc: dict, problems: list[str]) -> None:
             depths_ok = False
         prev = h["depth"]
 
+    # a drive with a speed loop holds ω_g at steady state only through its integral term
+    td = sc["top_drive"]
+    if td["mode"] in ("pi", "impedance") and _valid(td["ki"]) and td["ki"] == 0.0:
+        problems.append(f"top_drive.ki = 0: must be > 0 with top_drive.mode = {_fmt(td['mode'])} "
+                        f"(without the integral term the drive holds no steady speed at ω_g)")
+
     lengths_ok = bool(strings) and all(s is not _BAD and s["length"] is not _BAD for s in strings)
     if not (lengths_ok and depths_ok):
         return

@@ -252,6 +252,34 @@ _FIELDS: list[Field] = [
     Field("surface.control_torque_offset", "time_schedule", 0.0, "N*m",
           "Drawworks control torque B_wg as a change from the steady-state brake torque. "
           "Number or schedule."),
+    # --- top drive (MODEL.md §12) -----------------------------------------------------------
+    # Defaults: a heavy drive (J_td 1000 kg·m², T_max 50 kN·m) with a stiff speed loop
+    # (k_p 1e5 N·m·s/rad, about 300 Z_t of the drill pipe; k_i 1e6 N·m/rad), no torque lag, the
+    # surface torque filtered below 0.02 Hz (τ_f ≈ 8 s, under the 0.3 Hz first torsional mode).
+    Field("top_drive.mode", "str", "prescribed", "",
+          "What sets the top speed ω(0): \"prescribed\" (ω(0) = surface.rotary_speed, the rigid "
+          "rotary table), \"pi\" (the drive's PI speed loop on ω_g) or \"impedance\" (the PI "
+          "loop on ω_ref = ω_g − (T_s − T̄_s)/Z_t: the top absorbs torsional waves).",
+          choices=("prescribed", "pi", "impedance")),
+    Field("top_drive.inertia", "float", 1000.0, "kg*m^2",
+          "Moment of inertia J_td of motor, gearbox and quill referred to the string.",
+          exclusive_minimum=0.0),
+    Field("top_drive.kp", "float", 1e5, "N*m*s/rad", "Proportional gain k_p of the speed loop.",
+          minimum=0.0),
+    Field("top_drive.ki", "float", 1e6, "N*m/rad",
+          "Integral gain k_i of the speed loop; > 0 in the pi and impedance modes (the steady "
+          "speed is ω_g).", minimum=0.0),
+    Field("top_drive.torque_limit", "float", 50e3, "N*m",
+          "Motor torque limit T_max (|T_cmd| ≤ T_max, the integrator held at the limit); above "
+          "the steady surface torque.", exclusive_minimum=0.0),
+    Field("top_drive.torque_lag", "float", 0.0, "s",
+          "Time constant τ_m of the motor torque following the command (0: none).", minimum=0.0),
+    Field("top_drive.filter_corner_frequency", "float", 0.02, "Hz",
+          "Corner frequency f_c of the surface-torque low-pass T̄_s of the impedance mode "
+          "(τ_f = 1/(2π f_c)).", exclusive_minimum=0.0),
+    Field("top_drive.impedance_scale", "float", 1.0, "1",
+          "The impedance mode's Z_t as a multiple of the top pipe cell's I_p sqrt(ρ G).",
+          exclusive_minimum=0.0),
     # --- numerics -------------------------------------------------------------------------
     Field("numerics.cell_length", "float", 10.0, "m", "Target length of a finite-volume cell.",
           exclusive_minimum=0.0),

@@ -46,8 +46,11 @@ N_FACE = 3
  P_QNOM, P_OMI, P_BMAX, P_BETA, P_JR, P_XI, P_KP, P_VDISP,
  P_RB, P_ZETA, P_KAPPA, P_WEAR, P_MUG, P_AN, P_CD,
  P_JW, P_RW, P_TW, P_BA,
- P_LIMITER, P_ORDER, P_HB_A, P_HB_B, P_HB_REC) = range(34)
-N_PARAM = 34
+ P_LIMITER, P_ORDER, P_HB_A, P_HB_B, P_HB_REC,
+ P_TD_IMPEDANCE, P_TD_J, P_TD_KP, P_TD_KI, P_TD_TMAX, P_TD_TAU_M, P_TD_TAU_F, P_TD_ZREF) = range(42)
+N_PARAM = 42
+# P_TD_*: the top drive (physics.top_drive): 1 for the impedance law's ω_ref (else ω_g), J_td,
+# k_p, k_i, T_max, τ_m, τ_f = 1/(2π f_c), Z_t of the impedance law
 
 LIMITER_MINMOD, LIMITER_MC, LIMITER_SUPERBEE, LIMITER_VANLEER = range(4)
 LIMITERS = {"minmod": LIMITER_MINMOD, "mc": LIMITER_MC, "superbee": LIMITER_SUPERBEE,
@@ -63,13 +66,17 @@ IN_QG, IN_PG, IN_OMG, IN_BWG, IN_E = range(5)
 N_INPUT = 5
 
 # --- boundary ODE / bookkeeping state
-B_ROTOR, B_DRUM_U, B_BRAKE, B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, B_BLOCK = range(7)
-N_BSTATE = 7
+(B_ROTOR, B_DRUM_U, B_BRAKE, B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, B_BLOCK,
+ B_TD_SPEED, B_TD_INTEGRAL, B_TD_TORQUE, B_TD_FILTERED) = range(11)
+N_BSTATE = 11
+# B_TD_*: the top drive's ω_td, integral term T_i, motor torque T_m and filtered surface torque T̄_s
 
 # --- diagnostics of the boundary closures (what the outputs are made of)
 (D_WOB, D_TOB, D_DOC, D_ROP, D_QREL, D_PDM_DP, D_NOZZLE_DP, D_STATOR, D_HOOK, D_SPP, D_BHP,
- D_SURF_TORQUE, D_ON_BOTTOM, D_SRP, D_BIT_SPEED, D_MOTOR_TORQUE, D_FLOW_OUT) = range(17)
-N_DIAG = 17
+ D_SURF_TORQUE, D_ON_BOTTOM, D_SRP, D_BIT_SPEED, D_MOTOR_TORQUE, D_FLOW_OUT,
+ D_TOP_SPEED, D_TD_TORQUE) = range(19)
+N_DIAG = 19
+# D_TOP_SPEED: ω(0); D_TD_TORQUE: the top drive's motor torque T_m (a prescribed speed: T_s)
 
 # --- boundary face values: the fluxes a closure returns (pipe R, W; annulus R, W; T, u; B, ω)
 N_FACEVAL = 8

@@ -60,6 +60,7 @@ def build_model(sc, dt=None):
     cells = _cell_constants(sc, well, c_a, c_t)
     faces = _face_constants(well, cells)
     params = _scalar_parameters(sc)
+    _top_drive_parameters(sc["top_drive"], cells, params)
     _friction_constants(sc["mud"], well, cells, params)
     sched_keys, sched_values, sched_len, sched_kind = _schedules(sc)
     lam, dt_max, dt, out_every = _time_step(sc["numerics"], well, cells, c_a, c_t, dt)
@@ -165,6 +166,19 @@ def _scalar_parameters(sc):
     params[L.P_LIMITER] = L.LIMITERS[num["limiter"]]
     params[L.P_ORDER] = 2.0 if num["reconstruction"] == "muscl" else 1.0
     return params
+
+
+def _top_drive_parameters(td, cells, params):
+    """The top drive's parameters (layout P_TD_*); Z_t of the impedance law from the top cell's
+    I_p sqrt(ρ G) (C_ZT at cell 0)."""
+    params[L.P_TD_IMPEDANCE] = 1.0 if td["mode"] == "impedance" else 0.0
+    params[L.P_TD_J] = td["inertia"]
+    params[L.P_TD_KP] = td["kp"]
+    params[L.P_TD_KI] = td["ki"]
+    params[L.P_TD_TMAX] = td["torque_limit"]
+    params[L.P_TD_TAU_M] = td["torque_lag"]
+    params[L.P_TD_TAU_F] = 1.0 / (2.0 * math.pi * td["filter_corner_frequency"])
+    params[L.P_TD_ZREF] = td["impedance_scale"] * cells[L.C_ZT, 0]
 
 
 def _schedules(sc):

@@ -13,6 +13,7 @@ PORTS array (one entry per port, PortSlot order).
     top axial       DRUM (drawworks, eqs. 28, 30)          u(0)
                     VELOCITY_LAW (a partner's, linear)
     top torsion     ROTARY_TABLE (ω_g prescribed)          ω(0)
+                    DRIVE (top drive, MODEL.md §12)
     bottom          MOTOR_AND_BIT (eqs. 20–27, 33–35)      W, u(L), ω_s(L) together
                     VELOCITY_LAWS (a partner's, linear)
 
@@ -28,13 +29,17 @@ import numpy as np
 
 from drillsim.jit import jit
 from drillsim.physics.drawworks import brake_torque_update, drum_velocity_implicit
+from drillsim.physics.top_drive import top_drive_stage
 from drillsim.solver.boundary import (
     bottom_closure, bottom_faces, bottomhole_pressure, top_axial_from_velocity, top_fluid,
     top_torsion_from_velocity,
 )
 from drillsim.solver.layout import (
-    B_BLOCK, B_BRAKE, B_DRUM_U, BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_U, D_BHP,
-    IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, P_BA, P_JW, P_RW, P_TW,
+    B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
+    BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
+    D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, K_ZT, P_BA, P_JW,
+    P_RW, P_TD_IMPEDANCE, P_TD_J, P_TD_KI, P_TD_KP, P_TD_TAU_F, P_TD_TAU_M, P_TD_TMAX,
+    P_TD_ZREF, P_TW,
 )
 
 
@@ -55,6 +60,12 @@ class TopAxialLaw(IntEnum):
 
 class TopTorsionLaw(IntEnum):
     ROTARY_TABLE = 0
+    DRIVE = 1
+
+
+#: The law at the top torsion port for each scenario top_drive.mode.
+TOP_DRIVE_MODES = {"prescribed": TopTorsionLaw.ROTARY_TABLE, "pi": TopTorsionLaw.DRIVE,
+                   "impedance": TopTorsionLaw.DRIVE}
 
 
 class BottomLaw(IntEnum):
@@ -71,9 +82,14 @@ def ports(top_axial=TopAxialLaw.DRUM, top_torsion=TopTorsionLaw.ROTARY_TABLE, bo
     return p
 
 
-def system_ports():
+def system_ports(top_torsion=TopTorsionLaw.ROTARY_TABLE):
     """Every law inside the stage: the monolithic system."""
-    return ports()
+    return ports(top_torsion=top_torsion)
+
+
+def scenario_ports(sc):
+    """The monolithic system with the top torsion law of the scenario's top_drive.mode."""
+    return system_ports(top_torsion=TOP_DRIVE_MODES[sc["top_drive"]["mode"]])
 
 
 def string_alone_ports():
@@ -110,6 +126,22 @@ def rotary_table_law(inputs):
     return inputs[IN_OMG], 0.0
 
 
+@jit
+def top_drive_law(invariant, impedance, bstate, bstate_new, inputs, params, dt):
+    """The top drive (physics.top_drive) by backward Euler against B(0) = C_t − Z_t ω(0), its
+    motor lag and torque filter likewise. Returns (ω(0), dω(0)/dC_t)."""
+    omega, slope, integral, torque, filtered = top_drive_stage(
+        bstate[B_TD_SPEED], bstate[B_TD_INTEGRAL], bstate[B_TD_TORQUE], bstate[B_TD_FILTERED],
+        invariant, impedance, inputs[IN_OMG], params[P_TD_J], params[P_TD_KP], params[P_TD_KI],
+        params[P_TD_TMAX], params[P_TD_TAU_M], params[P_TD_TAU_F], params[P_TD_ZREF],
+        params[P_TD_IMPEDANCE] != 0.0, dt)
+    bstate_new[B_TD_SPEED] = omega
+    bstate_new[B_TD_INTEGRAL] = integral
+    bstate_new[B_TD_TORQUE] = torque
+    bstate_new[B_TD_FILTERED] = filtered
+    return omega, slope
+
+
 # ----------------------------------------------------------------------------- dispatch
 
 @jit
@@ -117,8 +149,15 @@ def close_top(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, b
     """The face at s = 0: the pump and choke, then the torsional and the axial port's registered
     laws against their invariants. `law`: the stage's set of velocity laws in bvel."""
     top_fluid(ctx, inputs[IN_QG], inputs[IN_PG], params, face, diag)
-    omega, _slope = rotary_table_law(inputs)
-    top_torsion_from_velocity(ctx, omega, face, diag)
+    if ports_[PortSlot.TOP_TORSION] == TopTorsionLaw.DRIVE:
+        omega, _slope = top_drive_law(ctx[K_CT], ctx[K_ZT], bstate, bstate_new, inputs, params, dt)
+        top_torsion_from_velocity(ctx, omega, face, diag)
+        diag[D_TD_TORQUE] = bstate_new[B_TD_TORQUE]
+    else:
+        omega, _slope = rotary_table_law(inputs)
+        top_torsion_from_velocity(ctx, omega, face, diag)
+        diag[D_TD_TORQUE] = diag[D_SURF_TORQUE]
+    diag[D_TOP_SPEED] = omega
     if ports_[PortSlot.TOP_AXIAL] == TopAxialLaw.DRUM:
         u, _slope = drum_law(ctx[K_CA], ctx[K_ZA], bstate, bstate_new, inputs, params, dt)
     else:
@@ -148,5 +187,7 @@ def top_closure(ctx, params, inputs, bstate, dt, bstate_new, face, diag):
     top_fluid(ctx, inputs[IN_QG], inputs[IN_PG], params, face, diag)
     omega, _slope = rotary_table_law(inputs)
     top_torsion_from_velocity(ctx, omega, face, diag)
+    diag[D_TD_TORQUE] = diag[D_SURF_TORQUE]
+    diag[D_TOP_SPEED] = omega
     u, _slope = drum_law(ctx[K_CA], ctx[K_ZA], bstate, bstate_new, inputs, params, dt)
     top_axial_from_velocity(ctx, u, face, diag)
