@@ -39,7 +39,8 @@ ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "
 ORDER = ("drawworks", "pdm", "bit", "string")   # Gauss–Seidel: the partners, then the string
 EXTRAPOLATED_SOURCE = "string"
 
-# results column → (role, variable, scale to drilling units)
+# results column → (role, variable, scale to drilling units); a column without one (the top
+# drive's, which no FMU publishes) is NaN in the co-simulated rows
 RESULT_SOURCES = {
     "rop_m_per_h": ("bit", "rop", 3600.0),
     "srp_m_per_h": ("drawworks", "surface_velocity", 3600.0),
@@ -138,9 +139,11 @@ class Coordinator(Master):
         # the string's outputs a repeated pass starts from: all but its `_predicted` waves
         self._string_restart = np.array([i for i, v in enumerate(source) if not v.endswith(PREDICTED)],
                                         dtype=np.intp)
+        sourced = [c for c in RESULT_COLUMNS[1:] if c in RESULT_SOURCES]
         self._result = (np.array([self.slot[(self.roles[role], var)] for role, var, _s in
-                                  (RESULT_SOURCES[c] for c in RESULT_COLUMNS[1:])], dtype=np.intp),
-                        np.array([RESULT_SOURCES[c][2] for c in RESULT_COLUMNS[1:]]))
+                                  (RESULT_SOURCES[c] for c in sourced)], dtype=np.intp),
+                        np.array([RESULT_SOURCES[c][2] for c in sourced]),
+                        np.array([RESULT_COLUMNS.index(c) - 1 for c in sourced], dtype=np.intp))
         self._order = [self.roles[r] for r in ORDER]
 
     def _solver_step(self):
@@ -254,8 +257,10 @@ class Coordinator(Master):
 
     def row(self, t):
         """A results row (RESULT_COLUMNS, drilling units) from the current outputs."""
-        where, scale = self._result
-        return [t] + (self.flat[where] * scale).tolist()
+        where, scale, column = self._result
+        row = np.full(len(RESULT_COLUMNS) - 1, np.nan)
+        row[column] = self.flat[where] * scale
+        return [t] + row.tolist()
 
 
 def cosimulate(ssd_path, *, scenario=None, t_end, step=None, algorithm="gauss-seidel", extrapolation="linear",

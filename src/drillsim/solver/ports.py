@@ -92,10 +92,10 @@ def scenario_ports(sc):
     return system_ports(top_torsion=TOP_DRIVE_MODES[sc["top_drive"]["mode"]])
 
 
-def string_alone_ports():
+def string_alone_ports(top_torsion=TopTorsionLaw.ROTARY_TABLE):
     """The string with its partners' velocity laws at both ends (co-simulation); the surface
-    controls stay inside."""
-    return ports(top_axial=TopAxialLaw.VELOCITY_LAW, bottom=BottomLaw.VELOCITY_LAWS)
+    controls (pump, choke, the top torsion law) stay inside."""
+    return ports(top_axial=TopAxialLaw.VELOCITY_LAW, top_torsion=top_torsion, bottom=BottomLaw.VELOCITY_LAWS)
 
 
 # ----------------------------------------------------------------------------- the laws
