@@ -18,7 +18,7 @@ pytest.importorskip("fmpy")
 
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from drillsim.cosim.coordinator import RESULT_SOURCES, cosimulate  # noqa: E402
+from drillsim.cosim.coordinator import RESULT_INPUTS, RESULT_SOURCES, cosimulate  # noqa: E402
 from drillsim.compare import monolithic_rows, roundoff_floor  # noqa: E402
 from drillsim.cosim.system import write_ssd  # noqa: E402
 from drillsim.results import RESULT_COLUMNS  # noqa: E402
@@ -45,10 +45,7 @@ def test_libcosim_agrees_with_the_fmpy_coordinator(tmp_path):
         assert execution.step(step_count=6)
         row = [(k + 1) * 6 * STEP_NS * 1e-9]
         for column in RESULT_COLUMNS[1:]:
-            if column not in RESULT_SOURCES:   # not published by any FMU: NaN in our rows too
-                row.append(np.nan)
-                continue
-            inst, var, scale = RESULT_SOURCES[column]
+            inst, var, scale = RESULT_SOURCES[column] if column in RESULT_SOURCES else RESULT_INPUTS[column]
             row.append(observer.last_real_values(index[inst], [refs[inst][var]])[0] * scale)
         rows.append(row)
     other = np.array(rows)
@@ -62,8 +59,6 @@ def test_libcosim_agrees_with_the_fmpy_coordinator(tmp_path):
     # until the amplification after the hardening: the same numbers to round-off
     before = ours[:, 0] <= 1.2
     for j, column in enumerate(RESULT_COLUMNS[1:], start=1):
-        if column not in RESULT_SOURCES:
-            continue
         scale = np.max(np.abs(ours[:, j]))
         worst = np.max(np.abs(other[before, j] - ours[before, j]))
         print(f"{column}: to 1.2 s max |difference| {worst / scale if scale else worst:.1e} of its largest value")
@@ -72,8 +67,6 @@ def test_libcosim_agrees_with_the_fmpy_coordinator(tmp_path):
     sc = load_scenario("fig9")
     floor = roundoff_floor(sc, 2.0, monolithic_rows(sc, 2.0)[0], relative=1e-11, seeds=(1, 2, 3, 4))
     for j, column in enumerate(RESULT_COLUMNS[1:], start=1):
-        if column not in RESULT_SOURCES:
-            continue
         dev = np.sqrt(np.mean((ours[:, j] - ours[0, j]) ** 2))
         if dev == 0.0:
             continue

@@ -43,12 +43,9 @@ def monolithic_rows(sc, t_end):
 
 def differences(mono, cosim):
     """{column: {"nrms", "max_abs"}} with the co-simulated rows interpolated onto the monolithic
-    times (they coincide when the communication step divides the output interval), over the
-    columns both runs have (a column the co-simulation does not publish is NaN there)."""
+    times (they coincide when the communication step divides the output interval)."""
     result = {}
     for j, name in enumerate(RESULT_COLUMNS[1:], start=1):
-        if not np.all(np.isfinite(cosim[:, j])):
-            continue
         got = np.interp(mono[:, 0], cosim[:, 0], cosim[:, j])
         diff = got - mono[:, j]
         dev = np.sqrt(np.mean((mono[:, j] - mono[0, j]) ** 2))

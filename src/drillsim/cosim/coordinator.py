@@ -39,8 +39,7 @@ ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "
 ORDER = ("drawworks", "pdm", "bit", "string")   # Gauss–Seidel: the partners, then the string
 EXTRAPOLATED_SOURCE = "string"
 
-# results column → (role, variable, scale to drilling units); a column without one (the top
-# drive's, which no FMU publishes) is NaN in the co-simulated rows
+# results column → (role, variable, scale to drilling units)
 RESULT_SOURCES = {
     "rop_m_per_h": ("bit", "rop", 3600.0),
     "srp_m_per_h": ("drawworks", "surface_velocity", 3600.0),
@@ -55,6 +54,13 @@ RESULT_SOURCES = {
     "bottomhole_pressure_MPa": ("string", "bottomhole_pressure", 1e-6),
     "surface_torque_kNm": ("string", "surface_torque", 1e-3),
     "bit_depth_m": ("bit", "bit_depth", 1.0),
+    # the co-simulated string's top is the prescribed speed: the drive's torque is the surface torque
+    "top_drive_motor_torque_kNm": ("string", "surface_torque", 1e-3),
+}
+# results columns read from an input of a drilling FMU (no output carries them): the top speed is
+# the string's rotary_speed (with follow_scenario_schedules, the value it holds, not the schedule's)
+RESULT_INPUTS = {
+    "top_drive_rpm": ("string", "rotary_speed", RPM),
 }
 
 
@@ -143,7 +149,9 @@ class Coordinator(Master):
         self._result = (np.array([self.slot[(self.roles[role], var)] for role, var, _s in
                                   (RESULT_SOURCES[c] for c in sourced)], dtype=np.intp),
                         np.array([RESULT_SOURCES[c][2] for c in sourced]),
-                        np.array([RESULT_COLUMNS.index(c) - 1 for c in sourced], dtype=np.intp))
+                        np.array([RESULT_COLUMNS.index(c) - 1 for c in sourced], dtype=np.intp),
+                        [(self.instances[self.roles[role]], var, scale, RESULT_COLUMNS.index(c) - 1)
+                         for c, (role, var, scale) in RESULT_INPUTS.items()])
         self._order = [self.roles[r] for r in ORDER]
 
     def _solver_step(self):
@@ -257,9 +265,11 @@ class Coordinator(Master):
 
     def row(self, t):
         """A results row (RESULT_COLUMNS, drilling units) from the current outputs."""
-        where, scale, column = self._result
-        row = np.full(len(RESULT_COLUMNS) - 1, np.nan)
+        where, scale, column, inputs = self._result
+        row = np.empty(len(RESULT_COLUMNS) - 1)
         row[column] = self.flat[where] * scale
+        for inst, var, k, j in inputs:
+            row[j] = inst.get_values(t, [var])[var] * k
         return [t] + row.tolist()
 
 

@@ -35,7 +35,7 @@ from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import heun
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError
-from drillsim.solver.ports import PortSlot, string_alone_ports
+from drillsim.solver.ports import string_alone_ports
 from drillsim.solver.layout import S_BWG
 from drillsim.solver.stepper import boundary_contexts, schedule_value
 from drillsim.steady import SteadyStateError, steady_state
@@ -517,8 +517,7 @@ class StringHydraulicsUnit(_SolverUnit):
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)
-        # the partners' velocity laws at the axial top and the bottom; the scenario's top torsion law
-        self.sim.ports = string_alone_ports(top_torsion=self.sim.ports[PortSlot.TOP_TORSION])
+        self.sim.ports = string_alone_ports()
         p = self.steady.point
         inp = self.steady.inputs
         self.values.update({
