@@ -17,7 +17,7 @@ from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from drillsim.compare import KEY_OUTPUTS, _rows, differences  # noqa: E402
-from drillsim.cosim.coordinator import RESULT_SOURCES, cosimulate  # noqa: E402
+from drillsim.cosim.coordinator import RESULT_INPUTS, RESULT_SOURCES, cosimulate  # noqa: E402
 from drillsim.cosim.system import OMS_NS, OSP_NS, SSD_NS, SSV_NS, read_ssd, write_ssd  # noqa: E402
 from drillsim.cosim.units import SCENARIO_NUMBERS  # noqa: E402
 from drillsim.monolithic import Simulation  # noqa: E402
@@ -88,7 +88,7 @@ def _libcosim_run(ssd, steps):
         assert execution.step(step_count=6)
         row = []
         for column in RESULT_COLUMNS[1:]:
-            inst, var, scale = RESULT_SOURCES[column]
+            inst, var, scale = RESULT_SOURCES[column] if column in RESULT_SOURCES else RESULT_INPUTS[column]
             row.append(observer.last_real_values(index[inst], [refs[inst][var]])[0] * scale)
         rows.append(row)
     return np.array(rows)

@@ -168,3 +168,14 @@ def test_cli_exits_2_naming_the_key(args, needle):
     text = result.output + (getattr(result, "stderr", "") or "")
     assert result.exit_code == 2, text
     assert needle in text and "Traceback" not in text
+
+
+def test_compare_refuses_a_drive_the_cosimulation_lacks():
+    """The co-simulated string's top is the prescribed speed: comparing a pi run against it is
+    refused before anything runs."""
+    from drillsim.compare import compare
+    from drillsim.cosim.coordinator import CosimError
+
+    sc = load_scenario("paper", overrides=('top_drive.mode="pi"',))
+    with pytest.raises(CosimError, match="top_drive.mode"):
+        compare("paper", sc, ssd_path="unused.ssd", t_end=0.1, steps=[0.01])

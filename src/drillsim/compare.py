@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from drillsim.cosim.coordinator import cosimulate
+from drillsim.cosim.coordinator import CosimError, cosimulate
 from drillsim.monolithic import Simulation
 from drillsim.results import RESULT_COLUMNS, row_from_output
 
@@ -105,6 +105,9 @@ def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", e
     once per communication step. Returns (mono rows, [cosim rows per step], [result per step]);
     with roundoff, every result also carries the monolithic run's round-off floor
     ("roundoff_floor", the same for every step)."""
+    if sc["top_drive"]["mode"] != "prescribed":
+        raise CosimError(f"top_drive.mode = {sc['top_drive']['mode']!r}: the co-simulated string's top is the "
+                         f"prescribed speed (no top-drive FMU); compare with top_drive.mode = 'prescribed'")
     mono, wall_mono, _dt = monolithic_rows(sc, t_end)
     floor = roundoff_floor(sc, t_end, mono) if roundoff else None
     runs, results = [], []
