@@ -18,7 +18,7 @@ pytest.importorskip("fmpy")
 
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from drillsim.cosim.coordinator import RESULT_SOURCES, cosimulate  # noqa: E402
+from drillsim.cosim.coordinator import RESULT_INPUTS, RESULT_SOURCES, cosimulate  # noqa: E402
 from drillsim.compare import monolithic_rows, roundoff_floor  # noqa: E402
 from drillsim.cosim.system import write_ssd  # noqa: E402
 from drillsim.results import RESULT_COLUMNS  # noqa: E402
@@ -45,7 +45,7 @@ def test_libcosim_agrees_with_the_fmpy_coordinator(tmp_path):
         assert execution.step(step_count=6)
         row = [(k + 1) * 6 * STEP_NS * 1e-9]
         for column in RESULT_COLUMNS[1:]:
-            inst, var, scale = RESULT_SOURCES[column]
+            inst, var, scale = RESULT_SOURCES[column] if column in RESULT_SOURCES else RESULT_INPUTS[column]
             row.append(observer.last_real_values(index[inst], [refs[inst][var]])[0] * scale)
         rows.append(row)
     other = np.array(rows)

@@ -54,6 +54,13 @@ RESULT_SOURCES = {
     "bottomhole_pressure_MPa": ("string", "bottomhole_pressure", 1e-6),
     "surface_torque_kNm": ("string", "surface_torque", 1e-3),
     "bit_depth_m": ("bit", "bit_depth", 1.0),
+    # the co-simulated string's top is the prescribed speed: the drive's torque is the surface torque
+    "top_drive_motor_torque_kNm": ("string", "surface_torque", 1e-3),
+}
+# results columns read from an input of a drilling FMU (no output carries them): the top speed is
+# the string's rotary_speed (with follow_scenario_schedules, the value it holds, not the schedule's)
+RESULT_INPUTS = {
+    "top_drive_rpm": ("string", "rotary_speed", RPM),
 }
 
 
@@ -138,9 +145,13 @@ class Coordinator(Master):
         # the string's outputs a repeated pass starts from: all but its `_predicted` waves
         self._string_restart = np.array([i for i, v in enumerate(source) if not v.endswith(PREDICTED)],
                                         dtype=np.intp)
+        sourced = [c for c in RESULT_COLUMNS[1:] if c in RESULT_SOURCES]
         self._result = (np.array([self.slot[(self.roles[role], var)] for role, var, _s in
-                                  (RESULT_SOURCES[c] for c in RESULT_COLUMNS[1:])], dtype=np.intp),
-                        np.array([RESULT_SOURCES[c][2] for c in RESULT_COLUMNS[1:]]))
+                                  (RESULT_SOURCES[c] for c in sourced)], dtype=np.intp),
+                        np.array([RESULT_SOURCES[c][2] for c in sourced]),
+                        np.array([RESULT_COLUMNS.index(c) - 1 for c in sourced], dtype=np.intp),
+                        [(self.instances[self.roles[role]], var, scale, RESULT_COLUMNS.index(c) - 1)
+                         for c, (role, var, scale) in RESULT_INPUTS.items()])
         self._order = [self.roles[r] for r in ORDER]
 
     def _solver_step(self):
@@ -254,8 +265,12 @@ class Coordinator(Master):
 
     def row(self, t):
         """A results row (RESULT_COLUMNS, drilling units) from the current outputs."""
-        where, scale = self._result
-        return [t] + (self.flat[where] * scale).tolist()
+        where, scale, column, inputs = self._result
+        row = np.empty(len(RESULT_COLUMNS) - 1)
+        row[column] = self.flat[where] * scale
+        for inst, var, k, j in inputs:
+            row[j] = inst.get_values(t, [var])[var] * k
+        return [t] + row.tolist()
 
 
 def cosimulate(ssd_path, *, scenario=None, t_end, step=None, algorithm="gauss-seidel", extrapolation="linear",
