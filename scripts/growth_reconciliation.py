@@ -22,6 +22,7 @@ import numpy as np
 from drillsim import modal
 from drillsim.scenario import load_scenario
 from drillsim.steady import steady_state
+from drillsim.modal.pencil import matrix_pencil
 
 TWO_PI = 2.0 * math.pi
 COMBINED = dict(elastic_walls=False, strain_law="effective", mud_density="reference")
@@ -91,22 +92,6 @@ def solver_pair(variant, t_end=40.0):
     poles = matrix_pencil(out[:, 0], out[:, 1 + L.D_STATOR])
     poles = sorted([p for p in poles if 2.5 < TWO_PI / p[0].imag < 4.0], key=lambda p: -p[1])[:2]
     return sorted([p[0] for p in poles], key=lambda z: -z.real)
-
-
-def matrix_pencil(t, x, t0=2.0, dt=0.05, order=40):
-    """Hua–Sarkar matrix pencil: poles λ and amplitudes of a sum of damped exponentials."""
-    tt = np.arange(t0, t[-1], dt)
-    y = np.interp(tt, t, x)
-    y = y - y.mean()
-    n = len(y)
-    lp = n // 2
-    hank = np.array([y[i:i + lp + 1] for i in range(n - lp)])
-    _u, _s, vh = np.linalg.svd(hank, full_matrices=False)
-    v = vh[:order].conj().T
-    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
-    lam = np.log(z.astype(complex)) / dt
-    amp = np.linalg.lstsq(np.vander(z, n, increasing=True).T, y.astype(complex), rcond=None)[0]
-    return [(l_, abs(a)) for l_, a in zip(lam, amp) if l_.imag > 0.3]
 
 
 def main():

@@ -18,26 +18,10 @@ import numpy as np
 from drillsim.monolithic import Simulation
 from drillsim.scenario import load_scenario
 from drillsim.solver import layout as L
+from drillsim.modal.pencil import matrix_pencil
 
 MODES = (3.044, 3.270, 1.505, 0.569)
 SIGNALS = (L.D_STATOR, L.D_WOB, L.D_PDM_DP)
-
-
-def pencil(t, x, t0=2.0, t1=None, dt=0.05, order=40):
-    """Poles λ and amplitudes of a sum of damped exponentials fitted to x(t)."""
-    t1 = t[-1] if t1 is None else t1
-    tt = np.arange(t0, t1, dt)
-    y = np.interp(tt, t, x)
-    y = y - y.mean()
-    n = len(y)
-    lp = n // 2
-    hank = np.array([y[i:i + lp + 1] for i in range(n - lp)])
-    _u, _s, vh = np.linalg.svd(hank, full_matrices=False)
-    v = vh[:order].conj().T
-    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
-    lam = np.log(z.astype(complex)) / dt
-    amp = np.linalg.lstsq(np.vander(z, n, increasing=True).T, y.astype(complex), rcond=None)[0]
-    return [(l_, abs(a)) for l_, a in zip(lam, amp) if l_.imag > 0.3]
 
 
 def measure(reconstruction, cell_length, t_end, fit_end):
@@ -51,7 +35,7 @@ def measure(reconstruction, cell_length, t_end, fit_end):
     for period in MODES:
         best = None
         for d in SIGNALS:
-            poles = pencil(t, out[:, 1 + d], t1=fit_end)
+            poles = matrix_pencil(t, out[:, 1 + d], t1=fit_end)
             top = max(a for _l, a in poles)
             lam, a = min(poles, key=lambda p: abs(2 * np.pi / p[0].imag - period))
             if best is None or a / top > best[1]:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from drillsim import modal
+from drillsim.modal.pencil import matrix_pencil
 from drillsim.scenario import load_scenario
 from drillsim.solver import layout as L
 from drillsim.steady import steady_state
@@ -152,23 +153,6 @@ def _solver_run(paper, monkeypatch, variant, t_end=40.0, numerics=()):
     return out[:, 0], out[:, 1 + L.D_STATOR]
 
 
-def _pencil(t, x, t0=2.0, t1=None, dt=0.05, order=40):
-    """Matrix pencil (Hua–Sarkar): poles λ and amplitudes of a sum of damped exponentials."""
-    t1 = t[-1] if t1 is None else t1
-    tt = np.arange(t0, t1, dt)
-    y = np.interp(tt, t, x)
-    y = y - y.mean()
-    n = len(y)
-    lp = n // 2
-    hank = np.array([y[i:i + lp + 1] for i in range(n - lp)])
-    _u, _s, vh = np.linalg.svd(hank, full_matrices=False)
-    v = vh[:order].conj().T
-    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
-    lam = np.log(z.astype(complex)) / dt
-    amp = np.linalg.lstsq(np.vander(z, n, increasing=True).T, y.astype(complex), rcond=None)[0]
-    return [(l_, abs(a)) for l_, a in zip(lam, amp) if l_.imag > 0.3]
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("variant", ["default", "rigid+effective"])
 def test_solver_agrees_with_the_linear_analysis_on_the_first_pair(paper, monkeypatch, variant):
@@ -176,7 +160,7 @@ def test_solver_agrees_with_the_linear_analysis_on_the_first_pair(paper, monkeyp
     for this model and for it with the independent implementation's two structural
     simplifications (rigid conduits, T_e = EA*ε) made in the solver itself."""
     t, ws = _solver_run(paper, monkeypatch, variant)
-    poles = [p for p in _pencil(t, ws) if 2.5 < TWO_PI / p[0].imag < 4.0]
+    poles = [p for p in matrix_pencil(t, ws) if 2.5 < TWO_PI / p[0].imag < 4.0]
     poles = sorted(poles, key=lambda p: -p[1])[:2]
     opts = {} if variant == "default" else dict(elastic_walls=False, strain_law="effective")
     pair = _first_pair(paper, **opts)
@@ -200,7 +184,7 @@ def test_first_order_scheme_converges_to_the_same_growth(paper, monkeypatch):
     for ds in (10.0, 5.0):
         t, ws = _solver_run(paper, monkeypatch, "rigid+effective", numerics=(
             "numerics.reconstruction=first_order", f"numerics.cell_length={ds}"))
-        poles = [p for p in _pencil(t, ws) if 2.5 < TWO_PI / p[0].imag < 4.0]
+        poles = [p for p in matrix_pencil(t, ws) if 2.5 < TWO_PI / p[0].imag < 4.0]
         grow = max((p[0] for p in sorted(poles, key=lambda p: -p[1])[:2]), key=lambda z: z.real)
         sigma[ds] = grow.real
         print(f"first order, Δs = {ds} m: T = {TWO_PI / grow.imag:.4f} s, sigma = {grow.real:+.4f} "

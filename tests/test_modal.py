@@ -9,6 +9,7 @@ import pytest
 from scipy import linalg, optimize
 
 from drillsim import modal
+from drillsim.modal.pencil import matrix_pencil
 from drillsim.physics import bit as bitlaw
 from drillsim.physics import nozzle, pdm
 from drillsim.scenario import load_scenario
@@ -611,23 +612,6 @@ def test_other_growing_modes_at_the_paper_point(paper):
         assert grow[i][1] == pytest.approx(s_exp, abs=tol)
 
 
-def _pencil(t, x, t0=2.0, t1=None, dt=0.05, order=40):
-    """Matrix pencil (Hua–Sarkar): poles λ and amplitudes of a sum of damped exponentials."""
-    t1 = t[-1] if t1 is None else t1
-    tt = np.arange(t0, t1, dt)
-    y = np.interp(tt, t, x)
-    y = y - y.mean()
-    n = len(y)
-    lp = n // 2
-    hank = np.array([y[i:i + lp + 1] for i in range(n - lp)])
-    _u, _s, vh = np.linalg.svd(hank, full_matrices=False)
-    v = vh[:order].conj().T
-    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
-    lam = np.log(z.astype(complex)) / dt
-    amp = np.linalg.lstsq(np.vander(z, n, increasing=True).T, y.astype(complex), rcond=None)[0]
-    return [(l_, abs(a)) for l_, a in zip(lam, amp) if l_.imag > 0.3]
-
-
 @pytest.mark.slow
 def test_solver_growth_matches_the_coupled_lines(paper):
     """Run the finite-volume solver (MUSCL, Δs = 10 m) 20 s from the steady state with the
@@ -638,7 +622,7 @@ def test_solver_growth_matches_the_coupled_lines(paper):
     sim.U[L.OMEGA] += 1e-4
     out = sim.advance(int(round(20.0 / sim.dt)))
     t, ws = out[:, 0], out[:, 1 + L.D_STATOR]
-    poles = [(lam, a) for lam, a in _pencil(t, ws) if 2.5 < TWO_PI / lam.imag < 4.0]
+    poles = [(lam, a) for lam, a in matrix_pencil(t, ws) if 2.5 < TWO_PI / lam.imag < 4.0]
     poles = sorted(poles, key=lambda p: -p[1])[:2]
     for lam, a in poles:
         print(f"solver: T = {TWO_PI / lam.imag:.4f} s, sigma = {lam.real:+.4f} 1/s, amplitude {a:.2e}")

@@ -93,6 +93,7 @@ stability        modal_inertia, torsional_stability
 line_system      LineSystem, coupled_line_system (the coupled lines' discretisation)
 line_eigen       line_modes, line_modes_in_band, line_torsional_mode, richardson,
                  coupled_line_stability, energy_bounds
+pencil           matrix_pencil: the poles of a run's signal (the solver's modes, to check against)
 """
 
 from __future__ import annotations
