@@ -289,19 +289,24 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, sy
     sc = None if scenario is None else _load(scenario, overrides)
     if system_file is not None and not os.path.isfile(system_file):
         fail(f"--system {system_file}: no such file")
-    total = t_end if t_end is not None else (sc["numerics"]["t_end"] if sc else _system_stop_time(system_file))
-    if not (total > 0 and math.isfinite(total)):
-        fail(f"--t-end = {total}: must be a finite number > 0")
+    if t_end is not None and not (t_end > 0 and math.isfinite(t_end)):
+        fail(f"--t-end = {t_end}: must be a finite number > 0")
     if step is not None and not (step > 0 and math.isfinite(step)):
         fail(f"--step = {step}: must be a finite number > 0")
     # a system file of one's own is checked on load (drillsim.cosim.ssp); the shipped FMUs here
     ssd = _checked_ssd(sc, None if system_file else models, [step] if sc else [], algorithm, extrapolation)
     ssd = system_file or ssd
+    # the system file read once for what the command needs of it; the master reads it to run it
+    stop_time, drilling = _system_facts(ssd)
+    total = t_end if t_end is not None else (sc["numerics"]["t_end"] if sc else stop_time)
+    if total is None:
+        fail(f"{ssd} gives no stop time (DefaultExperiment stopTime): give --t-end")
+    if not (total > 0 and math.isfinite(total)):
+        fail(f"the run's end time {total}: must be a finite number > 0")
     os.makedirs(out_dir, exist_ok=True)
     csv_path = os.path.join(out_dir, "results.csv")
     bar = tqdm(total=round(total, 6), unit="s sim", disable=not sys.stderr.isatty(),
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
-    drilling = _has_drilling_fmus(ssd)
     try:
         with OutputsCsv(os.path.join(out_dir, "outputs.csv")) as outputs:
             if drilling:
@@ -327,20 +332,9 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, sy
                f"({algorithm}) in {summary['wall_time_s']:.2f} s wall → {out_dir}")
 
 
-def _system_stop_time(ssd):
-    from drillsim.cosim.ssp import SystemFileError, read_system
-    try:
-        desc = read_system(ssd)
-    except SystemFileError as err:
-        fail(str(err))
-    desc.close()
-    if desc.stop_time is None:
-        fail(f"{ssd} gives no stop time (DefaultExperiment stopTime): give --t-end")
-    return desc.stop_time
-
-
-def _has_drilling_fmus(ssd):
-    """Whether the system holds the four drilling FMUs (then results.csv is written)."""
+def _system_facts(ssd):
+    """(stop time or None, whether the system holds the four drilling FMUs: then results.csv
+    is written) of a system file."""
     from fmpy import read_model_description
 
     from drillsim.cosim.coordinator import ROLES
@@ -356,7 +350,7 @@ def _has_drilling_fmus(ssd):
                 models.add(read_model_description(str(comp.fmu)).coSimulation.modelIdentifier)
             except Exception as err:
                 fail(f"component {comp.name!r}: {comp.fmu} is not a readable FMU: {err}")
-        return set(ROLES) <= models
+        return desc.stop_time, set(ROLES) <= models
     finally:
         desc.close()
 

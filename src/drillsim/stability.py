@@ -22,14 +22,14 @@ def top_torsion(sc, steady):
     from drillsim.modal.line_system import TopDrive
     from drillsim.solver import layout as L
 
-    td = sc.get("top_drive")
-    if not td or td.get("mode", "prescribed") == "prescribed":
+    td = sc["top_drive"]   # the schema fills every key
+    if td["mode"] == "prescribed":
         return "fixed"
-    z_t = float(steady.model.cells[L.C_ZT, 0]) * float(td.get("impedance_scale", 1.0))
+    z_t = float(steady.model.cells[L.C_ZT, 0]) * float(td["impedance_scale"])
     return TopDrive(inertia=float(td["inertia"]), kp=float(td["kp"]), ki=float(td["ki"]),
-                    torque_lag=float(td.get("torque_lag", 0.0)),
+                    torque_lag=float(td["torque_lag"]),
                     impedance=z_t if td["mode"] == "impedance" else None,
-                    filter_time=1.0 / (2.0 * math.pi * float(td.get("filter_corner_frequency", 0.05))))
+                    filter_time=1.0 / (2.0 * math.pi * float(td["filter_corner_frequency"])))
 
 
 def stability_report(sc, *, n_modes=5, steady=None) -> dict:
