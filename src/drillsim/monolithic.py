@@ -11,7 +11,7 @@ import numpy as np
 
 from drillsim.results import row_from_output, RESULT_COLUMNS
 from drillsim.solver import layout as L
-from drillsim.solver.ports import scenario_ports
+from drillsim.solver.ports import autodriller_samples, scenario_ports
 from drillsim.solver.stepper import Workspace, advance
 from drillsim.steady import SteadyState, steady_state
 
@@ -49,6 +49,7 @@ class Simulation:
         self.ports = scenario_ports(sc)   # the port laws closing the string's ends (solver.ports)
         self.follow_schedules = True
         self.last_row = self._initial_row()
+        self._first_samples()
 
     @property
     def dt(self):
@@ -82,6 +83,14 @@ class Simulation:
         d[L.D_TD_TORQUE] = p["surface_torque_Nm"]
         b[:] = self.bstate
         return out
+
+    def _first_samples(self):
+        """The sampled laws' samples at t = 0, from the steady state's outputs (the later ones the
+        stepper takes after each step)."""
+        m = self.model
+        _t, d, b = L.split_row(self.last_row)
+        autodriller_samples(0.0, m.dt, self.bstate, d, m.params, m.sched_keys, m.sched_values, m.sched_len)
+        b[:] = self.bstate
 
     def advance(self, n_steps, out_every=None, *, last_only=False):
         """Advance n_steps; returns the output rows (t, diag, bstate) written every out_every

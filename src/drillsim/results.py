@@ -14,7 +14,7 @@ RESULT_COLUMNS = (
     "time_s", "rop_m_per_h", "srp_m_per_h", "hook_load_kN", "wob_kN", "bit_rpm", "stator_rpm",
     "tob_kNm", "motor_flow_rel", "pdm_dp_MPa", "standpipe_pressure_MPa",
     "bottomhole_pressure_MPa", "surface_torque_kNm", "bit_depth_m", "top_drive_rpm",
-    "top_drive_motor_torque_kNm",
+    "top_drive_motor_torque_kNm", "autodriller_offset_kNm",
 )
 
 RPM = 30.0 / math.pi
@@ -28,6 +28,7 @@ COLUMN_LABELS = {
     "bottomhole_pressure_MPa": "bottom-hole pressure (MPa)",
     "surface_torque_kNm": "surface torque (kN·m)", "bit_depth_m": "bit depth (m)",
     "top_drive_rpm": "top-drive speed (rpm)", "top_drive_motor_torque_kNm": "top-drive motor torque (kN·m)",
+    "autodriller_offset_kNm": "autodriller ΔB_wg (kN·m)",
 }
 
 
@@ -51,6 +52,7 @@ def row_from_output(out_row):
         b[L.B_BIT_DEPTH],
         d[L.D_TOP_SPEED] * RPM,
         d[L.D_TD_TORQUE] / 1e3,
+        b[L.B_AD_OUTPUT] / 1e3,
     )
 
 

@@ -15,12 +15,14 @@ that flow. Conduit areas depend on pressures and strain, so the whole is iterate
 point (a few passes: the couplings are weak).
 """
 
+import copy
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from drillsim import steady_cache
+from drillsim.physics.autodriller import MODES, measured_signal
 from drillsim.physics.bit import depth_of_cut_at_wob, torque_on_bit
 from drillsim.physics.drawworks import steady_brake_torque
 from drillsim.physics.nozzle import nozzle_pressure_drop
@@ -106,6 +108,8 @@ def steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
 def _computed_steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     try:
         st = _steady_state(sc, dt=dt, max_iterations=max_iterations)
+        if sc["autodriller"]["mode"] != "off":
+            _autodriller_steady(sc, st, dt, max_iterations)
     except (ArithmeticError, ValueError) as err:
         if isinstance(err, SteadyStateError):
             raise
@@ -238,6 +242,48 @@ def _steady_state(sc, *, dt=None, max_iterations=200) -> SteadyState:
     }
     return SteadyState(model=model, point=point, profiles=profiles, U=U, rho=rho, bstate=bstate,
                        inputs=inputs, control_base=brake, residual=residual, iterations=it)
+
+
+def off_bottom_scenario(sc):
+    """The scenario with the bit just off bottom (G_b = 0) at the same pump rate, no autodriller."""
+    off = copy.deepcopy(sc)
+    off["bit"]["wob_initial"] = 0.0
+    off["autodriller"]["mode"] = "off"
+    return off
+
+
+def _autodriller_steady(sc, st, dt, max_iterations):
+    """The autodriller's off-bottom reference (unless the scenario gives it) from the steady state
+    with the bit off bottom, its signal y at this steady state, and an absent set point filled
+    with that y; a WOB set point above what the string can put on the bit is refused."""
+    ad = sc["autodriller"]
+    mode = ad["mode"]
+    params = st.model.params
+    p = st.point
+    if mode in ("wob", "differential_pressure") and math.isnan(params[L.P_AD_REFERENCE]):
+        off = _computed_steady_state(off_bottom_scenario(sc), dt=dt, max_iterations=max_iterations).point
+        key = "hook_load_N" if mode == "wob" else "standpipe_pressure_Pa"
+        params[L.P_AD_REFERENCE] = off[key]
+    reference = float(params[L.P_AD_REFERENCE])
+    y = measured_signal(MODES[mode], p["hook_load_N"], p["standpipe_pressure_Pa"], p["rop_m_per_s"], reference)
+    if mode == "wob":
+        p["off_bottom_hook_load_N"] = reference
+    elif mode == "differential_pressure":
+        p["off_bottom_standpipe_pressure_Pa"] = reference
+    p["autodriller_signal"] = float(y)
+    m = st.model
+    if ad["set_point"] is None:
+        m.sched_values[L.S_AD_SET, 0] = y
+    highest = float(np.max(m.sched_values[L.S_AD_SET, :m.sched_len[L.S_AD_SET]]))
+    if mode == "wob" and highest >= reference:
+        raise SteadyStateError(
+            f"autodriller.set_point = {highest:.6g} N: more than the string can put on the bit: off bottom the "
+            f"hook carries {reference / 1e3:.6g} kN (its buoyed weight less the mud's pressure forces)")
+    stall_dp = params[L.P_KP] * params[L.P_BMAX]
+    if mode == "differential_pressure" and highest >= stall_dp:
+        raise SteadyStateError(
+            f"autodriller.set_point = {highest:.6g} Pa: at or above the motor's pressure drop at its stall "
+            f"torque, k_p B_max = {stall_dp:.6g} Pa: the motor would stall before reaching it")
 
 
 def _refuse_pushing_hook(hook, wob):

@@ -59,8 +59,11 @@ RESULT_SOURCES = {
 }
 # results columns read from an input of a drilling FMU (no output carries them): the top speed is
 # the string's rotary_speed (with follow_scenario_schedules, the value it holds, not the schedule's)
+# the autodriller's ΔB_wg is what the drawworks' control_torque_offset receives (with the scenario's
+# schedules followed, the offset added to the schedule's)
 RESULT_INPUTS = {
     "top_drive_rpm": ("string", "rotary_speed", RPM),
+    "autodriller_offset_kNm": ("drawworks", "control_torque_offset", 1e-3),
 }
 
 

@@ -605,7 +605,9 @@ class DrawworksUnit(Unit):
     DESCRIPTION = "Drawworks: drum inertia and brake time constant, solved against the string's top wave."
     VARIABLES = (
         *_ports(("top_axial_invariant", "top_axial_impedance"), "input", heun.PREDICTED),
-        Var("control_torque_offset", "input", "N.m", "Control torque B_wg as a change from the steady brake torque"),
+        Var("control_torque_offset", "input", "N.m",
+            "Control torque B_wg as a change from the steady brake torque: with follow_scenario_schedules "
+            "added to the scenario's surface.control_torque_offset (an autodriller's ΔB_wg), else the whole change"),
         *_ports(("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant"), "output",
                 heun.PREDICTOR),
         Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
@@ -619,7 +621,8 @@ class DrawworksUnit(Unit):
         z = float(self.steady.model.cells[L.C_ZA, 0])
         self.values.update({
             "top_axial_invariant": p["hook_load_N"] + z * p["rop_m_per_s"], "top_axial_impedance": z,
-            "control_torque_offset": _schedule_at(self.steady.model, S_BWG, 0.0),
+            "control_torque_offset": (0.0 if self.parameters["follow_scenario_schedules"]
+                                      else _schedule_at(self.steady.model, S_BWG, 0.0)),
             "surface_velocity": p["rop_m_per_s"], "hook_load": p["hook_load_N"],
             "brake_torque": p["brake_torque_Nm"], "block_position": 0.0,
             "surface_velocity_slope": 0.0, "surface_velocity_invariant": p["hook_load_N"] + z * p["rop_m_per_s"],
@@ -630,8 +633,9 @@ class DrawworksUnit(Unit):
     def step(self, t, h):
         self.check_step(t, h)
         self.predict_lagged_inputs(t, h)
-        offset = (_schedule_at(self.steady.model, S_BWG, t)
-                  if self.parameters["follow_scenario_schedules"] else self.values["control_torque_offset"])
+        offset = self.values["control_torque_offset"]
+        if self.parameters["follow_scenario_schedules"]:
+            offset = _schedule_at(self.steady.model, S_BWG, t) + offset
         x = self._x
         x[:] = self._read(self.values)
         drawworks_step(x, self.steady.model.params, self.brake_base + offset, h, self._out)

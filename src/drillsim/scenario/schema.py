@@ -280,6 +280,45 @@ _FIELDS: list[Field] = [
     Field("top_drive.impedance_scale", "float", 1.0, "1",
           "The impedance mode's Z_t as a multiple of the top pipe cell's I_p sqrt(ρ G).",
           exclusive_minimum=0.0),
+    # --- autodriller (MODEL.md §12) ---------------------------------------------------------
+    # Defaults: gains that give each mode the same loop crossover (physics.autodriller), a 0.1 s
+    # sample, ΔB_max 20 kN·m (≈ 60 kN of hook load at r_w = 0.325 m), 5 kN·m/s.
+    Field("autodriller.mode", "str", "off", "",
+          "What the autodriller holds by setting the drawworks control torque: \"off\" (the "
+          "surface.control_torque_offset schedule alone), \"wob\" (the WOB estimated at the "
+          "surface, off-bottom hook load minus hook load), \"differential_pressure\" (standpipe "
+          "pressure minus its off-bottom value) or \"rop\" (the block speed).",
+          choices=("off", "wob", "differential_pressure", "rop")),
+    Field("autodriller.set_point", "time_schedule", None, "N | Pa | m/s",
+          "Set point y_set(t) in the mode's unit (wob N, differential_pressure Pa, rop m/s): a "
+          "number or {time = [...], value = [...]}. Optional: absent means the steady state's "
+          "own value (the autodriller holds the operating point it starts from).", minimum=0.0),
+    # each mode its own gains, as a rig's autodriller keeps them (units: N·m per unit of y, per y·s)
+    Field("autodriller.wob_kp", "float", 0.1, "m",
+          "Proportional gain k_p of the wob mode (N·m of control torque per N of WOB error).", minimum=0.0),
+    Field("autodriller.wob_ki", "float", 0.1, "m/s", "Integral gain k_i of the wob mode.", minimum=0.0),
+    Field("autodriller.differential_pressure_kp", "float", 1.5e-3, "m^3",
+          "Proportional gain k_p of the differential_pressure mode (N·m per Pa).", minimum=0.0),
+    Field("autodriller.differential_pressure_ki", "float", 1.5e-3, "m^3/s",
+          "Integral gain k_i of the differential_pressure mode.", minimum=0.0),
+    Field("autodriller.rop_kp", "float", 2e5, "N*s",
+          "Proportional gain k_p of the rop mode (N·m per m/s of block-speed error).", minimum=0.0),
+    Field("autodriller.rop_ki", "float", 2e5, "N", "Integral gain k_i of the rop mode.", minimum=0.0),
+    Field("autodriller.sample_period", "float", 0.1, "s",
+          "Sample period Δt_c of the digital controller (the output holds between samples).",
+          exclusive_minimum=0.0),
+    Field("autodriller.output_limit", "float", 20e3, "N*m",
+          "Limit ΔB_max of the control torque offset the autodriller adds (|ΔB_wg| ≤ ΔB_max).",
+          exclusive_minimum=0.0),
+    Field("autodriller.rate_limit", "float", 5e3, "N*m/s",
+          "Rate limit r_max of the offset (per sample at most r_max Δt_c).", exclusive_minimum=0.0),
+    Field("autodriller.off_bottom_hook_load", "float", None, "N",
+          "Off-bottom hook load T_hook,off of the wob mode. Optional: absent means the steady "
+          "state with the bit just off bottom at the same pump rate.", exclusive_minimum=0.0),
+    Field("autodriller.off_bottom_standpipe_pressure", "float", None, "Pa",
+          "Off-bottom standpipe pressure P_i,off(0) of the differential_pressure mode. Optional: "
+          "absent means the steady state with the bit just off bottom at the same pump rate.",
+          minimum=0.0),
     # --- numerics -------------------------------------------------------------------------
     Field("numerics.cell_length", "float", 10.0, "m", "Target length of a finite-volume cell.",
           exclusive_minimum=0.0),

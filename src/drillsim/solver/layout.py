@@ -47,18 +47,22 @@ N_FACE = 3
  P_RB, P_ZETA, P_KAPPA, P_WEAR, P_MUG, P_AN, P_CD,
  P_JW, P_RW, P_TW, P_BA,
  P_LIMITER, P_ORDER, P_HB_A, P_HB_B, P_HB_REC,
- P_TD_IMPEDANCE, P_TD_J, P_TD_KP, P_TD_KI, P_TD_TMAX, P_TD_TAU_M, P_TD_TAU_F, P_TD_ZREF) = range(42)
-N_PARAM = 42
+ P_TD_IMPEDANCE, P_TD_J, P_TD_KP, P_TD_KI, P_TD_TMAX, P_TD_TAU_M, P_TD_TAU_F, P_TD_ZREF,
+ P_AD_MODE, P_AD_PERIOD, P_AD_KP, P_AD_KI, P_AD_LIMIT, P_AD_RATE, P_AD_REFERENCE) = range(49)
+N_PARAM = 49
 # P_TD_*: the top drive (physics.top_drive): 1 for the impedance law's ω_ref (else ω_g), J_td,
 # k_p, k_i, T_max, τ_m, τ_f = 1/(2π f_c), Z_t of the impedance law
+# P_AD_*: the autodriller (physics.autodriller): its mode's code (0: off), Δt_c, k_p, k_i,
+# ΔB_max, r_max, and the off-bottom reference of its signal (T_hook,off or P_i,off(0))
 
 LIMITER_MINMOD, LIMITER_MC, LIMITER_SUPERBEE, LIMITER_VANLEER = range(4)
 LIMITERS = {"minmod": LIMITER_MINMOD, "mc": LIMITER_MC, "superbee": LIMITER_SUPERBEE,
             "vanleer": LIMITER_VANLEER}
 
 # --- schedule rows of the scenario's tables (what the inputs follow), and what each follows
-S_QG, S_PG, S_OMG, S_BWG, S_E = range(5)
-N_SCHED = 5
+S_QG, S_PG, S_OMG, S_BWG, S_E, S_AD_SET = range(6)
+N_SCHED = 6
+# S_AD_SET: the autodriller's set point y_set(t) (read at its samples, not an input)
 KIND_TIME, KIND_DEPTH = 0, 1
 
 # --- time-dependent inputs
@@ -67,9 +71,12 @@ N_INPUT = 5
 
 # --- boundary ODE / bookkeeping state
 (B_ROTOR, B_DRUM_U, B_BRAKE, B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, B_BLOCK,
- B_TD_SPEED, B_TD_INTEGRAL, B_TD_TORQUE, B_TD_FILTERED) = range(11)
-N_BSTATE = 11
+ B_TD_SPEED, B_TD_INTEGRAL, B_TD_TORQUE, B_TD_FILTERED,
+ B_AD_OUTPUT, B_AD_INTEGRAL, B_AD_SAMPLES) = range(14)
+N_BSTATE = 14
 # B_TD_*: the top drive's ω_td, integral term T_i, motor torque T_m and filtered surface torque T̄_s
+# B_AD_*: the autodriller's output ΔB_wg (held between samples), its error sum Σ e Δt_c and the
+# number of samples taken (the next is due at B_AD_SAMPLES Δt_c)
 
 # --- diagnostics of the boundary closures (what the outputs are made of)
 (D_WOB, D_TOB, D_DOC, D_ROP, D_QREL, D_PDM_DP, D_NOZZLE_DP, D_STATOR, D_HOOK, D_SPP, D_BHP,

@@ -6,12 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drillsim.physics.autodriller import MODES as AUTODRILLER_MODES
 from drillsim.physics.conduit import area_coefficients, effective_wave_speed
 from drillsim.physics.pdm import displacement, ideal_pressure_slope
 from drillsim.physics.rheology import hb_constants
 from drillsim.scenario import schedule_arrays
 from drillsim.solver import layout as L
-from drillsim.solver.layout import KIND_DEPTH, KIND_TIME, N_SCHED, S_BWG, S_E, S_OMG, S_PG, S_QG
+from drillsim.solver.layout import KIND_DEPTH, KIND_TIME, N_SCHED, S_AD_SET, S_BWG, S_E, S_OMG, S_PG, S_QG
 from drillsim.well import Well, build_well
 
 FRICTION_REGULARISATION_SPEED = 1e-4  # m/s: below this contact speed Coulomb friction is viscous
@@ -61,6 +62,7 @@ def build_model(sc, dt=None):
     faces = _face_constants(well, cells)
     params = _scalar_parameters(sc)
     _top_drive_parameters(sc["top_drive"], cells, params)
+    _autodriller_parameters(sc["autodriller"], params)
     _friction_constants(sc["mud"], well, cells, params)
     sched_keys, sched_values, sched_len, sched_kind = _schedules(sc)
     lam, dt_max, dt, out_every = _time_step(sc["numerics"], well, cells, c_a, c_t, dt)
@@ -181,6 +183,22 @@ def _top_drive_parameters(td, cells, params):
     params[L.P_TD_ZREF] = td["impedance_scale"] * cells[L.C_ZT, 0]
 
 
+def _autodriller_parameters(ad, params):
+    """The autodriller's parameters (layout P_AD_*), the gains its mode's. The off-bottom
+    reference of its signal is the scenario's, else the steady state fills it
+    (drillsim.steady: it needs the steady state with the bit off bottom)."""
+    mode = ad["mode"]
+    params[L.P_AD_MODE] = float(AUTODRILLER_MODES[mode])
+    params[L.P_AD_KP] = ad[f"{mode}_kp"] if mode != "off" else 0.0
+    params[L.P_AD_KI] = ad[f"{mode}_ki"] if mode != "off" else 0.0
+    params[L.P_AD_PERIOD] = ad["sample_period"]
+    params[L.P_AD_LIMIT] = ad["output_limit"]
+    params[L.P_AD_RATE] = ad["rate_limit"]
+    given = {"wob": ad["off_bottom_hook_load"], "differential_pressure": ad["off_bottom_standpipe_pressure"]}
+    reference = given.get(mode)
+    params[L.P_AD_REFERENCE] = math.nan if reference is None else reference
+
+
 def _schedules(sc):
     """The surface controls' and the rock's tables as padded rows (S_* order), their lengths
     and whether each follows time or hole depth."""
@@ -191,6 +209,9 @@ def _schedules(sc):
     tables[S_OMG] = schedule_arrays(surface["rotary_speed"])
     tables[S_BWG] = schedule_arrays(surface["control_torque_offset"])
     tables[S_E] = schedule_arrays(sc["formation"]["intrinsic_energy"])
+    # an absent set point holds the steady state's value: drillsim.steady writes it in
+    set_point = sc["autodriller"]["set_point"]
+    tables[S_AD_SET] = schedule_arrays(math.nan if set_point is None else set_point)
     m = max(len(t[0]) for t in tables)
     sched_keys = np.zeros((N_SCHED, m))
     sched_values = np.zeros((N_SCHED, m))

@@ -28,18 +28,21 @@ from enum import IntEnum
 import numpy as np
 
 from drillsim.jit import jit
+from drillsim.physics.autodriller import OFF, measured_signal, pi_sample
 from drillsim.physics.drawworks import brake_torque_update, drum_velocity_implicit
 from drillsim.physics.top_drive import top_drive_stage
 from drillsim.solver.boundary import (
     bottom_closure, bottom_faces, bottomhole_pressure, top_axial_from_velocity, top_fluid,
     top_torsion_from_velocity,
 )
+from drillsim.solver.schedule import schedule_value
 from drillsim.solver.layout import (
-    B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
+    B_AD_INTEGRAL, B_AD_OUTPUT, B_AD_SAMPLES, B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
     BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
-    D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, K_ZT, P_BA, P_JW,
+    D_HOOK, D_SPP, D_SRP, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, K_ZT, P_BA, P_JW,
     P_RW, P_TD_IMPEDANCE, P_TD_J, P_TD_KI, P_TD_KP, P_TD_TAU_F, P_TD_TAU_M, P_TD_TMAX,
-    P_TD_ZREF, P_TW,
+    P_TD_ZREF, P_TW, P_AD_KI, P_AD_KP, P_AD_LIMIT, P_AD_MODE, P_AD_PERIOD, P_AD_RATE, P_AD_REFERENCE,
+    S_AD_SET,
 )
 
 
@@ -110,11 +113,13 @@ def velocity_law(bvel, at, invariant):
 @jit
 def drum_law(invariant, impedance, bstate, bstate_new, inputs, params, dt):
     """The drawworks' drum by backward Euler against T_e + Zu = C (eq. 28) and its brake exactly
-    (eq. 30), the block following the drum. Returns (u(0), du(0)/dC)."""
+    (eq. 30) towards the control torque B_wg plus the autodriller's ΔB_wg, the block following the
+    drum. Returns (u(0), du(0)/dC)."""
     u_new = drum_velocity_implicit(bstate[B_DRUM_U], dt, invariant, impedance, bstate[B_BRAKE], params[P_BA],
                                    params[P_JW], params[P_RW])
     bstate_new[B_DRUM_U] = u_new
-    bstate_new[B_BRAKE] = brake_torque_update(bstate[B_BRAKE], inputs[IN_BWG], params[P_TW], dt)
+    bstate_new[B_BRAKE] = brake_torque_update(bstate[B_BRAKE], inputs[IN_BWG] + bstate[B_AD_OUTPUT], params[P_TW],
+                                              dt)
     bstate_new[B_BLOCK] = bstate[B_BLOCK] + dt * u_new
     m_eq = params[P_JW] / params[P_RW] ** 2
     return u_new, 1.0 / (m_eq / dt + impedance)
@@ -140,6 +145,28 @@ def top_drive_law(invariant, impedance, bstate, bstate_new, inputs, params, dt):
     bstate_new[B_TD_TORQUE] = torque
     bstate_new[B_TD_FILTERED] = filtered
     return omega, slope
+
+
+# ----------------------------------------------------------------------------- sampled laws
+
+@jit
+def autodriller_samples(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len):
+    """The autodriller's samples due by time t (those at k Δt_c ≤ t, to within 1e-6 of the step
+    dt), each from the outputs in diag (their values at t) and the set point at its own instant;
+    the new output ΔB_wg holds in bstate until the next sample. Nothing when it is off."""
+    mode = int(params[P_AD_MODE])
+    if mode == OFF:
+        return
+    period = params[P_AD_PERIOD]
+    y = measured_signal(mode, diag[D_HOOK], diag[D_SPP], diag[D_SRP], params[P_AD_REFERENCE])
+    while bstate[B_AD_SAMPLES] * period <= t + 1e-6 * dt:
+        t_k = bstate[B_AD_SAMPLES] * period
+        error = schedule_value(sched_keys, sched_values, sched_len, S_AD_SET, t_k) - y
+        out, integral = pi_sample(error, bstate[B_AD_INTEGRAL], bstate[B_AD_OUTPUT], params[P_AD_KP],
+                                  params[P_AD_KI], period, params[P_AD_LIMIT], params[P_AD_RATE])
+        bstate[B_AD_OUTPUT] = out
+        bstate[B_AD_INTEGRAL] = integral
+        bstate[B_AD_SAMPLES] += 1.0
 
 
 # ----------------------------------------------------------------------------- dispatch

@@ -19,7 +19,8 @@ from drillsim.solver.layout import (
     N_DIAG, N_INPUT, N_NOZZLE, N_RECON, Q_WI, Q_WO, S_BWG, S_E, S_OMG, S_PG, S_QG, U_AX, V_I,
 )
 from drillsim.solver.heun import heun_state
-from drillsim.solver.ports import close_bottom, close_top
+from drillsim.solver.schedule import schedule_value
+from drillsim.solver.ports import autodriller_samples, close_bottom, close_top
 
 
 
@@ -109,29 +110,6 @@ def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, 
 
 
 @jit
-def schedule_value(keys, values, lengths, row, x):
-    """Row `row` of the tables (keys, values; lengths[row] entries) at x: piecewise linear, a
-    repeated key a jump (the later value holds from it on). Rows are indexed in place, not
-    taken as views: a view costs two atomic reference counts."""
-    length = lengths[row]
-    if length == 1 or x <= keys[row, 0]:
-        if length > 1 and x == keys[row, 0]:
-            i = 0
-            while i + 1 < length and keys[row, i + 1] == keys[row, 0]:
-                i += 1
-            return values[row, i]
-        return values[row, 0]
-    i = 0
-    while i + 1 < length and keys[row, i + 1] <= x:
-        i += 1
-    if i == length - 1:
-        return values[row, i]
-    k0 = keys[row, i]
-    k1 = keys[row, i + 1]
-    return values[row, i] + (values[row, i + 1] - values[row, i]) * (x - k0) / (k1 - k0)
-
-
-@jit
 def evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs):
     """Surface controls and rock energy at time t (depth schedules follow the hole depth)."""
     rows = (S_QG, S_PG, S_OMG, S_BWG, S_E)
@@ -150,7 +128,8 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel,
     """Advance n_steps from step number step_index (t = t0 + k dt from the counter, not a sum);
     after every out_every-th step write (t, diag..., bstate...) into the next row of out.
     With follow_schedules the inputs follow the scenario's tables, else they are held.
-    Returns the number of rows written, or −1 − rows on a non-finite state."""
+    The sampled laws (the autodriller) take their samples due by the end of each step from its
+    outputs. Returns the number of rows written, or −1 − rows on a non-finite state."""
     rows = 0
     for k in range(n_steps):
         t = t0 + (step_index + k) * dt
@@ -161,6 +140,7 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel,
              ctx_top, ctx_bottom, bitlaw, nozzle)
         if not np.isfinite(diag[D_WOB] + diag[D_QREL] + diag[D_HOOK] + diag[D_BIT_SPEED] + U[V_I, 0] + U[U_AX, 0]):
             return -1 - rows
+        autodriller_samples(t0 + (step_index + k + 1) * dt, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
         if (step_index + k + 1) % out_every == 0:
             out[rows, 0] = t0 + (step_index + k + 1) * dt
             for d in range(diag.shape[0]):
