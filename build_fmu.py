@@ -1,6 +1,6 @@
 """Build the project's FMI 2.0 co-simulation FMUs into models/.
 
-    python build_fmu.py                 # all five
+    python build_fmu.py                 # all six
     python build_fmu.py --only Bit Pdm  # some
     python build_fmu.py --out DIR
 
@@ -39,7 +39,7 @@ sys.path.insert(0, str(HERE / "src"))
 sys.path.insert(0, str(HERE / "fmu_src"))
 
 from drillsim.cosim.subsystems import (  # noqa: E402  (the one list of the subsystems)
-    FMU_NAMES, SYSTEM_COMPONENTS, UNITS as UNIT_CLASSES, fmu_script, subsystem,
+    FMU_NAMES, SYSTEMS, UNITS as UNIT_CLASSES, fmu_script, subsystem, system_components,
 )
 
 # unit name → (base-unit exponents, display units {name: factor})
@@ -67,6 +67,13 @@ UNITS = {
     "m/(N.s)": ({"kg": -1, "s": 1}, {}),
     "kg.s/m2": ({"kg": 1, "m": -2, "s": 1}, {}),
     "1/(N.m.s)": ({"kg": -1, "m": -2, "s": 1}, {}),
+    # the autodriller's gains: N·m of control torque per unit of its signal (and per unit·s)
+    "N.m/N": ({"m": 1}, {}),
+    "N.m/(N.s)": ({"m": 1, "s": -1}, {}),
+    "N.m/Pa": ({"m": 3}, {}),
+    "N.m/(Pa.s)": ({"m": 3, "s": -1}, {}),
+    "N.s": ({"kg": 1, "m": 1, "s": -1}, {}),
+    "N.m/s": ({"kg": 1, "m": 2, "s": -3}, {}),
 }
 DISPLAY = {"rad/s": "rpm", "m/s": "m/h", "N": "kN", "N.m": "kN.m", "Pa": "bar"}
 
@@ -273,17 +280,23 @@ def variable_tables():
     return "\n".join(parts)
 
 
-def write_system(out_dir):
-    """models/DrillingSystem.ssd (FMUs beside it; the coordinator's) and models/DrillingSystem.ssp
-    (for other engines: the SSD as SystemStructure.ssd, standalone — the run bound without a
-    String too — with the FMUs under resources/)."""
+#: The scenario each SSP system is written for (bound on every component; a run may rebind it).
+SYSTEM_SCENARIOS = {"DrillingSystem": "paper", "DrillingSystemControlled": "fig13-autodriller"}
+
+
+def write_system(out_dir, system="DrillingSystem"):
+    """models/<system>.ssd (FMUs beside it; the coordinator's) and models/<system>.ssp (for other
+    engines: the SSD as SystemStructure.ssd, standalone — the run bound without a String too —
+    with the FMUs under resources/)."""
     from drillsim.cosim.system import write_ssd, write_ssp
 
     out_dir = Path(out_dir)
-    ssd = write_ssd(out_dir / "DrillingSystem.ssd", fmu_folder=".")
+    scenario = SYSTEM_SCENARIOS[system]
+    ssd = write_ssd(out_dir / f"{system}.ssd", system=system, scenario=scenario, fmu_folder=".")
     with tempfile.TemporaryDirectory() as tmp:
-        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", fmu_folder="resources", standalone=True)
-        write_ssp(out_dir / "DrillingSystem.ssp", out_dir, inner)
+        inner = write_ssd(Path(tmp) / "SystemStructure.ssd", system=system, scenario=scenario,
+                          fmu_folder="resources", standalone=True)
+        write_ssp(out_dir / f"{system}.ssp", out_dir, inner, system=system)
     return ssd
 
 
@@ -307,8 +320,9 @@ def main(argv=None):
             sys.exit(f"build_fmu.py: {name}: {err}")
         print(f"built {path}")
     out = Path(args.out)
-    if all((out / f"{m}.fmu").exists() for m in SYSTEM_COMPONENTS.values()):
-        print(f"wrote {write_system(out)}")
+    for system in SYSTEMS:
+        if all((out / f"{m}.fmu").exists() for m in system_components(system).values()):
+            print(f"wrote {write_system(out, system)}")
 
 
 if __name__ == "__main__":

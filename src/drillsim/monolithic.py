@@ -86,11 +86,11 @@ class Simulation:
 
     def _first_samples(self):
         """The sampled laws' samples at t = 0, from the steady state's outputs (the later ones the
-        stepper takes after each step)."""
+        stepper takes before each step, from the outputs of the step before). A row holds the
+        state a step left, before the next step's samples: the initial row, the state before them."""
         m = self.model
-        _t, d, b = L.split_row(self.last_row)
+        _t, d, _b = L.split_row(self.last_row)
         autodriller_samples(0.0, m.dt, self.bstate, d, m.params, m.sched_keys, m.sched_values, m.sched_len)
-        b[:] = self.bstate
 
     def advance(self, n_steps, out_every=None, *, last_only=False):
         """Advance n_steps; returns the output rows (t, diag, bstate) written every out_every

@@ -1,29 +1,38 @@
 """The subsystems delivered as FMUs, declared once. Each declaration names the FMU (its model
 identifier), the co-simulation unit it wraps (whose variable tables are its ports, parameters
-and outputs, drillsim.cosim.units), its instance name in the co-simulated SSP system (None for
-an FMU outside it), and a one-line summary. Read by build_fmu.py (what to build, the FMU's
+and outputs, drillsim.cosim.units), its instance name in the co-simulated SSP systems (None for
+an FMU outside them), the systems it is a component of, and a one-line summary. Read by build_fmu.py (what to build, the FMU's
 pythonfmu script, the variable tables of docs/fmus.md), by the SSP system (its components; the
 connections follow by port name, drillsim.cosim.system) and by the tests."""
 
 from dataclasses import dataclass
 
+from drillsim.cosim.control_units import AutodrillerUnit
 from drillsim.cosim.units import (
     BitUnit, DrawworksUnit, DrillingSystemUnit, PdmUnit, StringHydraulicsUnit, Unit,
 )
+
+#: The co-simulated SSP systems: the four drilling subsystems, and those with surface control.
+SYSTEMS = ("DrillingSystem", "DrillingSystemControlled")
 
 
 @dataclass(frozen=True)
 class Subsystem:
     model: str             # the FMU's model identifier (and its slave class name)
     unit: type             # the co-simulation unit the slave wraps
-    instance: str | None   # its instance name in the co-simulated system; None: not in it
+    instance: str | None   # its instance name in the co-simulated systems; None: in none
     summary: str           # what the FMU is, in one line
+    systems: tuple = SYSTEMS   # the SSP systems it is a component of (with an instance name)
 
     def __post_init__(self):
         if not (isinstance(self.unit, type) and issubclass(self.unit, Unit)):
             raise TypeError(f"{self.model}: unit {self.unit!r} is not a drillsim.cosim.units.Unit")
         if not self.model.isidentifier():
             raise ValueError(f"{self.model!r}: a model identifier must be a Python identifier")
+        unknown = set(self.systems) - set(SYSTEMS)
+        if unknown:
+            raise ValueError(f"{self.model}: unknown system(s) {', '.join(sorted(unknown))}: the systems are "
+                             f"{', '.join(SYSTEMS)}")
 
 
 # in the co-simulated system's order (its SSD lists the components so)
@@ -33,12 +42,23 @@ SUBSYSTEMS = (
     Subsystem("Drawworks", DrawworksUnit, "drawworks", "Drawworks: drum and brake"),
     Subsystem("Pdm", PdmUnit, "pdm", "Positive displacement motor: rotor, characteristic, pressure drop"),
     Subsystem("Bit", BitUnit, "bit", "PDC bit: bit-rock interaction, hole depth, nozzle loss"),
-    Subsystem("DrillingSystem", DrillingSystemUnit, None, "The whole drilling system, monolithic"),
+    Subsystem("Autodriller", AutodrillerUnit, "autodriller",
+              "Autodriller: a digital PI on the drawworks control torque", systems=("DrillingSystemControlled",)),
+    Subsystem("DrillingSystem", DrillingSystemUnit, None, "The whole drilling system, monolithic", systems=()),
 )
 
 UNITS = {s.model: s.unit for s in SUBSYSTEMS}
 FMU_NAMES = tuple(s.model for s in SUBSYSTEMS)
-SYSTEM_COMPONENTS = {s.instance: s.model for s in SUBSYSTEMS if s.instance is not None}
+
+
+def system_components(system="DrillingSystem"):
+    """{instance: model identifier} of an SSP system's components, in the declarations' order."""
+    if system not in SYSTEMS:
+        raise KeyError(f"no system {system!r}: the systems are {', '.join(SYSTEMS)}")
+    return {s.instance: s.model for s in SUBSYSTEMS if s.instance is not None and system in s.systems}
+
+
+SYSTEM_COMPONENTS = system_components()
 
 
 def subsystem(model):
@@ -53,7 +73,7 @@ def fmu_script(sub):
     """The pythonfmu script of a subsystem's FMU: its slave class is the unit behind
     drillsim.cosim.slave.unit_slave, after the loader has made the packed solver importable."""
     unit = sub.unit.__name__
-    return (f'"""{sub.model} FMU — {sub.summary}. No physics here: drillsim.cosim.units.{unit}."""\n'
+    return (f'"""{sub.model} FMU — {sub.summary}. No physics here: {sub.unit.__module__}.{unit}."""\n'
             "\n"
             "from pythonfmu import Fmi2Slave\n"
             "\n"
@@ -61,7 +81,7 @@ def fmu_script(sub):
             "drillsim_fmu_loader.keep_alive(globals())\n"
             "\n"
             "from drillsim.cosim.slave import unit_slave  # noqa: E402\n"
-            f"from drillsim.cosim.units import {unit}  # noqa: E402\n"
+            f"from {sub.unit.__module__} import {unit}  # noqa: E402\n"
             "\n"
             "\n"
             f"@unit_slave({unit})\n"

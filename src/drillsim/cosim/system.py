@@ -12,7 +12,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from drillsim.cosim.subsystems import SYSTEM_COMPONENTS, UNITS
+from drillsim.cosim.subsystems import SYSTEM_COMPONENTS, UNITS, system_components
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -27,9 +27,10 @@ COMPONENTS = dict(SYSTEM_COMPONENTS)
 def connections_by_port_name(units):
     """The system's connections, matched by port name: every input of a unit that another unit
     of the system outputs under the same name (the declarations use one name for one crossing
-    value on both ends, docs/fmus.md). An input two units output is refused; inputs no unit
-    outputs (the surface controls and the rock, set from the scenario's schedules or by the
-    master) stay unconnected. units: {instance: Unit class}, in the system's order."""
+    value on both ends, docs/fmus.md). An input two units output is taken from the unit its own
+    declaration names (the unit class's INPUT_SOURCES), else refused; inputs no unit outputs
+    (the surface controls and the rock, set from the scenario's schedules or by the master) stay
+    unconnected. units: {instance: Unit class}, in the system's order."""
     sources = {}
     for inst, unit in units.items():
         for v in unit.VARIABLES:
@@ -37,10 +38,13 @@ def connections_by_port_name(units):
                 sources.setdefault(v.name, []).append(inst)
     connections = []
     for inst, unit in units.items():
+        chosen = getattr(unit, "INPUT_SOURCES", {})
         for v in unit.VARIABLES:
             if v.causality != "input":
                 continue
             src = [a for a in sources.get(v.name, ()) if a != inst]
+            if len(src) > 1 and v.name in chosen:
+                src = [a for a in src if units[a].__name__ == chosen[v.name]]
             if len(src) > 1:
                 raise ValueError(f"{inst}.{v.name}: output by {' and '.join(src)}; a port name must have one source")
             if src:
@@ -48,15 +52,16 @@ def connections_by_port_name(units):
     return tuple(connections)
 
 
-def _system_connections():
-    return connections_by_port_name({inst: UNITS[model] for inst, model in COMPONENTS.items()})
+def system_connections(system="DrillingSystem"):
+    """The connections of one of the SSP systems (drillsim.cosim.subsystems.SYSTEMS)."""
+    return connections_by_port_name({inst: UNITS[model] for inst, model in system_components(system).items()})
 
 
 # Every crossing value twice (docs/cosimulation.md, "stage-exact coupling"): as named, the
 # string's waves at the end of the step and the partners' answers of their corrector stage;
 # with the suffix, the string's waves at its predicted state U¹ (`_predicted`) and the
 # partners' answers of their predictor stage (`_predictor`) — both declared by the units.
-CONNECTIONS = _system_connections()
+CONNECTIONS = system_connections()
 
 
 def standalone_values(scenario):
@@ -97,28 +102,31 @@ def _step_annotations(system, experiment, step):
                   {"baseStepSize": repr(step)})
 
 
-def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None, step=None, standalone=False):
-    """Write SystemStructure.ssd: the four subsystem FMUs, their connections, the scenario
-    parameters bound alike on every component, and the communication step (default: the solver
-    step) in OMSimulator's and libcosim's annotations. `standalone` also binds the scenario
-    without a String (standalone_values) for engines that pass none; the coordinator, which sets
-    the scenario by name, reads the plain one."""
+def write_ssd(path, *, system="DrillingSystem", scenario="paper", fmu_folder="resources", parameters=None, step=None,
+              standalone=False):
+    """Write SystemStructure.ssd of `system` (drillsim.cosim.subsystems.SYSTEMS): its subsystem
+    FMUs, their connections, the scenario parameters bound alike on every component, and the
+    communication step (default: the solver step) in OMSimulator's and libcosim's annotations.
+    `standalone` also binds the scenario without a String (standalone_values) for engines that
+    pass none; the coordinator, which sets the scenario by name, reads the plain one."""
+    components = system_components(system)
+    connections = system_connections(system)
     ET.register_namespace("ssd", SSD_NS)
     ET.register_namespace("ssc", SSC_NS)
     ET.register_namespace("ssv", SSV_NS)
     ET.register_namespace("oms", OMS_NS)
     ET.register_namespace("osp", OSP_NS)
-    root = ET.Element(f"{{{SSD_NS}}}SystemStructureDescription", {"version": "1.0", "name": "DrillingSystem"})
-    system = ET.SubElement(root, f"{{{SSD_NS}}}System", {"name": "DrillingSystem"})
-    elements = ET.SubElement(system, f"{{{SSD_NS}}}Elements")
+    root = ET.Element(f"{{{SSD_NS}}}SystemStructureDescription", {"version": "1.0", "name": system})
+    node = ET.SubElement(root, f"{{{SSD_NS}}}System", {"name": system})
+    elements = ET.SubElement(node, f"{{{SSD_NS}}}Elements")
     values = {"scenario": scenario, **(standalone_values(scenario) if standalone else {}), **(parameters or {})}
-    for instance, model in COMPONENTS.items():
+    for instance, model in components.items():
         comp = ET.SubElement(elements, f"{{{SSD_NS}}}Component", {
             "name": instance, "type": "application/x-fmu-sharedlibrary",
             "source": f"{fmu_folder}/{model}.fmu"})
         connectors = ET.SubElement(comp, f"{{{SSD_NS}}}Connectors")
-        names = {(c[1], "output") for c in CONNECTIONS if c[0] == instance}
-        names |= {(c[3], "input") for c in CONNECTIONS if c[2] == instance}
+        names = {(c[1], "output") for c in connections if c[0] == instance}
+        names |= {(c[3], "input") for c in connections if c[2] == instance}
         for name, kind in sorted(names):
             con = ET.SubElement(connectors, f"{{{SSD_NS}}}Connector", {"name": name, "kind": kind})
             ET.SubElement(con, f"{{{SSC_NS}}}Real")
@@ -137,22 +145,22 @@ def write_ssd(path, *, scenario="paper", fmu_folder="resources", parameters=None
                 ET.SubElement(p, f"{{{SSV_NS}}}Integer", {"value": str(value)})
             else:
                 ET.SubElement(p, f"{{{SSV_NS}}}Real", {"value": repr(float(value))})
-    connections = ET.SubElement(system, f"{{{SSD_NS}}}Connections")
-    for a, av, b, bv in CONNECTIONS:
-        ET.SubElement(connections, f"{{{SSD_NS}}}Connection", {
+    wires = ET.SubElement(node, f"{{{SSD_NS}}}Connections")
+    for a, av, b, bv in connections:
+        ET.SubElement(wires, f"{{{SSD_NS}}}Connection", {
             "startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
     experiment = ET.SubElement(root, f"{{{SSD_NS}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "60.0"})
-    _step_annotations(system, experiment, solver_step(scenario, parameters) if step is None else float(step))
+    _step_annotations(node, experiment, solver_step(scenario, parameters) if step is None else float(step))
     ET.indent(root)
     Path(path).write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
     return Path(path)
 
 
-def write_ssp(path, models_dir, ssd_path):
-    """An .ssp archive: SystemStructure.ssd with the four FMUs under resources/."""
+def write_ssp(path, models_dir, ssd_path, system="DrillingSystem"):
+    """An .ssp archive: SystemStructure.ssd with the system's FMUs under resources/."""
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(ssd_path, "SystemStructure.ssd")
-        for model in COMPONENTS.values():
+        for model in system_components(system).values():
             z.write(Path(models_dir) / f"{model}.fmu", f"resources/{model}.fmu")
     return Path(path)
 

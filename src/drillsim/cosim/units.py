@@ -156,7 +156,7 @@ def _ports(names, causality, suffix):
 # so that every unit starts from the same steady state). Names are the scenario's dotted keys.
 # A shipped scenario by number, for hosts that pass no String start values (OMSimulator): fixed
 # numbers, a new scenario gets the next one.
-SCENARIO_NUMBERS = ("paper", "fig9", "fig10", "fig11", "fig12", "fig13")
+SCENARIO_NUMBERS = ("paper", "fig9", "fig10", "fig11", "fig12", "fig13", "fig13-autodriller")
 _NUMBERED = ", ".join(f"{k} {name}" for k, name in enumerate(SCENARIO_NUMBERS, start=1))
 
 SCENARIO_PARAMETERS = (
@@ -208,6 +208,25 @@ SCENARIO_PARAMETERS = (
     Var("drawworks.brake_time_constant", "parameter", "s", "Brake time constant T_w", minimum=0.0),
     Var("numerics.cell_length", "parameter", "m", "Finite-volume cell length Δs", minimum=0.0),
     Var("numerics.courant", "parameter", "1", "Courant number K", minimum=0.0, maximum=1.0),
+)
+
+# The autodriller's keys (MODEL.md §12), on the units that run it: the Autodriller and the
+# monolithic DrillingSystem. Its set point follows the scenario's schedule (or an input).
+AUTODRILLER_PARAMETERS = (
+    Var("autodriller.mode", "parameter", "",
+        "What the autodriller holds: off, wob, differential_pressure or rop", "string"),
+    Var("autodriller.wob_kp", "parameter", "N.m/N", "Proportional gain of the wob mode", minimum=0.0),
+    Var("autodriller.wob_ki", "parameter", "N.m/(N.s)", "Integral gain of the wob mode", minimum=0.0),
+    Var("autodriller.differential_pressure_kp", "parameter", "N.m/Pa",
+        "Proportional gain of the differential_pressure mode", minimum=0.0),
+    Var("autodriller.differential_pressure_ki", "parameter", "N.m/(Pa.s)",
+        "Integral gain of the differential_pressure mode", minimum=0.0),
+    Var("autodriller.rop_kp", "parameter", "N.s", "Proportional gain of the rop mode (N·m per m/s)", minimum=0.0),
+    Var("autodriller.rop_ki", "parameter", "N", "Integral gain of the rop mode (N·m per m)", minimum=0.0),
+    Var("autodriller.sample_period", "parameter", "s", "Sample period Δt_c of the digital PI", minimum=0.0),
+    Var("autodriller.output_limit", "parameter", "N.m", "Limit ΔB_max of the control torque offset", minimum=0.0),
+    Var("autodriller.rate_limit", "parameter", "N.m/s", "Rate limit r_max of the control torque offset",
+        minimum=0.0),
 )
 
 # Calculated by every unit from its parameters: what a master needs to pick a communication step.
@@ -813,8 +832,9 @@ class BitUnit(Unit):
 class DrillingSystemUnit(_SolverUnit):
     """The whole monolithic system as one unit."""
     DESCRIPTION = ("Drilling system with a PDM (Tikhonov et al. 2019): string, mud, motor, bit and "
-                   "drawworks in one monolithic solver.")
+                   "drawworks (with the scenario's autodriller) in one monolithic solver.")
     VARIABLES = (
+        *AUTODRILLER_PARAMETERS,
         Var("pump_rate", "input", "m3/s", "Pump rate at the standpipe Q_g", minimum=0.0),
         Var("back_pressure", "input", "Pa", "Wellhead back-pressure P_g", minimum=0.0),
         Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g"),

@@ -128,19 +128,20 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel,
     """Advance n_steps from step number step_index (t = t0 + k dt from the counter, not a sum);
     after every out_every-th step write (t, diag..., bstate...) into the next row of out.
     With follow_schedules the inputs follow the scenario's tables, else they are held.
-    The sampled laws (the autodriller) take their samples due by the end of each step from its
-    outputs. Returns the number of rows written, or −1 − rows on a non-finite state."""
+    Before each step the sampled laws (the autodriller) take their samples due by its start from
+    the outputs of the step before (their values at t; those at t = 0 Simulation takes from the
+    steady state). Returns the number of rows written, or −1 − rows on a non-finite state."""
     rows = 0
     for k in range(n_steps):
         t = t0 + (step_index + k) * dt
         if follow_schedules:
             evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
+        autodriller_samples(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
         step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
              q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
              ctx_top, ctx_bottom, bitlaw, nozzle)
         if not np.isfinite(diag[D_WOB] + diag[D_QREL] + diag[D_HOOK] + diag[D_BIT_SPEED] + U[V_I, 0] + U[U_AX, 0]):
             return -1 - rows
-        autodriller_samples(t0 + (step_index + k + 1) * dt, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
         if (step_index + k + 1) % out_every == 0:
             out[rows, 0] = t0 + (step_index + k + 1) * dt
             for d in range(diag.shape[0]):
