@@ -116,6 +116,12 @@ class Coordinator(Master):
         named = set(self.roles.values())
         self.foreign = [n for n in self.order if n not in named]
 
+    @property
+    def stepping(self):
+        """The order a Gauss–Seidel step takes the instances in: the foreign FMUs (in the
+        connection graph's order), then the drilling ones (ORDER); else the master's order."""
+        return self.foreign + self._order if self.drilling else list(self.order)
+
     def _watched(self):
         watched = list(self.watch)
         if self.drilling:
@@ -329,6 +335,6 @@ def cosimulate(ssd_path, *, scenario=None, t_end, step=None, algorithm="gauss-se
         return {"scenario": scenario, "algorithm": algorithm, "extrapolation": extrapolation, "step_s": h, "steps": n,
                 "wall_time_s": wall, "wall_time_stepping_s": time.perf_counter() - t_start,
                 "t_end_s": n * h, "instances": {name: inst.model_identifier for name, inst in coord.instances.items()},
-                "stepping_order": list(coord.order)}
+                "stepping_order": coord.stepping}
     finally:
         coord.free()
