@@ -175,7 +175,7 @@ def test_closed_form_blunt_bit(wob, branch, overrides):
     rb, e, zeta, kappa, wear, _ = _bit_law(sc)
     mug = sc["bit"]["wear_friction"] * sc["bit"]["orientation_constant"]
     if overrides:
-        assert abs(mug - 0.585) < 1e-15
+        assert abs(mug - 0.585) < 3e-16  # measured 1.1e-16, 1 ulp of 0.585; under 3 ulps
     if branch == "contact saturated":
         h = (wob / (rb * e) - wear) / zeta
         assert h >= wear / kappa
@@ -275,7 +275,7 @@ PUMP_OFF = ("surface.pump_rate=0", "surface.rotary_speed=0")
 @pytest.mark.parametrize("name", ["paper", "fig12"])
 def test_pump_off_is_hydrostatic(name):
     """Pump and rotary table off: pipe and annulus pressures at the cell centres equal
-    P(y) = c²(ρ_top e^{g y/c²} − ρ0) + P0 to 1e-9 relative, y the cell centre's TVD from the
+    P(y) = c²(ρ_top e^{g y/c²} − ρ0) + P0 to 4e-12 relative, y the cell centre's TVD from the
     analytic trajectory; the motor is stalled (no flow): ROP 0, TOB 0, bit speed 0."""
     sc, st = _steady(name, *PUMP_OFF)
     traj, _ = _planar_trajectory(sc)
@@ -283,7 +283,7 @@ def test_pump_off_is_hydrostatic(name):
     expected = _hydrostatic_pressure(sc, y)
     for key in ("pipe_pressure_Pa", "annulus_pressure_Pa"):
         err = np.max(np.abs(st.profiles[key] - expected) / expected)
-        assert err <= 1e-9, (key, err)
+        assert err <= 4e-12, (key, err)  # measured 3.4e-13 in both wells; 10x that
     pt = st.point
     assert pt["regime"] == "stalled"
     assert pt["rop_m_per_s"] == 0.0
@@ -294,6 +294,7 @@ def test_pump_off_is_hydrostatic(name):
     assert np.all(st.profiles["annulus_velocity_m_s"] == 0.0)
     # measured 3.4e-14 (the hydrostatic integral over the cells); 10x that
     assert _rel(pt["bottomhole_pressure_Pa"], float(_hydrostatic_pressure(sc, traj(2110.0)[2]))) <= 4e-13
+    # measured 0 Pa; P = c²(ρ − ρ0) + P0 has a floor of 1 ulp of c²ρ0 (4.8e-7 Pa): 2x that
     assert abs(pt["standpipe_pressure_Pa"] - _surface(sc, "back_pressure")) <= 1e-6
 
 
@@ -401,10 +402,10 @@ def test_circulation_loop_in_bernoulli_form(name):
 
     Tolerance: the scheme's steady state is built with exactly this quadrature (each cell
     R_j = R_face ± ½Δs Φ(R_j), faces shared), so the discretisation guarantees the balance to
-    the convergence of the fixed point (1e-15 in R and W): 1e-11 relative is asserted for
-    P_sp, P_o(L) (the bottom-hole pressure) and Q̄. (A different quadrature would differ at
-    O(Δs²): the loss varies smoothly within each string/hole section, the sections' ends are
-    cell faces.)"""
+    the convergence of the fixed point (1e-15 in R and W): round-off (ROUNDOFF; measured
+    exactly 0 in the three wells) is asserted for P_sp, P_o(L) (the bottom-hole pressure) and
+    Q̄. (A different quadrature would differ at O(Δs²): the loss varies smoothly within each
+    string/hole section, the sections' ends are cell faces.)"""
     sc, st = _steady(name)
     pt, w = st.point, st.model.well
     mud, pdm, bit = sc["mud"], sc["pdm"], sc["bit"]
@@ -440,6 +441,11 @@ def test_circulation_loop_in_bernoulli_form(name):
     assert _rel(rho_sp * lp["q_g"], W) <= ROUNDOFF  # the pump's mass flux closes the loop
 
 
+# the pressure form against the scheme's R-form quadrature: measured ≤ 5.5e-9 relative (fig11's
+# loop; fig12's pipe 4.6e-9, annulus 4.4e-9); 10x that
+LOOP_PRESSURE_FORM = 6e-8
+
+
 def _kinetic(rho_cells, v_cells, rho_start, v_start, rho_end, v_end):
     """∫ ρ d(½v²) along a conduit, trapezoidal over the steps between the end faces and the
     cells (the velocity is cell-constant in the scheme; it steps at the faces)."""
@@ -467,8 +473,9 @@ def test_circulation_loop_in_pressure_form(name):
     Tolerance: the scheme's faces carry R exactly; converted to P each half cell differs from
     the linear form by O(ρ c² a²), a = (½ΔsΦ + g δy)/c² ≈ 2e-5, and these cancel between the
     two halves of a cell except where δy differs between the halves (the build: ≈ 0.2 Pa in all);
-    the trapezoidal kinetic steps err by < 0.1 Pa. 1e-7 relative (≈ 1 Pa of P_sp, 3 Pa of
-    P_o(L)) bounds both."""
+    the trapezoidal kinetic steps err by < 0.1 Pa. Measured ≤ 5.5e-9 relative over the three
+    wells (0.16 Pa of P_i(L) in fig12's build, 0.05 Pa in the vertical wells), well inside that
+    budget; LOOP_PRESSURE_FORM (10x the measured) is asserted."""
     sc, st = _steady(name)
     pt, w = st.point, st.model.well
     mud = sc["mud"]
@@ -484,21 +491,22 @@ def test_circulation_loop_in_pressure_form(name):
 
     k_i = _kinetic(lp["rho_i"], lp["v_i"], lp["rho_sp"], lp["v_sp"], lp["rho_b"], lp["v_b"])
     pipe = p_sp + float(np.sum(lp["rho_i"] * g * dy - p_i * ds)) - k_i
-    assert _rel(pipe, p_i_bot) <= 1e-7
+    assert _rel(pipe, p_i_bot) <= LOOP_PRESSURE_FORM
 
     k_o = _kinetic(lp["rho_o"], lp["v_o"], lp["rho_g"], lp["v_top"], rho_o_bot, lp["v_o"][-1])
     annulus = p_g + float(np.sum(lp["rho_o"] * g * dy + np.abs(p_o) * ds)) - k_o
-    assert _rel(annulus, p_bh) <= 1e-7
+    assert _rel(annulus, p_bh) <= LOOP_PRESSURE_FORM
 
     dp = lp["motor_dp"] + lp["nozzle_dp"]
     x = (dp / lp["rho_b"] - 0.5 * (lp["v_b"] ** 2 - lp["v_o"][-1] ** 2)) / c2
-    assert _rel(p_i_bot - p_bh, c2 * rho_o_bot * math.expm1(x)) <= 1e-10  # no quadrature here
+    # no quadrature here: measured ≤ 1.4e-14 (round-off of P_i(L) − P_o(L)); 10x that
+    assert _rel(p_i_bot - p_bh, c2 * rho_o_bot * math.expm1(x)) <= 1.5e-13
 
     # the three together: the standpipe pressure from the wellhead round the loop
     loop = (p_g + float(np.sum(lp["rho_o"] * g * dy + np.abs(p_o) * ds)) - k_o
             + c2 * rho_o_bot * math.expm1(x)
             - float(np.sum(lp["rho_i"] * g * dy - p_i * ds)) + k_i)
-    assert _rel(loop, p_sp) <= 1e-7
+    assert _rel(loop, p_sp) <= LOOP_PRESSURE_FORM
 
 
 # ------------------------------------------------------------------------ string: axial, torsion
@@ -553,7 +561,8 @@ def test_axial_balance_of_the_profile(name):
     the loads recomputed from MODEL.md's formulas at the profile's cells (pressure gradients
     from the face values of the fluid fields, buoyed weight, Coulomb friction, fluid wall shear),
     T_e at each cell centre = −G_b + Σ_{k>j} Δs_k load_k + ½ Δs_j load_j and the hook load
-    T_e(0) = −G_b + Σ Δs load, to 1e-9 relative (the same cell quadrature as the scheme)."""
+    T_e(0) = −G_b + Σ Δs load, to 3e-12 of the hook load (the same cell quadrature as the
+    scheme: measured ≤ 2.2e-13, 10x that)."""
     sc, st = _steady(name)
     w, pt = st.model.well, st.point
     load, _ = _cell_loads(sc, st)
@@ -562,7 +571,8 @@ def test_axial_balance_of_the_profile(name):
     below = np.concatenate([np.cumsum(inc[::-1])[::-1][1:], [0.0]])
     t_pred = -pt["wob_N"] + below + 0.5 * inc
     hook = pt["hook_load_N"]
-    assert np.max(np.abs(st.profiles["effective_tension_N"] - t_pred)) <= 1e-9 * hook
+    # measured ≤ 2.2e-13 of the hook load (paper); 10x that
+    assert np.max(np.abs(st.profiles["effective_tension_N"] - t_pred)) <= 3e-12 * hook
     assert _rel(hook, -pt["wob_N"] + float(np.sum(inc))) <= 2e-12  # measured 1.4e-13; 10x
 
 
@@ -645,12 +655,13 @@ def test_vertical_hook_load_pump_on():
     """Vertical well, drilling: T_e(0) = −G_b + ∫ w ds − ∫ |p_o| (A_po + A_ann D_p/(D_p+D_h)) ds
     (buoyed weight minus WOB minus the annular flow's drag on the string; no contact force in a
     straight vertical hole, so no Coulomb friction). The independent quadrature differs from the
-    scheme's only by the O(a³) pressure conversion of the face values (≈ 1e-4 N): 1e-9 relative.
+    scheme's only by the O(a³) pressure conversion of the face values (≈ 1e-4 N): measured
+    4.2e-11 relative (2e-5 N), 5e-10 (10x) asserted.
     (The annular drag comes out at 16.0 kN; MODEL.md §7 estimates ≈ 14 kN.)"""
     sc, st = _steady("paper")
     t0, fric, torq, wdev, _ = _soft_string(sc, st)
     assert fric == 0.0 and torq == 0.0 and wdev == 0.0
-    assert _rel(st.point["hook_load_N"], t0) <= 1e-9
+    assert _rel(st.point["hook_load_N"], t0) <= 5e-10  # measured 4.2e-11; 10x that
 
 
 def test_j_well_hook_load_by_torque_and_drag():
@@ -681,11 +692,12 @@ def test_j_well_hook_load_by_torque_and_drag():
 
 
 def test_surface_torque_vertical_equals_tob():
-    """Vertical well: no contact force, so B(0) = B(L): surface torque = TOB (1e-12)."""
+    """Vertical well: no contact force, so B(0) = B(L): surface torque = TOB and the torque
+    profile is −TOB everywhere, to round-off (ROUNDOFF; both measured exactly 0)."""
     for name in ("paper", "fig11"):
         _, st = _steady(name)
         assert _rel(st.point["surface_torque_Nm"], st.point["tob_Nm"]) <= ROUNDOFF
-        assert np.all(np.abs(st.profiles["torque_Nm"] + st.point["tob_Nm"]) <= 1e-9 * st.point["tob_Nm"])
+        assert np.all(np.abs(st.profiles["torque_Nm"] + st.point["tob_Nm"]) <= ROUNDOFF * st.point["tob_Nm"])
 
 
 def test_surface_torque_j_well():
@@ -693,8 +705,9 @@ def test_surface_torque_j_well():
     from the independent soft-string quadrature. Its only error of note is through T_e in
     f_n = |w sin α − T_e α′| in the build: a T_e difference δT (≤ the hook-load bound, < 1 N)
     moves the integral by ≈ k ½D0 α′ ℓ_build δT ≈ 0.01 N·m per N; 1e-5 of the friction torque
-    (≈ 0.06 N·m) is asserted. The torque profile is the march B_j = −B_m − Σ_{k>j}Δs b_k − ½Δs_j b_j
-    with b from MODEL.md at the profile's cells (1e-9)."""
+    (≈ 0.06 N·m) is asserted (measured 1.0e-6, so that is also 10x the measured). The torque
+    profile is the march B_j = −B_m − Σ_{k>j}Δs b_k − ½Δs_j b_j with b from MODEL.md at the
+    profile's cells (measured 5.2e-16 of the surface torque; 6e-15, 10x, asserted)."""
     sc, st = _steady("fig12")
     _, _, torq, _, _ = _soft_string(sc, st)
     pt = st.point
@@ -704,7 +717,8 @@ def test_surface_torque_j_well():
     inc = st.model.well.cell_length * b
     below = np.concatenate([np.cumsum(inc[::-1])[::-1][1:], [0.0]])
     b_pred = -pt["tob_Nm"] - below - 0.5 * inc
-    assert np.max(np.abs(st.profiles["torque_Nm"] - b_pred)) <= 1e-9 * pt["surface_torque_Nm"]
+    # measured 5.2e-16 of the surface torque (2 ulps); 10x that
+    assert np.max(np.abs(st.profiles["torque_Nm"] - b_pred)) <= 6e-15 * pt["surface_torque_Nm"]
     assert _rel(pt["surface_torque_Nm"], pt["tob_Nm"] + float(np.sum(inc))) <= ROUNDOFF
 
 
@@ -715,7 +729,8 @@ def test_surface_torque_j_well():
                                              ("paper", ("drawworks.block_torque=1500",)),
                                              ("paper", ("drawworks.drum_radius=0.4",))])
 def test_brake_torque_holds_the_drum(name, overrides):
-    """Eq. 28 at rest: 0 = r_w T_e(0) − (B_w − B_a), so B_w0 = r_w · hook load + B_a (1e-12)."""
+    """Eq. 28 at rest: 0 = r_w T_e(0) − (B_w − B_a), so B_w0 = r_w · hook load + B_a, to
+    round-off (ROUNDOFF; measured exactly 0)."""
     sc, st = _steady(name, *overrides)
     dw = sc["drawworks"]
     expected = dw["drum_radius"] * st.point["hook_load_N"] + dw["block_torque"]
@@ -726,26 +741,32 @@ def test_brake_torque_holds_the_drum(name, overrides):
 # ------------------------------------------------------------------------ the scheme's fixed point
 
 
+# the scaled residual of the scheme at its steady point: measured 4.2e-11 (paper), 5.3e-11 (fig11),
+# 5.5e-11 (fig12), the same with either reconstruction; 10x that
+RESIDUAL = 6e-10
+
+
 @pytest.mark.parametrize("name", ["paper", "fig11", "fig12"])
 def test_residual_of_the_scheme(name):
-    """One evaluation of the dynamic scheme at the steady state: scaled max |dU/dt| < 1e-9."""
+    """One evaluation of the dynamic scheme at the steady state: scaled max |dU/dt| < RESIDUAL."""
     _, st = _steady(name)
-    assert st.residual < 1e-9, st.residual
+    assert st.residual < RESIDUAL, st.residual
 
 
 @pytest.mark.parametrize("name", ["paper", "fig12"])
 def test_independent_of_reconstruction(name):
     """The steady state is the marched equilibrium, which both reconstructions keep (the limited
-    deviation slopes vanish): first_order and muscl give the same operating point and
-    profiles to 1e-12 relative."""
+    deviation slopes vanish): first_order and muscl give the same operating point to 3e-13
+    relative (measured 2.6e-14, the brake torque in fig12) and the same profiles to 8e-13 of each
+    profile's largest value (measured 7.3e-14, the effective tension in fig12): 10x each."""
     _, a = _steady(name, "numerics.reconstruction=first_order")
     _, b = _steady(name, "numerics.reconstruction=muscl")
     assert a.point["regime"] == b.point["regime"]
     for key, va in a.point.items():
         if isinstance(va, float):
             vb = b.point[key]
-            assert abs(va - vb) <= 1e-12 * max(abs(vb), 1e-300), key
+            assert abs(va - vb) <= 3e-13 * max(abs(vb), 1e-300), key  # measured 2.6e-14; 10x
     for key, arr in a.profiles.items():
         scale = np.max(np.abs(b.profiles[key]))
-        assert np.max(np.abs(arr - b.profiles[key])) <= 1e-12 * scale, key
-    assert a.residual < 1e-9 and b.residual < 1e-9
+        assert np.max(np.abs(arr - b.profiles[key])) <= 8e-13 * scale, key  # measured 7.3e-14; 10x
+    assert a.residual < RESIDUAL and b.residual < RESIDUAL
