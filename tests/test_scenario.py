@@ -529,7 +529,7 @@ def test_schedule_arrays_depth_table():
 @pytest.mark.parametrize("bad", ["fast", True, {"time": [0, 1], "value": [1]}, {"value": [1]},
                                  {"time": [], "value": []}, None])
 def test_schedule_arrays_refuses(bad):
-    with pytest.raises(ScenarioError):
+    with pytest.raises(ScenarioError, match=r"^schedule = .+: must be a number or a table \{time = "):
         schedule_arrays(bad)
 
 
@@ -540,7 +540,7 @@ def test_scenario_value():
     assert scenario_value(sc, "string.sections[1].outer_diameter") == 0.165
     with pytest.raises(KeyError, match="bit.nope"):
         scenario_value(sc, "bit.nope")
-    with pytest.raises(KeyError):
+    with pytest.raises(KeyError, match=r"string\.sections\.5\.length: not in the scenario"):
         scenario_value(sc, "string.sections.5.length")
 
 
@@ -564,6 +564,12 @@ NUMERIC_KEYS = [
 ]
 
 
+def _shown(key):
+    """How the loader names a key in its messages: list items as [i]."""
+    parts = key.split(".")
+    return parts[0] + "".join(f"[{p}]" if p.isdigit() else f".{p}" for p in parts[1:])
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(assignments=st.lists(
     st.tuples(st.sampled_from(NUMERIC_KEYS),
@@ -571,13 +577,21 @@ NUMERIC_KEYS = [
     min_size=1, max_size=4))
 def test_random_numbers_load_or_scenario_error(assignments):
     overrides = [f"{k}={v!r}" for k, v in assignments]
+    final = dict(assignments)  # the last assignment of a key wins
     try:
         sc = load_scenario("paper", overrides=overrides)
     except ScenarioError as err:
         assert err.problems and all("\n" not in p for p in err.problems)
+        # each problem names a key that was set (a list item by its list: the cross-checks of
+        # the string's, hole's and survey's lengths name the list), each non-finite value its own
+        named = {".".join(k.split(".")[:2]) for k in final}
+        for p in err.problems:
+            assert any(n in p for n in named), (p, final)
+        for k, v in final.items():
+            if not math.isfinite(v):
+                assert f"{_shown(k)} = {v!r}: must be a finite number" in err.problems, (k, err.problems)
         return
     json.dumps(sc, allow_nan=False)  # nothing non-finite got through
-    final = dict(assignments)  # the last assignment of a key wins
     for k, v in final.items():
         assert math.isfinite(v)
         assert scenario_value(sc, k) == float(v)
@@ -587,10 +601,11 @@ def test_random_numbers_load_or_scenario_error(assignments):
 @given(key=st.sampled_from(NUMERIC_KEYS),
        value=st.sampled_from([math.nan, math.inf, -math.inf]))
 def test_non_finite_always_refused(key, value):
-    with pytest.raises(ScenarioError):
-        load_scenario("paper", overrides=[f"{key}={value!r}"])
-    with pytest.raises(ScenarioError):
-        load_scenario("paper", overrides={key: value})
+    says = f"{_shown(key)} = {value!r}: must be a finite number"
+    for overrides in ([f"{key}={value!r}"], {key: value}):
+        with pytest.raises(ScenarioError) as err:
+            load_scenario("paper", overrides=overrides)
+        assert says in err.value.problems, err.value.problems
 
 
 @settings(max_examples=200, deadline=None)
