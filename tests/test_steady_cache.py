@@ -67,7 +67,7 @@ def test_corrupt_or_foreign_file_is_a_miss(cache_dir):
 
 
 def test_failures_are_not_stored(cache_dir):
-    with pytest.raises(SteadyStateError):
+    with pytest.raises(SteadyStateError, match="no steady circulation: in the annulus at "):
         steady_state(load_scenario("paper", ["mud.yield_stress=8e5"]))
     assert not list(cache_dir.glob("*.pkl")) if cache_dir.exists() else True
 

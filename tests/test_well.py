@@ -164,9 +164,9 @@ def test_array_layout(vertical):
     for name in ("string_section", "hole_section"):
         a = getattr(w, name)
         assert a.shape == (n,) and a.dtype == np.int64 and a.flags.c_contiguous
-    with pytest.raises(Exception):
+    with pytest.raises(AttributeError, match="cannot assign to field 'n_cells'"):
         w.n_cells = 3  # frozen
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         w.md[0] = 1.0  # read-only
 
 
@@ -347,7 +347,7 @@ def test_string_shorter_than_hole():
 def test_string_longer_than_hole_rejected():
     sc = paper_scenario()
     sc["string"]["sections"][0]["length"] = 2500.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"string length 2610\.0 m exceeds the hole depth 2110\.0 m"):
         build_well(sc)
 
 
@@ -362,7 +362,7 @@ def test_survey_starting_below_surface_and_extrapolation():
 
 
 def test_invalid_survey_rejected():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="survey station MDs must be strictly increasing"):
         minimum_curvature([[0.0, 0.0, 0.0], [100.0, 1.0, 0.0], [100.0, 2.0, 0.0]])
 
 
