@@ -32,6 +32,10 @@ import build_fmu  # noqa: E402
 
 FMPY_CLI = str(Path(sys.executable).parent / "fmpy")
 
+# one ulp at 1: a comparison that measures exactly 0 (the same code on the same numbers, read back
+# exactly: fmpy's CSV and the C host print every digit) is held at 2 ulps, twice the floor
+EPS = np.finfo(float).eps
+
 
 @pytest.fixture(scope="session")
 def models(tmp_path_factory):
@@ -68,7 +72,7 @@ def test_model_description_is_complete(models, name):
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     de = md.defaultExperiment
     assert float(de.startTime) == 0.0 and float(de.stopTime) == 60.0
-    assert abs(float(de.stepSize) - 1.0 / 600.0) < 1e-12
+    assert abs(float(de.stepSize) - 1.0 / 600.0) <= 2 * EPS / 600.0  # measured 0
     units = {u.name for u in md.unitDefinitions}
     for v in md.modelVariables:
         if v.type == "Real":
@@ -109,20 +113,21 @@ def _cli_simulate(path, tmp_path, *extra):
 @pytest.mark.parametrize("name", ["StringHydraulics", "DrillingSystem"])
 def test_cli_simulate_holds_steady_state(models, tmp_path, name):
     """`fmpy simulate` with defaults (the paper's case, no input set) for 2 s: every output
-    stays at its steady value within 1e-6 relative."""
+    stays at its steady value within 3e-10 relative (measured ≤ 2.9e-11; 10x that)."""
     data = _cli_simulate(models[name], tmp_path, "--stop-time", "2")
-    assert abs(data["time"][-1] - 2.0) < 1e-9
+    assert abs(data["time"][-1] - 2.0) <= 2 * EPS * 2.0  # measured 0
     for col in data.dtype.names[1:]:
         x = data[col]
         if col == "bit_depth":  # steady drilling: the bit advances at the steady ROP
             x = x - data["rop"][0] * data["time"]
         scale = max(abs(x[0]), 1e-12)
-        assert np.max(np.abs(x - x[0])) <= 1e-6 * scale, col
+        assert np.max(np.abs(x - x[0])) <= 3e-10 * scale, col  # measured ≤ 2.9e-11; 10x
 
 
 def test_drilling_system_fmu_matches_monolithic_run(models):
     """DrillingSystem.fmu on fig9 (through the hardening at 1 s) equals the monolithic run of
-    `drillsim run fig9` to 1e-9 relative on every shared output."""
+    `drillsim run fig9` on every shared output: the same solver, measured identical; 2 ulps of
+    each output's largest value."""
     sim = Simulation(load_scenario("fig9"))
     rows = sim.advance(int(round(3.0 / sim.dt)))
     result = simulate_fmu(str(models["DrillingSystem"]), start_values={"scenario": "fig9"},
@@ -139,7 +144,7 @@ def test_drilling_system_fmu_matches_monolithic_run(models):
         idx = [int(np.argmin(np.abs(fmu_t - t))) for t in times]
         got = result[name][idx]
         scale = np.max(np.abs(expected))
-        assert np.max(np.abs(got - expected)) <= 1e-9 * scale, name
+        assert np.max(np.abs(got - expected)) <= 2 * EPS * scale, name
     assert np.ptp(rows[:, 1 + L.D_ROP]) > 1e-3  # the disturbance is in the compared span
 
 
@@ -181,10 +186,12 @@ def test_drawworks_fmu_equals_shared_drum_law(models, tmp_path):
         u2, brake2 = drum_step(predicted[k], u1, brake1)
         u, brake = 0.5 * (u + u2), 0.5 * (brake + brake2)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
-        assert abs(data["surface_velocity_predictor"][row] - u1) <= 1e-12 * max(abs(u1), 1e-3)
-        assert abs(data["surface_velocity"][row] - u2) <= 1e-12 * max(abs(u2), 1e-3)
-        assert abs(data["hook_load"][row] - (predicted[k] - z * u2)) <= 1e-9 * abs(predicted[k])
-        assert abs(data["brake_torque"][row] - brake) <= 1e-12 * abs(brake)
+        # velocities measured ≤ 3.3e-14 of max(|u|, 1 mm/s), the hook load 1.1e-16 (half an ulp);
+        # 10x each. The brake torque measured 0: 2 ulps
+        assert abs(data["surface_velocity_predictor"][row] - u1) <= 4e-13 * max(abs(u1), 1e-3)
+        assert abs(data["surface_velocity"][row] - u2) <= 4e-13 * max(abs(u2), 1e-3)
+        assert abs(data["hook_load"][row] - (predicted[k] - z * u2)) <= 1.2e-15 * abs(predicted[k])
+        assert abs(data["brake_torque"][row] - brake) <= 2 * EPS * abs(brake)
     assert np.ptp(data["surface_velocity"]) > 0.0
 
 
@@ -222,12 +229,13 @@ def test_bit_fmu_equals_shared_bit_law(models, tmp_path):
         depth = 0.5 * (depth + depth1 + dt * u2)
         hole = max(hole, depth)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
-        assert abs(data["bit_torque_predictor"][row] - tob1) <= 1e-9 * abs(tob1)
-        assert abs(data["bit_velocity_predictor"][row] - u1) <= 1e-9 * abs(u1)
-        assert abs(data["wob"][row] - wob) <= 1e-9 * abs(wob)
-        assert abs(data["tob"][row] - tob) <= 1e-9 * abs(tob)
-        assert abs(data["bit_velocity"][row] - u2) <= 1e-9 * abs(u2)
-        assert abs(data["bit_depth"][row] - depth) <= 1e-12 * depth
+        # the bit law's outputs measured identical (2 ulps); the depth 1.9e-15 (10x that)
+        assert abs(data["bit_torque_predictor"][row] - tob1) <= 2 * EPS * abs(tob1)
+        assert abs(data["bit_velocity_predictor"][row] - u1) <= 2 * EPS * abs(u1)
+        assert abs(data["wob"][row] - wob) <= 2 * EPS * abs(wob)
+        assert abs(data["tob"][row] - tob) <= 2 * EPS * abs(tob)
+        assert abs(data["bit_velocity"][row] - u2) <= 2 * EPS * abs(u2)
+        assert abs(data["bit_depth"][row] - depth) <= 2e-14 * depth
 
 
 def test_pdm_fmu_equals_its_unit(models, tmp_path):
@@ -247,7 +255,8 @@ def test_pdm_fmu_equals_its_unit(models, tmp_path):
         unit.step(t[k], dt)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
         for name in ("bit_speed", "motor_torque", "stator_speed", "motor_mass_flow"):
-            assert abs(data[name][row] - unit.get(name)) <= 1e-12 * abs(unit.get(name)), name
+            # measured ≤ 3.2e-16 (1.4 ulps); 10x that
+            assert abs(data[name][row] - unit.get(name)) <= 3.2e-15 * abs(unit.get(name)), name
     assert np.ptp(data["bit_speed"]) > 0.1
 
 
@@ -274,7 +283,8 @@ def test_string_fmu_equals_string_stepper(models, tmp_path):
         ws.bvel[L.BV_BOTTOM_U] = ws.bvel[L.N_BVEL_LAW + L.BV_BOTTOM_U] = ub[k]
         sim.advance(1, out_every=1)
         row = int(np.argmin(np.abs(data["time"] - t[k + 1])))
-        assert abs(data["hook_load"][row] - ws.diag[L.D_HOOK]) <= 1e-9 * abs(ws.diag[L.D_HOOK])
+        # measured identical: 2 ulps
+        assert abs(data["hook_load"][row] - ws.diag[L.D_HOOK]) <= 2 * EPS * abs(ws.diag[L.D_HOOK])
     assert np.ptp(data["axial_invariant"]) > 10.0
 
 
@@ -407,7 +417,7 @@ def test_fmu_runs_in_a_non_python_host(models, tmp_path):
     print(proc.stdout, proc.stderr, f"exit status {proc.returncode}")
     lines = proc.stdout.splitlines()
     value = float(next(line for line in lines if line.startswith("value ")).split()[1])
-    assert abs(value - 37000.0) < 1e-6 * 37000.0
+    assert abs(value - 37000.0) <= 2 * EPS * 37000.0  # measured 0: the steady WOB, printed with every digit
     assert "setReal NaN status 3" in lines and "doStep status 2" in lines
     assert any("bit_speed = nan" in line for line in lines)
     assert "freed" in lines and "unloaded" in lines
@@ -484,9 +494,9 @@ def test_fmu_finds_its_python_in_a_clean_c_host(models, c_host, tmp_path, name):
     for k in range(10):
         unit.step(k * unit.dt, unit.dt)
     expected = unit.get(HOST_OUTPUT[name])
-    assert abs(_value(lines) - expected) <= 1e-12 * abs(expected)
+    assert abs(_value(lines) - expected) <= 2 * EPS * abs(expected)  # measured 0 on every FMU
     if name == "Bit":
-        assert abs(_value(lines) - 37e3) <= 1e-9 * 37e3
+        assert abs(_value(lines) - 37e3) <= 2 * EPS * 37e3
 
 
 def test_fmu_whose_recorded_python_is_gone_says_so(models, c_host, tmp_path):
@@ -503,7 +513,7 @@ def test_fmu_whose_recorded_python_is_gone_says_so(models, c_host, tmp_path):
     shutil.copy2(recorded, copy)
     record.write_text(record.read_text().replace(f"libpython={recorded}", f"libpython={copy}"))
     status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob")
-    assert status == 0 and abs(_value(lines) - 37e3) <= 1e-9 * 37e3  # the copy is the Python it loads
+    assert status == 0 and abs(_value(lines) - 37e3) <= 2 * EPS * 37e3  # the copy is the Python it loads
 
     copy.rename(copy.with_name("renamed-away.so"))
     status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob")
@@ -512,7 +522,7 @@ def test_fmu_whose_recorded_python_is_gone_says_so(models, c_host, tmp_path):
     assert str(copy) in message and "DRILLSIM_FMU_PYTHON" in message and "is gone" in message
 
     status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob", env_extra=[f"DRILLSIM_FMU_PYTHON={sys.executable}"])
-    assert status == 0 and abs(_value(lines) - 37e3) <= 1e-9 * 37e3
+    assert status == 0 and abs(_value(lines) - 37e3) <= 2 * EPS * 37e3
 
     status, lines = _run_c_host(c_host, folder, "Bit", 2, "wob",
                                 env_extra=[f"DRILLSIM_FMU_PYTHON={tmp_path / 'no-such-python'}"])
