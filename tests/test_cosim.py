@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
 
+EPS = np.finfo(float).eps  # a time or step that measures exact (or 1 ulp off) is held at 2 ulps
+
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
@@ -49,8 +51,9 @@ def test_steady_state_holds_without_start_up_transient(system):
     rows = []
     co.cosimulate(system, scenario="paper", t_end=0.5, on_rows=rows.extend)
     rows = np.array(rows)
-    assert np.max(np.abs(rows[:, 4] - 37.0)) < 1e-6 * 37.0  # WOB, kN
-    assert np.max(np.abs(rows[:, 5] - rows[0, 5])) < 1e-6 * rows[0, 5]  # bit rpm
+    # measured 3.4e-12 (WOB) and 1.7e-12 (bit rpm) relative over the 0.5 s; 10x each
+    assert np.max(np.abs(rows[:, 4] - 37.0)) < 4e-11 * 37.0  # WOB, kN
+    assert np.max(np.abs(rows[:, 5] - rows[0, 5])) < 2e-11 * rows[0, 5]  # bit rpm
 
 
 @pytest.fixture(scope="module")
@@ -104,29 +107,29 @@ def test_iterative_step_is_the_monolithic_scheme(system):
     """At the solver step the iterative algorithm solves the monolithic scheme's own equations:
     both Heun stages of every partner see the string's waves of that stage (the string's predicted
     state from a first pass), the motor–bit loop is converged in each. Fig. 9 step by step up to
-    just past the hardening front (1.1 s): every output equal to 1e-9 of its largest value
-    (measured ≤ 6.3e-11, ROP)."""
+    just past the hardening front (1.1 s): every output equal to 7e-10 of its largest value
+    (measured ≤ 6.3e-11, ROP, on an earlier revision, 5.2e-11 now: 10x the larger)."""
     mono, rows = _step_by_step(system, "fig9", 660)
     assert rows.shape == mono.shape
     scale = np.abs(mono).max(axis=0) + 1e-300
     worst = (np.abs(rows - mono) / scale).max(axis=0)
     print(dict(zip(("t",) + tuple(cmp.KEY_OUTPUTS), worst)))
-    assert np.all(worst[1:] <= 1e-9)
+    assert np.all(worst[1:] <= 7e-10)
 
 
 def test_iterative_step_stays_the_monolithic_scheme_at_courant_0_7(system):
     """Past fig. 9's front the scheme at the default Courant number 0.9 amplifies round-off
     (docs/validation.md); at 0.7 it does not, and the co-simulation stays on the monolithic run to
-    1e-8 nRMS over 5 s (measured ≤ 3.5e-10; ≤ 1.7e-8 over 20 s)."""
+    3.5e-9 nRMS over 5 s (measured ≤ 3.5e-10: 10x that; ≤ 1.7e-8 over 20 s)."""
     sc = load_scenario("fig9", overrides=["numerics.courant=0.7"])
     _mono, _runs, results = cmp.compare("fig9", sc, ssd_path=system, t_end=5.0, steps=[None],
                                         algorithm="iterative", overrides=["numerics.courant=0.7"],
                                         roundoff=False)
     out = results[0]["outputs"]
     print({k: out[k]["nrms"] for k in cmp.KEY_OUTPUTS})
-    assert abs(results[0]["step_s"] - 1.0 / 800.0) < 1e-15
+    assert abs(results[0]["step_s"] - 1.0 / 800.0) <= 2 * EPS / 800.0  # measured 0
     for key in cmp.KEY_OUTPUTS:
-        assert out[key]["nrms"] <= 1e-8, key
+        assert out[key]["nrms"] <= 3.5e-9, key
 
 
 # 10x the largest key output's nRMS as measured (fig9 7.5e-4, fig10 1.4e-4, fig13 1.55e-7)
@@ -203,7 +206,7 @@ def test_other_algorithms_run(system, algorithm, extrapolation):
                             on_rows=rows.extend)
     rows = np.array(rows)
     assert summary["algorithm"] == algorithm and summary["extrapolation"] == extrapolation
-    assert np.all(np.isfinite(rows)) and abs(rows[-1, 0] - 1.2) < 1e-9
+    assert np.all(np.isfinite(rows)) and abs(rows[-1, 0] - 1.2) <= 2 * EPS * 1.2  # measured 1 ulp
 
 
 def test_unknown_algorithm_or_extrapolation_is_refused(system):
