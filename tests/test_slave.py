@@ -147,8 +147,9 @@ def test_memory_of_a_dostep_does_not_grow_with_its_length(name):
         u.step(0.0, n * u.dt)
         peaks[n] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-    # a row of every solver step would be 1200 × 25 floats = 240 kB more
-    assert peaks[1200] < peaks[1] + 8192, peaks
+    # a row of every solver step would be 1200 × 25 floats = 240 kB more; measured 64 B more
+    # (a few Python objects), 10x that
+    assert peaks[1200] < peaks[1] + 640, peaks
 
 
 # ============================================================================ F6: bad references
