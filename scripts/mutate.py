@@ -51,6 +51,7 @@ TESTS = {
     "physics/drawworks.py": ["tests/test_physics_laws.py", "tests/test_robustness.py::-k::drawworks"],
     "physics/friction.py": ["tests/test_physics_laws.py", "tests/test_robustness.py::-k::friction"],
     "physics/conduit.py": ["tests/test_physics_laws.py"],
+    "physics/autodriller.py": ["tests/test_autodriller.py::-k::pi or signals or limit or sum or code"],
     "solver/boundary.py": ["tests/test_boundary_laws.py"],
     "solver/ports.py": ["tests/test_boundary_laws.py"],
 }
@@ -61,7 +62,7 @@ FUNCTIONS = {
     "solver/boundary.py": ["top_fluid", "top_torsion_from_velocity", "top_axial_from_velocity",
                            "bit_on_bottom", "bit_torque_law", "bit_response", "nozzle_law",
                            "bottom_faces", "bottomhole_pressure"],
-    "solver/ports.py": ["velocity_law", "drum_law", "rotary_table_law"],
+    "solver/ports.py": ["velocity_law", "drum_law", "rotary_table_law", "autodriller_samples"],
 }
 
 BINOPS = {ast.Add: (ast.Sub, "+", "-"), ast.Sub: (ast.Add, "-", "+"), ast.Mult: (ast.Div, "*", "/"),

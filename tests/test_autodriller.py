@@ -56,6 +56,31 @@ def test_output_limit_holds_the_sum_and_releases_it_when_the_error_turns():
     assert outs[5] == pytest.approx(-400.0)                  # off the limit the first sample back
 
 
+def test_a_rate_limited_unwinding_holds_the_sum():
+    """Sitting at −3 kN·m with e turned negative (pushing the output up): the rate limit lets it
+    rise by r_max Δt_c = 500 N·m only, so the sum is held rather than run down further."""
+    out, integral = pi_sample(-1000.0, 2000.0, -3000.0, 0.0, 1.0, PERIOD, 1e9, 5000.0)
+    assert out == -2500.0
+    assert integral == 2000.0
+    # with room to move the same sample runs the sum down
+    out, integral = pi_sample(-1000.0, 2000.0, -3000.0, 0.0, 1.0, PERIOD, 1e9, 1e9)
+    assert (out, integral) == pytest.approx((-1900.0, 1900.0), rel=1e-15)
+
+
+def test_at_zero_error_the_sum_stays_and_the_rate_limit_still_acts():
+    out, integral = pi_sample(0.0, 2000.0, -3000.0, 0.0, 1.0, PERIOD, 1e9, 5000.0)
+    assert (out, integral) == (-2500.0, 2000.0)
+
+
+def test_off_is_code_zero():
+    """A parameter array left at zeros runs no autodriller: off must be code 0, the others
+    distinct."""
+    from drillsim.physics.autodriller import MODES, OFF
+
+    assert OFF == 0 == MODES["off"]
+    assert len(set(MODES.values())) == len(MODES)
+
+
 @pytest.mark.parametrize("mode, expected", [(WOB, 600e3 - 520e3), (DIFFERENTIAL_PRESSURE, 11e6 - 8.7e6),
                                             (ROP, 0.02)])
 def test_signals(mode, expected):

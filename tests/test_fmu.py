@@ -54,7 +54,8 @@ def test_model_variables_are_those_kept_on_record(models, name):
     """Every FMU's variables — name, type, causality, variability, unit, display unit, in
     modelDescription order — as tests/data/model_variables.json keeps them (written from the
     FMUs built before the subsystem declarations were reorganised, then with the parameters
-    scenario_number and predict_lagged_inputs and the motor's stamp motor_time added): a change
+    scenario_number and predict_lagged_inputs, the motor's stamp motor_time, the Autodriller FMU and
+    the monolithic system's autodriller parameters added): a change
     of an FMU's interface shows here and must be made on purpose, in that file too."""
     import json
     kept = json.loads((Path(__file__).parent / "data" / "model_variables.json").read_text())[name]

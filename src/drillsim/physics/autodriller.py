@@ -54,6 +54,6 @@ def pi_sample(error, integral, output_old, kp, ki, period, output_limit, rate_li
     out = min(max(raw, -output_limit), output_limit)
     step = rate_limit * period
     out = min(max(out, output_old - step), output_old + step)
-    if out != raw and (raw - out) * error < 0.0:   # clipped where −e pushes it: hold the sum
+    if (raw - out) * error < 0.0:   # clipped against the way −e pushes it: hold the sum
         integral_new = integral
     return out, integral_new
