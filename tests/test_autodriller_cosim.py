@@ -149,7 +149,7 @@ def _with_foreign_pi(models, parameters):
                            f"{{{SSV_NS}}}Parameters")
     for k, v in parameters.items():
         ET.SubElement(ET.SubElement(params, f"{{{SSV_NS}}}Parameter", {"name": k}), f"{{{SSV_NS}}}Real",
-                      {"value": repr(v)})
+                      {"value": repr(float(v))})
     conns = system.find(f"{{{SSD_NS}}}Connections")
     for c in list(conns):
         if "autodriller" in (c.get("startElement"), c.get("endElement")):

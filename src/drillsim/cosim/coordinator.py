@@ -115,6 +115,34 @@ class Coordinator(Master):
                              "Pdm, Bit); this system has " + (", ".join(sorted(self.roles)) or "none of them"))
         named = set(self.roles.values())
         self.foreign = [n for n in self.order if n not in named]
+        self._unsloped = self._complete_partial_partners(named)
+
+    def _complete_partial_partners(self, named):
+        """A partner that offers only the physical variable a drilling FMU takes (a velocity,
+        without its `_predictor` twin, slope or invariant) still couples, first order: its value
+        also feeds the unconnected `_predictor` twin, and the unconnected slopes are set to 0 (the
+        drilling FMU holds the value over the step instead of re-solving it against its waves).
+        Returns {instance: [slope inputs to zero]}."""
+        fed = {(b, bv) for _a, _av, b, bv in self.connections}
+        zero = {}
+        for a, av, b, bv in list(self.connections):
+            if b not in named:
+                continue
+            inputs = {v.name for v in self.instances[b].md.modelVariables if v.causality == "input"}
+            twin = bv + PREDICTOR
+            if twin in inputs and (b, twin) not in fed:
+                self.connections.append((a, av, b, twin))
+                fed.add((b, twin))
+            for slope in (bv + "_slope", bv + "_slope" + PREDICTOR):
+                if slope in inputs and (b, slope) not in fed:
+                    zero.setdefault(b, []).append(slope)
+        return zero
+
+    def _initialise(self, parameters):
+        super()._initialise(parameters)
+        t0 = self.system.start_time
+        for name, slopes in self._unsloped.items():
+            self.instances[name].set_typed(t0, dict.fromkeys(slopes, 0.0))
 
     @property
     def stepping(self):
