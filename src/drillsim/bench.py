@@ -118,6 +118,32 @@ def _fastest(run, repeat):
     return min((run() for _ in range(repeat)), key=lambda r: r[0])
 
 
+def controlled_against_plain(models, *, span, repeat):
+    """What the autodriller costs: fig13-autodriller co-simulated (Gauss–Seidel) with the
+    Autodriller FMU (DrillingSystemControlled.ssd) over the four-FMU system on the same scenario,
+    and monolithic with the autodriller over fig13 without; runs alternated, fastest of each."""
+    from drillsim.cosim.coordinator import cosimulate
+
+    out = {}
+    controlled, plain = models / "DrillingSystemControlled.ssd", models / "DrillingSystem.ssd"
+    if controlled.exists() and plain.exists():
+        cosimulate(str(controlled), scenario="fig13-autodriller", t_end=0.1)   # warm-up
+        walls = {controlled: [], plain: []}
+        for _ in range(repeat):
+            for ssd in (controlled, plain):
+                walls[ssd].append(cosimulate(str(ssd), scenario="fig13-autodriller", t_end=span)["wall_time_stepping_s"])
+        out["controlled_cosim_wall_ratio"] = min(walls[controlled]) / min(walls[plain])
+    else:
+        out["controlled_cosim_wall_ratio"] = None
+    with_ad, without = load_scenario("fig13-autodriller"), load_scenario("fig13")
+    a, b = [], []
+    for _ in range(repeat):
+        a.append(monolithic_run(with_ad, span)[0])
+        b.append(monolithic_run(without, span)[0])
+    out["controlled_monolithic_wall_ratio"] = min(a) / min(b)
+    return out
+
+
 def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False):
     """All measurements, as a dict with the keys of `drillsim bench --json`. Wall times of runs
     are the fastest of three (one with quick), and each ratio is taken between runs made one
@@ -189,6 +215,7 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
             exact.append(cosim_run(span_it, algorithm="iterative")[0])
             mono_it.append(monolithic_run(sc, span_it)[0])
         res["cosim_iterative_wall_ratio"] = min(exact) / min(mono_it)
+        res.update(controlled_against_plain(Path(models), span=1.0 if quick else 4.0, repeat=repeat))
         repeat = 1 if quick else 5
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as home:
             # a cold start: empty numba cache (and steady-state cache, which lives in it) and no
@@ -208,6 +235,7 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
         res["fmu_first_step_warm_s"] = first
     else:
         for key in ("cosim_wall_s", "cosim_realtime_factor", "cosim_wall_ratio", "cosim_iterative_wall_ratio",
+                    "controlled_cosim_wall_ratio", "controlled_monolithic_wall_ratio",
                     "fmu_instantiate_cold_s", "fmu_instantiate_warm_s", "fmu_instantiate_warm_max_s"):
             res[key] = None
         res["note"] = f"{ssd} not found: build the FMUs (python build_fmu.py) to measure co-simulation"
@@ -221,6 +249,7 @@ TARGETS = {
     "cell_steps_per_s": (">=", 15e6),
     "monolithic_wall_s": ("<=", 0.6),        # fig9, 60 s simulated, after warm-up
     "cosim_wall_ratio": ("<=", 4.0),
+    "controlled_cosim_wall_ratio": ("<=", 1.2),
     "fmu_instantiate_warm_max_s": ("<=", 0.5),
 }
 
@@ -254,6 +283,9 @@ def format_table(res):
         ("co-simulated / monolithic wall", f(res["cosim_wall_ratio"], ".2f"), "(default: Gauss–Seidel)"),
         ("co-simulated / monolithic wall, iterative", f(res.get("cosim_iterative_wall_ratio"), ".2f"),
          "(stage-exact)"),
+        ("with the Autodriller FMU / four FMUs", f(res.get("controlled_cosim_wall_ratio"), ".2f"),
+         "(Gauss–Seidel, fig13-autodriller)"),
+        ("monolithic with / without the autodriller", f(res.get("controlled_monolithic_wall_ratio"), ".2f"), ""),
         ("FMU instantiate + initialise, cold", f(res["fmu_instantiate_cold_s"], ".2f"), "s"),
         ("FMU instantiate + initialise, warm", f(res["fmu_instantiate_warm_s"], ".2f"),
          "s (StringHydraulics, median of fresh processes)"),
@@ -269,6 +301,7 @@ def format_table(res):
     shown = {"cell_steps_per_s": ("monolithic throughput", 1e-6, ".3f", "M cell-steps/s"),
              "monolithic_wall_s": ("fig9, 60 s simulated, wall", 1.0, ".2f", "s"),
              "cosim_wall_ratio": ("co-simulated / monolithic wall", 1.0, ".2f", "×"),
+             "controlled_cosim_wall_ratio": ("with the Autodriller FMU / four FMUs", 1.0, ".2f", "×"),
              "fmu_instantiate_warm_max_s": ("slowest warm FMU start", 1.0, ".2f", "s")}
     targets = res.get("targets") or against_targets(res)
     table.append("  targets:")
