@@ -15,6 +15,8 @@ def test_scenario_keys_in_drilling_units():
     assert key_label("surface.pump_rate") == "surface.pump_rate (L/s)"
     assert key_label("string.sections.1.outer_diameter") == "string.sections.1.outer_diameter (mm)"
     assert key_label("numerics.courant") == "numerics.courant"
+    assert key_label("top_drive.kp") == "top_drive.kp (kN·m·s/rad)"
+    assert value_text("top_drive.ki", "1000000.0") == "1000"
     assert value_text("surface.rotary_speed", "12.0") == "114.6"
     assert value_text("bit.wob_initial", "37500.0") == "37.5"
     assert setting_text("bit.wear_flat_width", "0.0021") == "bit.wear_flat_width = 2.1 mm (blunt)"

@@ -73,3 +73,40 @@ def test_the_map_draws_the_neutral_contour_where_sigma_changes_sign(tmp_path):
         assert bool(contours) is expect
         if expect:
             assert list(contours[0].levels) == [0.0]
+
+
+# ------------------------------------------------------------------ the top-drive tuning map
+
+def test_the_shipped_top_drive_tuning_sweep_reads_and_holds_the_papers_point():
+    """kp × ki in decades (pi mode) at the paper's point, stability metric only, listed among
+    the shipped sweeps; the scenario's default gains are grid points."""
+    sweep = S.load_sweep("top-drive-tuning")
+    assert "top-drive-tuning" in S.shipped_sweeps()
+    assert sweep.steady_only and list(sweep.metrics) == ["max_growth_rate"]
+    assert "max_growth_rate" in sweep.columns()
+    assert sweep.fixed["top_drive.mode"] == "pi"
+    kps, kis = sweep.vary["top_drive.kp"], sweep.vary["top_drive.ki"]
+    assert len(kps) == len(kis) == 5
+    for values in (kps, kis):                 # log-spaced: one decade apart
+        assert all(b / a == pytest.approx(10.0) for a, b in zip(values, values[1:]))
+    paper = load_scenario(sweep.base, overrides=sweep.fixed)
+    assert paper["top_drive"]["kp"] in kps and paper["top_drive"]["ki"] in kis
+    z_t = 319.06                               # the pipe's torsional impedance: inside the grid
+    assert min(kps) < z_t < max(kps)
+
+
+@pytest.mark.parametrize("kp, ki", [(1e2, 1e3), (1e6, 1e6)])
+def test_top_drive_tuning_points_give_a_finite_growth_rate(kp, ki):
+    """Two corners of the map through the sweep's own path: a finite σ, the 0.57 s mode's
+    (unstable with every tuning, docs/control.md); the stiff corner is the rotary table's σ."""
+    import math
+    sweep = S.load_sweep("top-drive-tuning")
+    sc = sweep.scenario({"top_drive.kp": kp, "top_drive.ki": ki})
+    assert sc["top_drive"]["mode"] == "pi" and sc["top_drive"]["kp"] == kp
+    out = S.run_metrics(sc, 0.0, 0.0, metrics=sweep.metrics)
+    sigma = out["max_growth_rate"]
+    assert math.isfinite(sigma) and sigma > 0.0
+    if kp == 1e6:
+        assert sigma == pytest.approx(0.2626, abs=2e-3)      # stiff loop = prescribed speed
+    else:
+        assert sigma == pytest.approx(0.2679, abs=3e-3)      # the map's cell (100, 1000)

@@ -19,6 +19,8 @@ DRILLING_UNITS = {
     "rad/s": ("rpm", RPM),
     "m^3/s": ("L/s", 1e3),
     "Pa": ("MPa", 1e-6),
+    "N*m*s/rad": ("kN·m·s/rad", 1e-3),   # the top drive's gains: torque per speed, per angle
+    "N*m/rad": ("kN·m/rad", 1e-3),
 }
 
 #: Keys shown in another unit than their SI unit's drilling one: cutter wear and diameters in
