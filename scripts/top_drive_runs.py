@@ -27,7 +27,11 @@ already holds 60 s) and prints, as markdown:
 - over 40–60 s: bit-speed peak-to-peak (rpm), the fraction of the output samples the bit is off
   bottom (WOB = 0: results.csv writes an exact 0) and stalled on bottom (bit speed = 0), mean ROP.
 
---figures DIR copies each run's transients.png to DIR/top_drive_<case>_<top>.png.
+--figures DIR writes DIR/top_drive_runs_<case>.png (the three tops over the first 20 s: bit
+speed, the bit-speed envelope on a log scale with the fitted and predicted growth, top-drive speed,
+surface torque) and copies the impedance runs' transients.png to
+DIR/top_drive_<case>_impedance_transients.png (the prescribed runs' are docs/figures/fig9_ and
+fig13_transients.png, bit for bit; the stiff PI's look the same).
 """
 
 from __future__ import annotations
@@ -70,13 +74,16 @@ def run_case(case, top, out):
     csv = os.path.join(folder, "results.csv")
     if os.path.exists(csv):
         try:
-            if read(csv)["time_s"][-1] >= T_END - 1e-6:
+            if read(csv)["time_s"][-1] >= T_END - 1e-6 and os.path.exists(os.path.join(folder, "transients.png")):
                 return folder
         except (ValueError, IndexError):
             pass
     cmd = [sys.executable, "-m", "drillsim.cli", "run", case]
     for s in TOPS[top]:
         cmd += ["--set", s]
+    from drillsim.scenario import load_scenario
+    description = load_scenario(case)["meta"]["description"]
+    cmd += ["--set", f"meta.description={description}; top: {TOP_LABELS[top]}"]
     cmd += ["--t-end", f"{T_END:g}", "--out", folder]
     print("$ drillsim " + " ".join(cmd[3:]), file=sys.stderr, flush=True)
     subprocess.run(cmd, check=True)
@@ -148,6 +155,50 @@ def measure(folder):
     }
 
 
+def plot_case(case, folders, results, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(2, 2, figsize=(12, 7.5), sharex=True, layout="constrained")
+    colours = dict(zip(TOPS, ("C0", "C3", "C2")))
+    for top, folder in folders.items():
+        d = read(os.path.join(folder, "results.csv"))
+        t = d["time_s"]
+        m = t <= 20.0
+        rep, _modes, meas = results[(case, top)]
+        c, label = colours[top], TOP_LABELS[top]
+        lw = 2.2 if top == "prescribed" else 0.7      # drawn wide: the stiff PI lies on it
+        axs[0, 0].plot(t[m], d["bit_rpm"][m], c, lw=lw, label=label)
+        axs[1, 0].plot(t[m], d["top_drive_rpm"][m], c, lw=lw, label=label)
+        axs[1, 1].plot(t[m], d["surface_torque_kNm"][m], c, lw=lw, label=label)
+        sigma, centres, amps = envelope_growth(t, d["bit_rpm"], FIT_START, 20.0 - ENV_WINDOW)
+        axs[0, 1].semilogy(centres, amps, c, lw=2.2 if top == "prescribed" else 1.0, label=label)
+        s_env, fc, fa = envelope_growth(t, d["bit_rpm"], FIT_START, meas["t_fit_s"])
+        a0 = math.exp(np.mean(np.log(fa)) - s_env * np.mean(fc))
+        axs[0, 1].semilogy(fc, a0 * np.exp(s_env * fc), c, ls="--", lw=1.0,
+                           label=f"fit {FIT_START:g}–{meas['t_fit_s']:.1f} s: σ = {s_env:+.3f} 1/s")
+        sp = rep["max_growth_rate_per_s"]
+        axs[0, 1].semilogy(fc, a0 * np.exp(s_env * fc[0]) * np.exp(sp * (fc - fc[0])), c, ls=":", lw=1.0,
+                           label=f"predicted max σ = {sp:+.3f} 1/s")
+    axs[0, 0].set_ylabel("bit speed (rpm)")
+    axs[0, 1].set_ylabel("bit-speed amplitude (rpm)")
+    axs[0, 1].set_title("½ peak-to-peak of the detrended bit speed in 1.6 s windows", fontsize=9)
+    axs[1, 0].set_ylabel("top-drive speed (rpm)")
+    axs[1, 1].set_ylabel("surface torque (kN·m)")
+    for ax in axs.ravel():
+        ax.grid(alpha=0.3)
+    for ax in axs[1]:
+        ax.set_xlabel("time (s)")
+    axs[0, 0].legend(fontsize=8)
+    axs[0, 1].legend(fontsize=7, ncol=1)
+    from drillsim.scenario import load_scenario
+    fig.suptitle(f"{case}: {load_scenario(case)['meta']['description']} — three tops of the string, "
+                 f"first 20 s", fontsize=10)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def fmt_sigma(x):
     return "—" if x is None else f"{x:+.3f}"
 
@@ -160,14 +211,16 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     results = {}
     for case in CASES:
+        folders = {}
         for top in TOPS:
-            folder = run_case(case, top, args.out)
+            folders[top] = folder = run_case(case, top, args.out)
             rep, modes = predicted(case, top)
             results[(case, top)] = (rep, modes, measure(folder))
-            if args.figures:
-                os.makedirs(args.figures, exist_ok=True)
-                shutil.copy(os.path.join(folder, "transients.png"),
-                            os.path.join(args.figures, f"top_drive_{case}_{top}.png"))
+        if args.figures:
+            os.makedirs(args.figures, exist_ok=True)
+            plot_case(case, folders, results, os.path.join(args.figures, f"top_drive_runs_{case}.png"))
+            shutil.copy(os.path.join(folders["impedance"], "transients.png"),
+                        os.path.join(args.figures, f"top_drive_{case}_impedance_transients.png"))
 
     print("| run | top | max σ at t = 0 | σ predicted: 3 s / 1.5 s / 0.57 s (1/s) | max σ predicted | "
           "fit window | σ envelope (bit rpm) | σ pencil: 3 s / 1.5 s / 0.57 s | "
