@@ -1,5 +1,5 @@
 """The sweep metric from the linearisation (max_growth_rate: no time stepping) and its map with
-the σ = 0 contour; the shipped stability-wob-rpm sweep."""
+the σ = 0 contour; the shipped stability-wob-rpm and top-drive-tuning sweeps."""
 
 import pytest
 
