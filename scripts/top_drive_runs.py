@@ -27,6 +27,15 @@ already holds 60 s) and prints, as markdown:
 - over 40–60 s: bit-speed peak-to-peak (rpm), the fraction of the output samples the bit is off
   bottom (WOB = 0: results.csv writes an exact 0) and stalled on bottom (bit speed = 0), mean ROP.
 
+A third table: which boundary the growing modes need. At the paper's point, with the prescribed
+top and with the impedance drive, the four least damped modes of the coupled lines
+(drillsim.modal.coupled_line_stability, the band and grids of drillsim stability) with one of the
+linearisation's boundaries of the string's top changed: the drum's top held (top_axial="fixed"),
+the pump made a pressure source (top_pipe="open"), no pressure end force on the string's top
+(shoulders={"joints", "bit"}), none anywhere (shoulders=False), and a drum ten times heavier
+(drawworks.drum_inertia = 6000 kg·m², a scenario value). Analysis options, not the model:
+they say where the modes' loop closes.
+
 --figures DIR writes DIR/top_drive_runs_<case>.png (the three tops over the first 20 s: bit
 speed, the bit-speed envelope on a log scale with the fitted and predicted growth, top-drive speed,
 surface torque) and copies the impedance runs' transients.png to
@@ -199,6 +208,37 @@ def plot_case(case, folders, results, path):
     plt.close(fig)
 
 
+BOUNDARY_SWITCHES = (
+    ("the model", {}, ()),
+    ("drum's top held (δu(0) = 0)", {"top_axial": "fixed"}, ()),
+    ("pump as a pressure source (δp_i(0) = 0)", {"top_pipe": "open"}, ()),
+    ("no pressure end force at the string's top", {"shoulders": {"joints", "bit"}}, ()),
+    ("no shoulder or end forces", {"shoulders": False}, ()),
+    ("drum × 10 (J_w = 6000 kg·m²)", {}, ("drawworks.drum_inertia=6000",)),
+)
+
+
+def boundaries():
+    """(top, switch, [(period, σ, shares)] of the four least damped modes)."""
+    from drillsim.modal import coupled_line_stability
+    from drillsim.scenario import load_scenario
+    from drillsim.stability import GRIDS, OMEGA_RANGE, top_torsion
+    from drillsim.steady import steady_state
+
+    rows = []
+    for top in ("prescribed", "impedance"):
+        for label, options, overrides in BOUNDARY_SWITCHES:
+            sc = load_scenario("paper", overrides=TOPS[top] + overrides)
+            st = steady_state(sc)
+            res = coupled_line_stability(st, omega_range=OMEGA_RANGE, hs=GRIDS,
+                                         top_torsion=top_torsion(sc, st), **options)
+            m = res.modes
+            order = sorted(range(len(m.eigenvalues)), key=lambda i: -m.eigenvalues[i].real)[:4]
+            rows.append((top, label, [(2 * math.pi / m.eigenvalues[i].imag, m.eigenvalues[i].real,
+                                       dict(zip(m.SHARES, m.shares[i]))) for i in order]))
+    return rows
+
+
 def fmt_sigma(x):
     return "—" if x is None else f"{x:+.3f}"
 
@@ -245,6 +285,14 @@ def main():
             print(f"| {case} | {TOP_LABELS[top]} | {p:g} s | {md['period_s']:.3f} | {md['growth_rate_per_s']:+.3f} | "
                   f"{s['torsion']:.0%} | {s['axial']:.0%} | {s['pipe_mud']:.0%} | {s['annulus_mud']:.0%} | "
                   f"{s['rotor']:.0%} |")
+
+    print()
+    print("| top | linearisation | least damped modes: period, σ (1/s) [torsion / axial / pipe mud / annulus mud] |")
+    print("|---|---|---|")
+    for top, label, modes in boundaries():
+        text = "; ".join(f"{p:.3f} s {g:+.3f} [{s['torsion']:.0%}/{s['axial']:.0%}/{s['pipe_mud']:.0%}/"
+                         f"{s['annulus_mud']:.0%}]" for p, g, s in modes)
+        print(f"| {TOP_LABELS[top]} | {label} | {text} |")
 
     dump = {f"{c}/{t}": {"predicted": r, "measured": {**m, "pencil": {str(k): v for k, v in m["pencil"].items()}}}
             for (c, t), (r, _md, m) in results.items()}
