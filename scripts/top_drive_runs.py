@@ -72,6 +72,7 @@ T_END = 60.0
 FIT_START, FIT_END = 2.0, 15.0
 ENV_WINDOW, ENV_STEP = 1.6, 0.2
 WINDOW = (40.0, 60.0)
+TORQUE_LIMIT_KNM = 50.0               # the schema's top_drive.torque_limit, kN·m
 
 
 def read(path):
@@ -161,6 +162,9 @@ def measure(folder):
         "off_bottom": float(np.mean(d["wob_kN"][w] <= 0.0)),
         "stalled": float(np.mean((d["wob_kN"][w] > 0.0) & (bit[w] <= 0.0))),
         "rop_mean": float(np.mean(d["rop_m_per_h"][w])),
+        "top_drive_rpm": (float(d["top_drive_rpm"][w].min()), float(d["top_drive_rpm"][w].max())),
+        "surface_torque_kNm": (float(d["surface_torque_kNm"][w].min()), float(d["surface_torque_kNm"][w].max())),
+        "at_torque_limit": float(np.mean(np.abs(d["top_drive_motor_torque_kNm"][w]) >= 0.9999 * TORQUE_LIMIT_KNM)),
     }
 
 
@@ -272,6 +276,15 @@ def main():
         print(f"| {case} | {TOP_LABELS[top]} | {rep['initial_max_growth_rate_per_s']:+.3f} | {pred} | {rep['max_growth_rate_per_s']:+.3f} | "
               f"2–{m['t_fit_s']:.1f} s | {m['sigma_envelope']:+.3f} | {pen} | {m['bit_rpm_ptp']:.0f} | "
               f"{m['off_bottom']:.0%} | {m['stalled']:.0%} | {m['rop_mean']:.1f} |")
+
+    print()
+    print("| run | top | bit rpm p-p | off bottom | stalled | mean ROP (m/h) | top-drive speed (rpm) | "
+          "surface torque (kN·m) | drive at its torque limit |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (case, top), (_rep, _modes, m) in results.items():
+        (v0, v1), (q0, q1) = m["top_drive_rpm"], m["surface_torque_kNm"]
+        print(f"| {case} | {TOP_LABELS[top]} | {m['bit_rpm_ptp']:.0f} | {m['off_bottom']:.0%} | {m['stalled']:.0%} | "
+              f"{m['rop_mean']:.1f} | {v0:.0f} … {v1:.0f} | {q0:.1f} … {q1:.1f} | {m['at_torque_limit']:.0%} |")
 
     print()
     print("| run | top | mode | period (s) | σ (1/s) | torsion | axial | pipe mud | annulus mud | rotor |")
