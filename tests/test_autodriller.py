@@ -138,22 +138,34 @@ def test_a_given_off_bottom_reference_is_used():
     assert st.point["autodriller_signal"] == st.point["standpipe_pressure_Pa"] - 8e6
 
 
-def test_the_solver_samples_the_law_on_the_recorded_signal():
-    """Rows of every step of fig13 with the autodriller: before the step from t_k = k Δt_c the
-    solver samples the outputs at t_k (row t_k) and its output holds from then on (row t_k + Δt
-    on). The PI applied to the recorded signal reproduces every output to round-off."""
-    sim = Simulation(load_scenario("fig13-autodriller"))
+ROP_STEP = ('surface.control_torque_offset=0', 'autodriller.mode="rop"',
+            "autodriller.set_point={time=[0, 1, 1], value=[0.017823179293906633, 0.017823179293906633, 0.0203]}")
+
+
+@pytest.mark.parametrize("scenario, overrides", [("fig13-autodriller", ()), ("fig13", ROP_STEP)],
+                         ids=["wob", "rop"])
+def test_the_solver_samples_the_law_on_the_recorded_signal(scenario, overrides):
+    """Rows of every step with the autodriller: before the step from t_k = k Δt_c the solver
+    samples the outputs at t_k (row t_k) and its output holds from then on (row t_k + Δt on);
+    the wob mode reads T_hook,off − T_e(0), the rop mode the block's travel since the last sample
+    over Δt_c (u(0) at the first). The PI applied to the recorded signal reproduces every
+    output to round-off."""
+    sim = Simulation(load_scenario(scenario, overrides=overrides))
     rows = np.vstack([sim.last_row[None, :], _rows(sim, 3.0, every=1)])
     t, d, b = L.split_row(rows.T)
     per = int(round(0.1 / sim.dt))
     assert per * sim.dt == pytest.approx(0.1, rel=1e-12)
     params = sim.model.params
     ref = params[L.P_AD_REFERENCE]
+    keys, values = sim.model.sched_keys[L.S_AD_SET], sim.model.sched_values[L.S_AD_SET]
     out, integral = 0.0, 0.0
     checked = 0
     for k in range(0, len(rows) - 1, per):
-        y = ref - d[L.D_HOOK, k]
-        y_set = 36.79e3 if t[k] < 1.0 - 1e-9 else 51.79e3
+        if params[L.P_AD_MODE] == WOB:
+            y = ref - d[L.D_HOOK, k]
+        else:
+            y = d[L.D_SRP, 0] if k == 0 else (b[L.B_BLOCK, k] - b[L.B_BLOCK, k - per]) / (t[k] - t[k - per])
+        y_set = values[0] if t[k] < keys[1] - 1e-9 else values[2]
         out, integral = pi_sample(y_set - y, integral, out, params[L.P_AD_KP], params[L.P_AD_KI], 0.1,
                                   params[L.P_AD_LIMIT], params[L.P_AD_RATE])
         held = b[L.B_AD_OUTPUT, k + 1:k + 1 + per]
@@ -161,7 +173,7 @@ def test_the_solver_samples_the_law_on_the_recorded_signal():
         assert held[0] == pytest.approx(out, rel=1e-12, abs=1e-9)
         checked += 1
     assert checked == 30
-    assert b[L.B_AD_OUTPUT, -1] < -1000.0   # the step of set point has moved the brake
+    assert b[L.B_AD_OUTPUT, -1] < -200.0   # the step of set point has moved the brake
 
 
 @pytest.mark.parametrize("override, key", [

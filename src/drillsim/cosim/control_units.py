@@ -30,7 +30,9 @@ class AutodrillerUnit(Unit):
         *AUTODRILLER_PARAMETERS,
         Var("hook_load", "input", "N", "Hook load T_e(0) (the drawworks')"),
         Var("standpipe_pressure", "input", "Pa", "Standpipe pressure P_i(0)", minimum=0.0),
-        Var("surface_velocity", "input", "m/s", "Block (drum) speed u(0), down +"),
+        Var("surface_velocity", "input", "m/s", "Block (drum) speed u(0), down + (the rop mode's first sample)"),
+        Var("block_position", "input", "m",
+            "Travelling-block displacement since the start, down + (the rop mode reads its travel per sample)"),
         Var("wob_set_point", "input", "N",
             "WOB set point of the wob mode (without follow_scenario_schedules; else the scenario's)", minimum=0.0),
         Var("differential_pressure_set_point", "input", "Pa",
@@ -43,6 +45,9 @@ class AutodrillerUnit(Unit):
     )
     #: An input more than one unit outputs, and the unit it is taken from (drillsim.cosim.system).
     INPUT_SOURCES = {"hook_load": "DrawworksUnit"}
+    #: The sampled law's state among the named values (carried by the FMU state), by slot.
+    _STATE = {"state.output": L.B_AD_OUTPUT, "state.integral": L.B_AD_INTEGRAL, "state.samples": L.B_AD_SAMPLES,
+              "state.block": L.B_AD_BLOCK, "state.time": L.B_AD_TIME}
 
     def _start(self):
         st = self.steady
@@ -64,11 +69,11 @@ class AutodrillerUnit(Unit):
         signals = {"wob": self.references[0] - hook, "differential_pressure": spp - self.references[1],
                    "rop": rop}
         self.values.update({
-            "hook_load": hook, "standpipe_pressure": spp, "surface_velocity": rop,
+            "hook_load": hook, "standpipe_pressure": spp, "surface_velocity": rop, "block_position": 0.0,
             **{name: self._set_point(m, k, signals[k]) for k, name in SET_POINT_INPUTS.items()},
             "control_torque_offset": 0.0,
             "wob_estimate": signals["wob"], "differential_pressure": signals["differential_pressure"],
-            "state.output": 0.0, "state.integral": 0.0, "state.samples": 0.0,
+            **dict.fromkeys(self._STATE, 0.0),
         })
 
     def _set_point(self, model, mode, steady_signal):
@@ -84,15 +89,17 @@ class AutodrillerUnit(Unit):
         m = self.steady.model
         d, b = self._diag, self._bstate
         d[L.D_HOOK], d[L.D_SPP], d[L.D_SRP] = v["hook_load"], v["standpipe_pressure"], v["surface_velocity"]
-        b[L.B_AD_OUTPUT], b[L.B_AD_INTEGRAL], b[L.B_AD_SAMPLES] = v["state.output"], v["state.integral"], v["state.samples"]
+        b[L.B_BLOCK] = v["block_position"]
+        for name, k in self._STATE.items():
+            b[k] = v[name]
         if self.parameters["follow_scenario_schedules"] or self.mode == "off":
             keys, values, lengths = m.sched_keys, m.sched_values, m.sched_len
         else:
             keys, values, lengths = self._held
             values[L.S_AD_SET, 0] = v[SET_POINT_INPUTS[self.mode]]
         autodriller_samples(t, self.dt, b, d, m.params, keys, values, lengths)
-        v["state.output"], v["state.integral"], v["state.samples"] = (
-            float(b[L.B_AD_OUTPUT]), float(b[L.B_AD_INTEGRAL]), float(b[L.B_AD_SAMPLES]))
+        for name, k in self._STATE.items():
+            v[name] = float(b[k])
         v["control_torque_offset"] = v["state.output"]
         v["wob_estimate"] = self.references[0] - v["hook_load"]
         v["differential_pressure"] = v["standpipe_pressure"] - self.references[1]

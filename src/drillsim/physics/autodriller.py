@@ -9,7 +9,8 @@ block moves faster. So a larger y needs a lower brake torque in every mode, s = 
 
     wob                     y = T_hook,off − T_e(0)      the rig's WOB estimate from the hook load
     differential_pressure   y = P_i(0) − P_i,off(0)      standpipe pressure above its off-bottom value
-    rop                     y = u(0)                     the block (drum) speed
+    rop                     y = u(0)                     the block (drum) speed, read as the block's
+                                                         travel over the sample interval
 
 T_hook,off and P_i,off(0) are the hook load and the standpipe pressure with the bit just off
 bottom at the same pump rate (the steady state with G_b = 0, or given). Anti-windup: the sum is
@@ -24,12 +25,16 @@ MODES = {"off": OFF, "wob": WOB, "differential_pressure": DIFFERENTIAL_PRESSURE,
 #: The signal of each mode as results and FMUs name it, with its SI unit.
 SIGNALS = {"wob": ("weight on bit estimated at the surface", "N"),
            "differential_pressure": ("motor differential pressure (standpipe above off bottom)", "Pa"),
-           "rop": ("block speed", "m/s")}
+           "rop": ("block speed (travel over the sample interval)", "m/s")}
 #: The scenario's default gains (autodriller.<mode>_kp, _ki; N·m per unit of y, and per unit of
-#: y·s) give each mode the same loop crossover: ΔB_wg moves the hook load by −ΔB_wg/r_w (the WOB
-#: by +ΔB_wg/r_w, quasi-statically); the motor's Δp follows the WOB at ≈ 64 Pa/N at the paper's
-#: point (k_p of the motor × dTOB/dWOB); the bit takes extra force as a damper of ≈ 2.1e6 N·s/m
-#: (MODEL.md Appendix B), so the block speed moves by ≈ ΔB_wg/(r_w 2.1e6).
+#: y·s). ΔB_wg moves the hook load by −ΔB_wg/r_w and, quasi-statically, the WOB by +ΔB_wg/r_w;
+#: the motor's Δp follows the WOB at ≈ 64 Pa/N at the paper's point (the motor's k_p ×
+#: dTOB/dWOB): wob 0.1 m, 0.1 m/s and differential_pressure 1.5e-3 m³, 1.5e-3 m³/s give the two
+#: loops one crossover. The block speed answers a force through the bit's damping (≈ 2.1e6 N·s/m)
+#: slowly, but through the drill pipe's axial impedance at the top (≈ 1.5e5 N·s/m) within a wave's
+#: round trip: a gain matched to the first (2e5 N·s) makes the second loop oscillate at ≈ 1.6 s,
+#: so the rop mode keeps 2e4 N·s, 5e4 N (docs/control.md: 1e5 N already makes a stable point
+#: oscillate).
 
 
 @jit

@@ -281,8 +281,9 @@ _FIELDS: list[Field] = [
           "The impedance mode's Z_t as a multiple of the top pipe cell's I_p sqrt(ρ G).",
           exclusive_minimum=0.0),
     # --- autodriller (MODEL.md §12) ---------------------------------------------------------
-    # Defaults: gains that give each mode the same loop crossover (physics.autodriller), a 0.1 s
-    # sample, ΔB_max 20 kN·m (≈ 60 kN of hook load at r_w = 0.325 m), 5 kN·m/s.
+    # Defaults: gains that give the wob and differential_pressure modes the same loop crossover and
+    # the rop mode what the string's top lets it have (physics.autodriller), a 0.1 s sample,
+    # ΔB_max 20 kN·m (≈ 60 kN of hook load at r_w = 0.325 m), 5 kN·m/s.
     Field("autodriller.mode", "str", "off", "",
           "What the autodriller holds by setting the drawworks control torque: \"off\" (the "
           "surface.control_torque_offset schedule alone), \"wob\" (the WOB estimated at the "
@@ -301,9 +302,9 @@ _FIELDS: list[Field] = [
           "Proportional gain k_p of the differential_pressure mode (N·m per Pa).", minimum=0.0),
     Field("autodriller.differential_pressure_ki", "float", 1.5e-3, "m^3/s",
           "Integral gain k_i of the differential_pressure mode.", minimum=0.0),
-    Field("autodriller.rop_kp", "float", 2e5, "N*s",
+    Field("autodriller.rop_kp", "float", 2e4, "N*s",
           "Proportional gain k_p of the rop mode (N·m per m/s of block-speed error).", minimum=0.0),
-    Field("autodriller.rop_ki", "float", 2e5, "N", "Integral gain k_i of the rop mode.", minimum=0.0),
+    Field("autodriller.rop_ki", "float", 5e4, "N", "Integral gain k_i of the rop mode.", minimum=0.0),
     Field("autodriller.sample_period", "float", 0.1, "s",
           "Sample period Δt_c of the digital controller (the output holds between samples).",
           exclusive_minimum=0.0),

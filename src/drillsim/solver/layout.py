@@ -72,11 +72,12 @@ N_INPUT = 5
 # --- boundary ODE / bookkeeping state
 (B_ROTOR, B_DRUM_U, B_BRAKE, B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, B_BLOCK,
  B_TD_SPEED, B_TD_INTEGRAL, B_TD_TORQUE, B_TD_FILTERED,
- B_AD_OUTPUT, B_AD_INTEGRAL, B_AD_SAMPLES) = range(14)
-N_BSTATE = 14
+ B_AD_OUTPUT, B_AD_INTEGRAL, B_AD_SAMPLES, B_AD_BLOCK, B_AD_TIME) = range(16)
+N_BSTATE = 16
 # B_TD_*: the top drive's ω_td, integral term T_i, motor torque T_m and filtered surface torque T̄_s
 # B_AD_*: the autodriller's output ΔB_wg (held between samples), its error sum Σ e Δt_c and the
-# number of samples taken (the next is due at B_AD_SAMPLES Δt_c)
+# number of samples taken (the next is due at B_AD_SAMPLES Δt_c), the block position and the time
+# when it last sampled (its rop mode reads the block's travel since)
 
 # --- diagnostics of the boundary closures (what the outputs are made of)
 (D_WOB, D_TOB, D_DOC, D_ROP, D_QREL, D_PDM_DP, D_NOZZLE_DP, D_STATOR, D_HOOK, D_SPP, D_BHP,

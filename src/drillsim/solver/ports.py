@@ -37,7 +37,8 @@ from drillsim.solver.boundary import (
 )
 from drillsim.solver.schedule import schedule_value
 from drillsim.solver.layout import (
-    B_AD_INTEGRAL, B_AD_OUTPUT, B_AD_SAMPLES, B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
+    B_AD_BLOCK, B_AD_INTEGRAL, B_AD_OUTPUT, B_AD_SAMPLES, B_AD_TIME, B_BLOCK, B_BRAKE, B_DRUM_U,
+    B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
     BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
     D_HOOK, D_SPP, D_SRP, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, K_ZT, P_BA, P_JW,
     P_RW, P_TD_IMPEDANCE, P_TD_J, P_TD_KI, P_TD_KP, P_TD_TAU_F, P_TD_TAU_M, P_TD_TMAX,
@@ -153,12 +154,21 @@ def top_drive_law(invariant, impedance, bstate, bstate_new, inputs, params, dt):
 def autodriller_samples(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len):
     """The autodriller's samples due by time t (those at k Δt_c ≤ t, to within 1e-6 of the step
     dt), each from the outputs in diag (their values at t) and the set point at its own instant;
-    the new output ΔB_wg holds in bstate until the next sample. Nothing when it is off."""
+    the new output ΔB_wg holds in bstate until the next sample. The block speed is read as the
+    block's travel since the last sample over the time since (a point value of u(0) would alias
+    the axial waves into the samples); at the first sample, u(0). Nothing when it is off."""
     mode = int(params[P_AD_MODE])
     if mode == OFF:
         return
     period = params[P_AD_PERIOD]
-    y = measured_signal(mode, diag[D_HOOK], diag[D_SPP], diag[D_SRP], params[P_AD_REFERENCE])
+    if bstate[B_AD_SAMPLES] * period > t + 1e-6 * dt:
+        return
+    block_speed = diag[D_SRP]
+    if t > bstate[B_AD_TIME]:
+        block_speed = (bstate[B_BLOCK] - bstate[B_AD_BLOCK]) / (t - bstate[B_AD_TIME])
+    y = measured_signal(mode, diag[D_HOOK], diag[D_SPP], block_speed, params[P_AD_REFERENCE])
+    bstate[B_AD_BLOCK] = bstate[B_BLOCK]
+    bstate[B_AD_TIME] = t
     while bstate[B_AD_SAMPLES] * period <= t + 1e-6 * dt:
         t_k = bstate[B_AD_SAMPLES] * period
         error = schedule_value(sched_keys, sched_values, sched_len, S_AD_SET, t_k) - y
