@@ -52,6 +52,7 @@ TESTS = {
     "physics/friction.py": ["tests/test_physics_laws.py", "tests/test_robustness.py::-k::friction"],
     "physics/conduit.py": ["tests/test_physics_laws.py"],
     "physics/autodriller.py": ["tests/test_autodriller.py::-k::pi or signals or limit or sum or code"],
+    "physics/top_drive.py": ["tests/test_top_drive.py::-k::stage or limit"],
     "solver/boundary.py": ["tests/test_boundary_laws.py"],
     "solver/ports.py": ["tests/test_boundary_laws.py"],
 }

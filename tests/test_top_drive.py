@@ -45,21 +45,25 @@ def test_stage_is_backward_euler_solved_exactly(mode, lag):
     assert slope == pytest.approx((_stage(C + d, mode, lag)[0] - _stage(C - d, mode, lag)[0]) / (2 * d), rel=1e-8)
 
 
+@pytest.mark.parametrize("limit", [6500.0, 0.5], ids=["6.5 kN·m", "0.5 N·m"])
+@pytest.mark.parametrize("lag", [0.0, 0.02])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_torque_limit_holds_the_integrator(sign):
-    """A command past ±T_max: T_m = ±T_max (no lag), T_i not advanced, the stage re-solved
-    with that torque: ω = (J ω_old/Δt + T_m + C)/(J/Δt + Z), dω/dC = 1/(J/Δt + Z)."""
-    limit = 6500.0
-    w0, i0, _m0, _f0 = OLD
+def test_torque_limit_holds_the_integrator(sign, lag, limit):
+    """A command past ±T_max: the command held at ±T_max, T_m following it through the lag
+    (b T_m,old + (1 − b) T_cmd, b = τ_m/(τ_m + Δt); no lag: ±T_max), T_i not advanced, the stage
+    re-solved with that torque: ω = (J ω_old/Δt + T_m + C)/(J/Δt + Z), dω/dC = 1/(J/Δt + Z).
+    Also a limit below 1 N·m, where the command's sign, not its size, picks the side."""
+    w0, i0, m0, _f0 = OLD
     speed_set = 12.0 + sign * 5.0    # a speed step the limit cuts
-    omega, slope, integral, torque, _f = _stage(limit=limit, speed_set=speed_set)
-    assert torque == sign * limit
+    omega, slope, integral, torque, _f = _stage(limit=limit, speed_set=speed_set, lag=lag)
+    b = lag / (lag + DT)
+    assert torque == pytest.approx(b * m0 + (1.0 - b) * sign * limit, rel=1e-15, abs=1e-12)
     assert integral == i0
     m = J / DT
-    assert omega == pytest.approx((m * w0 + sign * limit + C) / (m + Z), rel=1e-14)
+    assert omega == pytest.approx((m * w0 + torque + C) / (m + Z), rel=1e-14)
     assert slope == pytest.approx(1.0 / (m + Z), rel=1e-14)
     # unlimited, the same stage asks for more than the limit
-    free = _stage(limit=1e12, speed_set=speed_set)
+    free = _stage(limit=1e12, speed_set=speed_set, lag=lag)
     assert sign * (free[2] + KP * (speed_set - free[0])) > limit
 
 
