@@ -28,8 +28,9 @@ EPS = np.finfo(float).eps  # a time or step that measures exact (or 1 ulp off) i
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
     out = tmp_path_factory.mktemp("system")
-    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks"):
+    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller"):
         build_fmu.build(name, out)
+    build_fmu.write_system(out, "DrillingSystemControlled")
     return build_fmu.write_system(out)
 
 
@@ -310,19 +311,20 @@ def test_bench_json_has_every_key_measured(system):
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(proc.stdout)
-    for key in BENCH_KEYS + ("cosim_iterative_wall_ratio", "fmu_instantiate_warm_max_s"):
+    for key in BENCH_KEYS + ("cosim_iterative_wall_ratio", "fmu_instantiate_warm_max_s", "controlled_cosim_wall_ratio",
+                             "controlled_monolithic_wall_ratio"):
         assert isinstance(res[key], float) and math.isfinite(res[key]) and res[key] > 0.0, (key, res[key])
     assert "note" not in res  # the FMUs were found
     assert res["scaling"]["cell_length_m"] == [10.0, 5.0]
     assert set(res["fmu_instantiate_warm_by_fmu_s"]) == {"Bit", "Pdm", "StringHydraulics"}
     rows = format_table(res).splitlines()
-    assert len(rows) == 12 + 5 and rows[12] == "  targets:"
-    assert not [row for row in rows[:12] if " — " in row], rows  # "—" stands for a value not measured
+    assert len(rows) == 14 + 6 and rows[14] == "  targets:"
+    assert not [row for row in rows[:14] if " — " in row], rows  # "—" stands for a value not measured
     # a --quick run is not fig9's 60 s: that target alone is not measured
-    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[13:]] == [True, False, True, True]
+    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[15:]] == [True, False, True, True, True]
     assert res["targets"]["monolithic_wall_s"]["met"] is None
     assert all(isinstance(res["targets"][k]["met"], bool) for k in
-               ("cell_steps_per_s", "cosim_wall_ratio", "fmu_instantiate_warm_max_s"))
+               ("cell_steps_per_s", "cosim_wall_ratio", "controlled_cosim_wall_ratio", "fmu_instantiate_warm_max_s"))
 
 
 def test_targets_are_judged_by_their_bounds():
