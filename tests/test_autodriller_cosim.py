@@ -68,7 +68,7 @@ FOREIGN_PI = textwrap.dedent('''
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     out = tmp_path_factory.mktemp("controlled")
-    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller"):
+    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller", "DrillingSystem"):
         build_fmu.build(name, out)
     script = out / "WobPi.py"
     script.write_text(FOREIGN_PI)
@@ -192,6 +192,26 @@ def test_a_foreign_controller_holds_the_wob_against_fig13s_brake_step(models, tm
     ours = want[:len(offset), RESULT_COLUMNS.index("autodriller_offset_kNm")]
     assert np.sqrt(np.mean((offset - ours) ** 2)) / np.ptp(ours) < 1e-3
     assert offset[-1] > 2.5
+
+
+def test_the_monolithic_fmu_takes_the_autodrillers_parameters(models):
+    """DrillingSystem.fmu on fig13 with `autodriller.mode = "wob"` and a gain set as FMU
+    parameters runs the monolithic solver with that autodriller: the hook load equals the
+    monolithic run's to 2 ulps (the same solver), and differs from fig13 without it."""
+    from fmpy import simulate_fmu
+    from drillsim.solver import layout as L
+
+    overrides = ('autodriller.mode="wob"', "autodriller.wob_kp=0.2")
+    sim = Simulation(load_scenario("fig13", overrides=overrides))
+    rows = sim.advance(int(round(3.0 / sim.dt)))
+    result = simulate_fmu(str(models / "DrillingSystem.fmu"), stop_time=3.0,
+                          start_values={"scenario": "fig13", "autodriller.mode": "wob", "autodriller.wob_kp": 0.2},
+                          output_interval=sim.dt * sim.model.out_every)
+    idx = [int(np.argmin(np.abs(result["time"] - t))) for t in rows[:, 0]]
+    want = rows[:, 1 + L.D_HOOK]
+    assert np.max(np.abs(result["hook_load"][idx] - want)) <= 2 * np.finfo(float).eps * np.max(np.abs(want))
+    plain = Simulation(load_scenario("fig13")).advance(int(round(3.0 / sim.dt)))
+    assert np.max(np.abs(plain[:, 1 + L.D_HOOK] - want)) > 100.0   # the autodriller acted
 
 
 @pytest.mark.parametrize("name, value, says", [

@@ -437,7 +437,7 @@ def test_docs_list_every_variable():
 
 # an output of each FMU read back by the C host
 HOST_OUTPUT = {"StringHydraulics": "hook_load", "Pdm": "bit_speed", "Bit": "wob",
-                 "Drawworks": "hook_load", "DrillingSystem": "wob"}
+                 "Drawworks": "hook_load", "Autodriller": "wob_estimate", "DrillingSystem": "wob"}
 
 
 @pytest.fixture(scope="session")

@@ -20,7 +20,7 @@ from drillsim.scenario import (
 )
 from drillsim.scenario.schema import Field
 
-SHIPPED = ["fig10", "fig11", "fig12", "fig13", "fig9", "paper"]
+SHIPPED = ["fig10", "fig11", "fig12", "fig13", "fig13-autodriller", "fig9", "paper"]
 STEP_180 = {"time": [0.0, 1.0, 1.0], "value": [120e6, 120e6, 180e6]}
 
 PAPER_VALUES = {

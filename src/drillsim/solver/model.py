@@ -194,8 +194,9 @@ def _autodriller_parameters(ad, params):
     params[L.P_AD_PERIOD] = ad["sample_period"]
     params[L.P_AD_LIMIT] = ad["output_limit"]
     params[L.P_AD_RATE] = ad["rate_limit"]
+    # NaN: to be filled by the steady state; 0 where the mode reads no off-bottom value
     given = {"wob": ad["off_bottom_hook_load"], "differential_pressure": ad["off_bottom_standpipe_pressure"]}
-    reference = given.get(mode)
+    reference = given.get(mode, 0.0)
     params[L.P_AD_REFERENCE] = math.nan if reference is None else reference
 
 
@@ -209,9 +210,10 @@ def _schedules(sc):
     tables[S_OMG] = schedule_arrays(surface["rotary_speed"])
     tables[S_BWG] = schedule_arrays(surface["control_torque_offset"])
     tables[S_E] = schedule_arrays(sc["formation"]["intrinsic_energy"])
-    # an absent set point holds the steady state's value: drillsim.steady writes it in
-    set_point = sc["autodriller"]["set_point"]
-    tables[S_AD_SET] = schedule_arrays(math.nan if set_point is None else set_point)
+    # an absent set point holds the steady state's value: drillsim.steady writes it over the NaN
+    ad = sc["autodriller"]
+    absent = 0.0 if ad["mode"] == "off" else math.nan
+    tables[S_AD_SET] = schedule_arrays(absent if ad["set_point"] is None else ad["set_point"])
     m = max(len(t[0]) for t in tables)
     sched_keys = np.zeros((N_SCHED, m))
     sched_values = np.zeros((N_SCHED, m))
