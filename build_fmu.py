@@ -74,6 +74,7 @@ UNITS = {
     "N.m/(Pa.s)": ({"m": 3, "s": -1}, {}),
     "N.s": ({"kg": 1, "m": 1, "s": -1}, {}),
     "N.m/s": ({"kg": 1, "m": 2, "s": -3}, {}),
+    "Hz": ({"s": -1}, {}),   # the top drive's filter corner frequency
 }
 DISPLAY = {"rad/s": "rpm", "m/s": "m/h", "N": "kN", "N.m": "kN.m", "Pa": "bar"}
 

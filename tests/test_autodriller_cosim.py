@@ -1,5 +1,5 @@
-"""The autodriller as an FMU: the controlled SSP system (the four drilling FMUs and
-Autodriller.fmu) against its monolithic run, Gauss–Seidel and iterative; a PI controller written
+"""The autodriller as an FMU: the controlled SSP system (the four drilling FMUs, Autodriller.fmu
+and TopDrive.fmu, the drive prescribed in fig13-autodriller) against its monolithic run, Gauss–Seidel and iterative; a PI controller written
 with pythonfmu alone (no drillsim in it) in the autodriller's place on fig13; the FMU's
 refusals."""
 
@@ -68,7 +68,7 @@ FOREIGN_PI = textwrap.dedent('''
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     out = tmp_path_factory.mktemp("controlled")
-    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller"):
+    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller", "TopDrive"):
         build_fmu.build(name, out)
     script = out / "WobPi.py"
     script.write_text(FOREIGN_PI)

@@ -337,7 +337,7 @@ def _system_facts(ssd):
     is written) of a system file."""
     from fmpy import read_model_description
 
-    from drillsim.cosim.coordinator import ROLES
+    from drillsim.cosim.coordinator import REQUIRED_ROLES, ROLES
     from drillsim.cosim.ssp import SystemFileError, read_system
     try:
         desc = read_system(ssd)
@@ -350,7 +350,7 @@ def _system_facts(ssd):
                 models.add(read_model_description(str(comp.fmu)).coSimulation.modelIdentifier)
             except Exception as err:
                 fail(f"component {comp.name!r}: {comp.fmu} is not a readable FMU: {err}")
-        return desc.stop_time, set(ROLES) <= models
+        return desc.stop_time, {m for m, role in ROLES.items() if role in REQUIRED_ROLES} <= models
     finally:
         desc.close()
 

@@ -1,13 +1,15 @@
 """The drilling policy on top of the generic SSP master (drillsim.cosim.master): how the
-drilling FMUs — the instances whose model is StringHydraulics, Drawworks, Pdm or Bit and which
-declare the solver's stage variables — are advanced together. Any other FMU in the system is
+drilling FMUs — the instances whose model is StringHydraulics, Drawworks, Pdm or Bit, and the
+optional TopDrive, and which declare the solver's stage variables — are advanced together. The
+top drive is a partner of the string like the drawworks (stepped before it, rolled back with it);
+a system without one is stepped exactly as before. Any other FMU in the system is
 stepped by the master's own rule, before the drilling instances (Gauss–Seidel) or beside them
 (Jacobi), and is not rolled back by the iterative algorithm.
 
 Algorithms (docs/cosimulation.md):
 - "jacobi": every FMU steps with the outputs of the previous communication point;
-- "gauss-seidel": drawworks → pdm → bit → string, each once, with the freshest outputs;
-- "iterative": the step taken twice, all four FMUs rolled back through their FMU state between
+- "gauss-seidel": drawworks (→ top drive) → pdm → bit → string, each once, with the freshest outputs;
+- "iterative": the step taken twice, all drilling FMUs rolled back through their FMU state between
   the passes: the first learns the string's waves at its predicted state (its `_predicted`
   outputs), the second repeats the step with them; in each pass the stiff motor–bit exchange is
   iterated to a fixed point (bit and pdm rolled back between iterations). At the solver step
@@ -35,8 +37,12 @@ from drillsim.solver.heun import PREDICTED, PREDICTOR
 
 
 # a drilling subsystem's role, by the FMU's model identifier
-ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "Bit": "bit"}
-ORDER = ("drawworks", "pdm", "bit", "string")   # Gauss–Seidel: the partners, then the string
+ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "Bit": "bit", "TopDrive": "top_drive"}
+REQUIRED_ROLES = ("string", "drawworks", "pdm", "bit")   # the drilling system; the others are optional
+# Gauss–Seidel: the partners at the top (each solved against the string's top waves alone), the
+# motor and bit, then the string; a role the system lacks is left out
+ORDER = ("drawworks", "top_drive", "pdm", "bit", "string")
+TOP_PARTNERS = ("drawworks", "top_drive")
 EXTRAPOLATED_SOURCE = "string"
 
 # results column → (role, variable, scale to drilling units)
@@ -54,7 +60,8 @@ RESULT_SOURCES = {
     "bottomhole_pressure_MPa": ("string", "bottomhole_pressure", 1e-6),
     "surface_torque_kNm": ("string", "surface_torque", 1e-3),
     "bit_depth_m": ("bit", "bit_depth", 1.0),
-    # the co-simulated string's top is the prescribed speed: the drive's torque is the surface torque
+    # without a TopDrive the co-simulated string's top is the prescribed speed: the drive's torque
+    # is the surface torque (with one: TOP_DRIVE_RESULTS)
     "top_drive_motor_torque_kNm": ("string", "surface_torque", 1e-3),
 }
 # results columns read from an input of a drilling FMU (no output carries them): the top speed is
@@ -65,6 +72,21 @@ RESULT_INPUTS = {
     "top_drive_rpm": ("string", "rotary_speed", RPM),
     "autodriller_offset_kNm": ("drawworks", "control_torque_offset", 1e-3),
 }
+# with a TopDrive in the system its outputs carry the top-drive columns (the corrector stage's,
+# as the monolithic diagnostics)
+TOP_DRIVE_RESULTS = {
+    "top_drive_rpm": ("top_drive", "top_drive_speed", RPM),
+    "top_drive_motor_torque_kNm": ("top_drive", "top_drive_motor_torque", 1e-3),
+}
+
+
+def result_sources(roles):
+    """(RESULT_SOURCES, RESULT_INPUTS) for a system with these roles: the top drive's columns from
+    the TopDrive when there is one."""
+    if "top_drive" not in roles:
+        return RESULT_SOURCES, RESULT_INPUTS
+    inputs = {c: v for c, v in RESULT_INPUTS.items() if c not in TOP_DRIVE_RESULTS}
+    return {**RESULT_SOURCES, **TOP_DRIVE_RESULTS}, inputs
 
 
 def drilling_roles(instances):
@@ -85,7 +107,8 @@ def drilling_roles(instances):
 
 class Coordinator(Master):
     """The drilling system's communication step (the algorithms above) over the master's
-    instances and exchange; with fewer than all four drilling roles the master's plain step."""
+    instances and exchange; with fewer than all four required drilling roles the master's plain
+    step."""
 
     ALGORITHMS = ALGORITHMS
 
@@ -109,7 +132,8 @@ class Coordinator(Master):
     # -- the master's hooks
     def _adopt(self):
         self.roles = drilling_roles(self.instances)
-        self.drilling = len(self.roles) == len(ROLES)
+        self.drilling = all(r in self.roles for r in REQUIRED_ROLES)
+        self.sources = result_sources(self.roles)
         if self.algorithm == "iterative" and not self.drilling:
             raise CosimError("the iterative algorithm needs the four drilling FMUs (StringHydraulics, Drawworks, "
                              "Pdm, Bit); this system has " + (", ".join(sorted(self.roles)) or "none of them"))
@@ -153,7 +177,7 @@ class Coordinator(Master):
     def _watched(self):
         watched = list(self.watch)
         if self.drilling:
-            watched += [(self.roles[role], var) for role, var, _scale in RESULT_SOURCES.values()]
+            watched += [(self.roles[role], var) for role, var, _scale in self.sources[0].values()]
         return watched
 
     def _extra_slots(self):
@@ -182,14 +206,16 @@ class Coordinator(Master):
         # the string's outputs a repeated pass starts from: all but its `_predicted` waves
         self._string_restart = np.array([i for i, v in enumerate(source) if not v.endswith(PREDICTED)],
                                         dtype=np.intp)
-        sourced = [c for c in RESULT_COLUMNS[1:] if c in RESULT_SOURCES]
+        sources, inputs = self.sources
+        sourced = [c for c in RESULT_COLUMNS[1:] if c in sources]
         self._result = (np.array([self.slot[(self.roles[role], var)] for role, var, _s in
-                                  (RESULT_SOURCES[c] for c in sourced)], dtype=np.intp),
-                        np.array([RESULT_SOURCES[c][2] for c in sourced]),
+                                  (sources[c] for c in sourced)], dtype=np.intp),
+                        np.array([sources[c][2] for c in sourced]),
                         np.array([RESULT_COLUMNS.index(c) - 1 for c in sourced], dtype=np.intp),
                         [(self.instances[self.roles[role]], var, scale, RESULT_COLUMNS.index(c) - 1)
-                         for c, (role, var, scale) in RESULT_INPUTS.items()])
-        self._order = [self.roles[r] for r in ORDER]
+                         for c, (role, var, scale) in inputs.items()])
+        self._order = [self.roles[r] for r in ORDER if r in self.roles]
+        self._top = [self.roles[r] for r in TOP_PARTNERS if r in self.roles]
 
     def _solver_step(self):
         """The communication step the drilling FMUs ask for: their calculated `solver_step`, one
@@ -292,9 +318,10 @@ class Coordinator(Master):
                             inst.set_state(t, state)
                         restart = self._string_restart
                         self.flat[s0:s1][restart] = start[restart]
-                    self._step_one(t, h, order[0], extrapolated and not again)
+                    for name in self._top:
+                        self._step_one(t, h, name, extrapolated and not again)
                     self._motor_and_bit(t, h, extrapolated and not again)
-                    self._step_one(t, h, order[3], extrapolated and not again)
+                    self._step_one(t, h, self.roles["string"], extrapolated and not again)
             finally:
                 for inst, state in zip(drilling, saved):
                     inst.free_state(t, state)

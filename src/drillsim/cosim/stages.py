@@ -19,13 +19,13 @@ from drillsim.solver.boundary import (
     bit_on_bottom, bit_response, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
 )
 from drillsim.solver.layout import (
-    B_BLOCK, B_BRAKE, B_DRUM_U, IN_BWG, N_BSTATE, N_INPUT, BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
+    B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE, IN_BWG, IN_OMG, N_BSTATE, N_INPUT, BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
     K_AREA_OUT, K_CA, K_CI, K_CO, K_CT, K_DEPTH, K_RHO_IN, K_RHO_OUT, K_ZA, K_ZI, K_ZO, K_ZT, N_BITLAW,
     N_CONTEXT, N_NOZZLE, NZ_DP0, NZ_LINEAR, NZ_Q0, NZ_SLOPE, P_JR, P_KAPPA, P_KP, P_MUG, P_QNOM, P_RB,
     P_WEAR, P_ZETA,
 )
 from drillsim.solver.heun import heun_state, predicted, predictor
-from drillsim.solver.ports import drum_law
+from drillsim.solver.ports import drum_law, rotary_table_law, top_drive_law
 from drillsim.solver.layout import KIND_DEPTH, S_E
 from drillsim.solver.stepper import end_contexts, schedule_value
 
@@ -40,7 +40,8 @@ def _positions(names, of):
 
 # the string's waves at its two ends as it publishes them, and where each stands in a context
 # (layout K_*): what the partners read
-STRING_TOP = (("top_axial_invariant", K_CA), ("top_axial_impedance", K_ZA))
+STRING_TOP = (("top_axial_invariant", K_CA), ("top_axial_impedance", K_ZA),
+              ("top_torsional_invariant", K_CT), ("top_torsional_impedance", K_ZT))
 STRING_BOTTOM = (("pipe_invariant", K_CI), ("annulus_invariant", K_CO), ("pipe_impedance", K_ZI),
                  ("annulus_impedance", K_ZO), ("axial_invariant", K_CA), ("axial_impedance", K_ZA),
                  ("torsional_invariant", K_CT), ("torsional_impedance", K_ZT),
@@ -97,6 +98,60 @@ def drawworks_step(x, params, target, h, out):
     out[_DW_OUT_STATE_U] = heun_state(u0, u2)
     out[_DW_OUT_BRAKE] = heun_state(brake0, brake2)
     out[_DW_OUT_BLOCK] = heun_state(block0, block2)
+
+
+# ----------------------------------------------------------------------------- top drive
+
+TOP_DRIVE_WAVES = ("top_torsional_invariant", "top_torsional_impedance")
+TOP_DRIVE_STATE = ("state.top_drive_speed", "state.integral_torque", "state.motor_torque", "state.filtered_torque")
+TOP_DRIVE_INPUTS = TOP_DRIVE_WAVES + predicted(TOP_DRIVE_WAVES) + TOP_DRIVE_STATE
+TOP_DRIVE_LAW = ("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant")
+TOP_DRIVE_OUTPUTS = TOP_DRIVE_LAW + predictor(TOP_DRIVE_LAW) + ("top_drive_motor_torque",) + TOP_DRIVE_STATE
+
+_TD_STATE = (B_TD_SPEED, B_TD_INTEGRAL, B_TD_TORQUE, B_TD_FILTERED)
+_TD_C, _TD_Z, _TD_C1, _TD_Z1 = _positions(TOP_DRIVE_WAVES + predicted(TOP_DRIVE_WAVES), TOP_DRIVE_INPUTS)
+_TD_AT = len(TOP_DRIVE_WAVES) * 2
+_TD_OUT_AT = len(TOP_DRIVE_OUTPUTS) - len(TOP_DRIVE_STATE)
+(_TD_OUT_W, _TD_OUT_SLOPE, _TD_OUT_REF, _TD_OUT_W1, _TD_OUT_SLOPE1, _TD_OUT_REF1, _TD_OUT_TORQUE) = _positions(
+    TOP_DRIVE_LAW + predictor(TOP_DRIVE_LAW) + ("top_drive_motor_torque",), TOP_DRIVE_OUTPUTS)
+
+
+@jit
+def _top_drive_stage(invariant, impedance, bstate, speed_set, drive, h, params, new):
+    """One stage of the top torsion port's law (ports.top_drive_law, or the rotary table's when
+    not `drive`) against the top waves (C_t, Z_t) from bstate into new. Returns ω(0), dω(0)/dC_t
+    and the motor torque T_m (the rotary table's: the surface torque T_s = Z_t ω(0) − C_t)."""
+    inputs = np.zeros(N_INPUT)
+    inputs[IN_OMG] = speed_set
+    for j in range(N_BSTATE):
+        new[j] = bstate[j]
+    if drive:
+        omega, slope = top_drive_law(invariant, impedance, bstate, new, inputs, params, h)
+        return omega, slope, new[B_TD_TORQUE]
+    omega, slope = rotary_table_law(inputs)
+    torque = impedance * omega - invariant
+    new[B_TD_SPEED] = omega
+    new[B_TD_TORQUE] = torque
+    return omega, slope, torque
+
+
+@jit
+def top_drive_step(x, params, speed_set, drive, h, out):
+    """A top-drive step from x (TOP_DRIVE_INPUTS) at the set speed ω_g: out (TOP_DRIVE_OUTPUTS)
+    gets the corrector's law, the predictor's, the corrector's motor torque (what the monolithic
+    diagnostics hold) and the state moved to the mean of start and corrector."""
+    b0 = np.zeros(N_BSTATE)
+    for j in range(len(_TD_STATE)):
+        b0[_TD_STATE[j]] = x[_TD_AT + j]
+    b1 = np.empty(N_BSTATE)
+    b2 = np.empty(N_BSTATE)
+    w1, slope1, _torque1 = _top_drive_stage(x[_TD_C], x[_TD_Z], b0, speed_set, drive, h, params, b1)
+    w2, slope2, torque = _top_drive_stage(x[_TD_C1], x[_TD_Z1], b1, speed_set, drive, h, params, b2)
+    out[_TD_OUT_W], out[_TD_OUT_SLOPE], out[_TD_OUT_REF] = w2, slope2, x[_TD_C1]
+    out[_TD_OUT_W1], out[_TD_OUT_SLOPE1], out[_TD_OUT_REF1] = w1, slope1, x[_TD_C]
+    out[_TD_OUT_TORQUE] = torque
+    for j in range(len(_TD_STATE)):
+        out[_TD_OUT_AT + j] = heun_state(b0[_TD_STATE[j]], b2[_TD_STATE[j]])
 
 
 # ----------------------------------------------------------------------------- motor

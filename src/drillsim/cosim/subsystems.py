@@ -9,11 +9,16 @@ from dataclasses import dataclass
 
 from drillsim.cosim.control_units import AutodrillerUnit
 from drillsim.cosim.units import (
-    BitUnit, DrawworksUnit, DrillingSystemUnit, PdmUnit, StringHydraulicsUnit, Unit,
+    BitUnit, DrawworksUnit, DrillingSystemUnit, PdmUnit, StringHydraulicsUnit, TopDriveUnit, Unit,
 )
 
-#: The co-simulated SSP systems: the four drilling subsystems, and those with surface control.
+#: The co-simulated SSP systems: the four drilling subsystems, and those with surface control
+#: (the autodriller on the drawworks, the top drive at the string's top torsion port).
 SYSTEMS = ("DrillingSystem", "DrillingSystemControlled")
+
+#: Parameters a system binds on one of its instances beside the scenario's (bound on all): the
+#: string of a system with a TopDrive takes its top speed from it.
+SYSTEM_BINDINGS = {"DrillingSystemControlled": {"string": {"top_drive_partner": True}}}
 
 
 @dataclass(frozen=True)
@@ -44,6 +49,9 @@ SUBSYSTEMS = (
     Subsystem("Bit", BitUnit, "bit", "PDC bit: bit-rock interaction, hole depth, nozzle loss"),
     Subsystem("Autodriller", AutodrillerUnit, "autodriller",
               "Autodriller: a digital PI on the drawworks control torque", systems=("DrillingSystemControlled",)),
+    Subsystem("TopDrive", TopDriveUnit, "top_drive",
+              "Top drive: PI speed loop (plain or impedance-matched) at the string's top",
+              systems=("DrillingSystemControlled",)),
     Subsystem("DrillingSystem", DrillingSystemUnit, None, "The whole drilling system, monolithic", systems=()),
 )
 

@@ -12,7 +12,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from drillsim.cosim.subsystems import SYSTEM_COMPONENTS, UNITS, system_components
+from drillsim.cosim.subsystems import SYSTEM_BINDINGS, SYSTEM_COMPONENTS, UNITS, system_components
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -106,7 +106,8 @@ def write_ssd(path, *, system="DrillingSystem", scenario="paper", fmu_folder="re
               standalone=False):
     """Write SystemStructure.ssd of `system` (drillsim.cosim.subsystems.SYSTEMS): its subsystem
     FMUs, their connections, the scenario parameters bound alike on every component, and the
-    communication step (default: the solver step) in OMSimulator's and libcosim's annotations.
+    communication step (default: the solver step) in OMSimulator's and libcosim's annotations,
+    and the system's own bindings on single instances (subsystems.SYSTEM_BINDINGS).
     `standalone` also binds the scenario without a String (standalone_values) for engines that
     pass none; the coordinator, which sets the scenario by name, reads the plain one."""
     components = system_components(system)
@@ -135,7 +136,7 @@ def write_ssd(path, *, system="DrillingSystem", scenario="paper", fmu_folder="re
         pvalues = ET.SubElement(binding, f"{{{SSD_NS}}}ParameterValues")
         pset = ET.SubElement(pvalues, f"{{{SSV_NS}}}ParameterSet", {"version": "1.0", "name": "scenario"})
         params = ET.SubElement(pset, f"{{{SSV_NS}}}Parameters")
-        for name, value in values.items():
+        for name, value in {**values, **SYSTEM_BINDINGS.get(system, {}).get(instance, {})}.items():
             p = ET.SubElement(params, f"{{{SSV_NS}}}Parameter", {"name": name})
             if isinstance(value, str):
                 ET.SubElement(p, f"{{{SSV_NS}}}String", {"value": value})

@@ -27,15 +27,15 @@ import numpy as np
 from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
-    PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, bit_linearisation, bit_step, drawworks_step,
-    pdm_step, publish_string_ends, rock_energy,
+    PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
+    bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import heun
 from drillsim.solver import layout as L
 from drillsim.solver.model import CourantError
-from drillsim.solver.ports import string_alone_ports
+from drillsim.solver.ports import TopTorsionLaw, string_alone_ports
 from drillsim.solver.layout import S_BWG
 from drillsim.solver.stepper import boundary_contexts, schedule_value
 from drillsim.steady import SteadyStateError, steady_state
@@ -113,6 +113,13 @@ PORTS = {
     "surface_velocity_slope": dict(unit="m/(N.s)", description="d u(0) / d(top axial invariant) of the implicit drum step"),
     "top_axial_impedance": dict(unit="N.s/m", description="Axial impedance at the top Z = m0 c_a", minimum=0.0),
     "top_axial_invariant": dict(unit="N", description="Left-going axial invariant at the top T_e + Z u"),
+    "top_drive_speed": dict(unit="rad/s", description="Top-drive speed ω_td = ω(0) (rigid quill), the string's top speed"),
+    "top_drive_speed_invariant": dict(unit="N.m", description="Top torsional invariant the top-drive speed was solved for"),
+    "top_drive_speed_slope": dict(unit="1/(N.m.s)",
+                                  description="d ω(0) / d(top torsional invariant) of the implicit top-drive stage"),
+    "top_torsional_impedance": dict(unit="N.m.s", description="Torsional impedance at the top Z_t = ρ I_p c_t",
+                                    minimum=0.0),
+    "top_torsional_invariant": dict(unit="N.m", description="Left-going torsional invariant at the top B + Z_t ω"),
     "torsional_impedance": dict(unit="N.m.s", description="Torsional impedance at the bit Z_t = ρ I_p c_t", minimum=0.0),
     "torsional_invariant": dict(unit="N.m", description="Right-going torsional invariant at the bit B − Z_t ω"),
 }
@@ -122,11 +129,13 @@ PORTS = {
 # twice: the string's waves also at its predicted state U¹ (suffix _predicted, what the partners'
 # corrector stage solves against), the partners' answers also from their predictor stage (suffix
 # _predictor, what closes the string's predictor stage).
-PREDICTED = ("top_axial_invariant", "top_axial_impedance", "pipe_invariant", "annulus_invariant",
+PREDICTED = ("top_axial_invariant", "top_axial_impedance", "top_torsional_invariant", "top_torsional_impedance",
+             "pipe_invariant", "annulus_invariant",
              "pipe_impedance", "annulus_impedance", "torsional_invariant", "torsional_impedance",
              "bit_bore_area", "bit_annulus_area", "bit_tvd", "bit_pipe_density", "axial_invariant",
              "axial_impedance")
 PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant",
+             "top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant",
              "motor_mass_flow", "motor_mass_flow_slope", "motor_mass_flow_invariant",
              "stator_speed", "stator_speed_slope", "stator_speed_invariant",
              "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
@@ -229,6 +238,24 @@ AUTODRILLER_PARAMETERS = (
         minimum=0.0),
 )
 
+# The top drive's keys (MODEL.md §12), on the units that run it: the TopDrive and the monolithic
+# DrillingSystem. Its set speed ω_g follows surface.rotary_speed (or an input).
+TOP_DRIVE_PARAMETERS = (
+    Var("top_drive.mode", "parameter", "",
+        "What sets the top speed: prescribed (ω(0) = ω_g), pi (the PI speed loop on ω_g) or impedance "
+        "(the loop on ω_ref = ω_g − (T_s − T̄_s)/Z_t)", "string"),
+    Var("top_drive.inertia", "parameter", "kg.m2", "Inertia J_td of motor, gearbox and quill", minimum=0.0),
+    Var("top_drive.kp", "parameter", "N.m.s", "Proportional gain k_p of the speed loop (N·m per rad/s)",
+        minimum=0.0),
+    Var("top_drive.ki", "parameter", "N.m", "Integral gain k_i of the speed loop (N·m per rad)", minimum=0.0),
+    Var("top_drive.torque_limit", "parameter", "N.m", "Motor torque limit T_max", minimum=0.0),
+    Var("top_drive.torque_lag", "parameter", "s", "Time constant τ_m of the motor torque (0: none)", minimum=0.0),
+    Var("top_drive.filter_corner_frequency", "parameter", "Hz",
+        "Corner frequency f_c of the impedance mode's surface-torque low-pass", minimum=0.0),
+    Var("top_drive.impedance_scale", "parameter", "1",
+        "The impedance mode's Z_t as a multiple of the top pipe cell's I_p sqrt(ρ G)", minimum=0.0),
+)
+
 # Calculated by every unit from its parameters: what a master needs to pick a communication step.
 CALCULATED_PARAMETERS = (
     Var("solver_step", "calculatedParameter", "s",
@@ -245,10 +272,11 @@ class Unit:
     VARIABLES: tuple = ()
     DESCRIPTION = ""
     STAMPS: tuple = ()   # outputs the unit writes itself, beside its compiled step's
+    OWN_PARAMETERS: dict = {}   # parameters of this unit alone (not scenario keys), with their defaults
 
     def __init__(self):
         self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True,
-                           "predict_lagged_inputs": False}
+                           "predict_lagged_inputs": False, **self.OWN_PARAMETERS}
         self.overrides = {}
         self.parameters_set = False  # whether a host set any parameter (else the default scenario runs)
         self.values = {}
@@ -312,7 +340,7 @@ class Unit:
             if name == "scenario_number":
                 if value:  # 0 leaves the choice to `scenario` (what it reads while that names a file)
                     self.parameters["scenario"] = SCENARIO_NUMBERS[value - 1]
-            elif name in ("scenario", "follow_scenario_schedules", "predict_lagged_inputs"):
+            elif name in self.parameters:
                 self.parameters[name] = value
             else:
                 self.overrides[name] = value
@@ -506,15 +534,25 @@ class StringHydraulicsUnit(_SolverUnit):
     """Mud in pipe and annulus, axial and torsional string: the PDE part."""
     DESCRIPTION = ("Drill string and mud (pipe + annulus): compressible flow, axial and torsional "
                    "waves; Godunov-type finite volumes (Tikhonov et al. 2019).")
+    # The top speed's source is a parameter, not the scenario's top_drive.mode: without it the
+    # string is the rotary table's whatever the scenario says (as before there was a TopDrive FMU),
+    # and a system with a TopDrive binds it (drillsim.cosim.subsystems.SYSTEM_BINDINGS).
+    OWN_PARAMETERS = {"top_drive_partner": False}
     VARIABLES = (
+        Var("top_drive_partner", "parameter", "",
+            "Take the top speed ω(0) from a top-drive partner's velocity law (the top_drive_speed inputs: a "
+            "TopDrive FMU), re-evaluated against the top torsional wave in every stage; false: the rotary "
+            "table's rotary_speed", "bool"),
         Var("pump_rate", "input", "m3/s", "Pump rate at the standpipe Q_g", minimum=0.0),
         Var("back_pressure", "input", "Pa", "Wellhead back-pressure P_g", minimum=0.0),
-        Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g"),
+        Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g (without top_drive_partner)"),
         *_ports(("surface_velocity", "motor_mass_flow", "bit_velocity", "stator_speed",
                  "surface_velocity_slope", "surface_velocity_invariant", "motor_mass_flow_slope",
                  "motor_mass_flow_invariant", "bit_velocity_slope", "bit_velocity_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "input", heun.PREDICTOR),
+        *_ports(("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant"), "input", heun.PREDICTOR),
         *_ports(("top_axial_invariant", "top_axial_impedance"), "output", heun.PREDICTED),
+        *_ports(("top_torsional_invariant", "top_torsional_impedance"), "output", heun.PREDICTED),
         Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
         Var("standpipe_pressure", "output", "Pa", "Pipe pressure at the surface P_i(0)"),
         Var("surface_torque", "output", "N.m", "Torque at the rotary table −B(0)"),
@@ -529,23 +567,25 @@ class StringHydraulicsUnit(_SolverUnit):
     _BVEL = tuple((law + slot + j, name + part + sfx)
                   for law, sfx in ((0, heun.PREDICTOR), (L.N_BVEL_LAW, ""))
                   for slot, name in ((L.BV_TOP_U, "surface_velocity"), (L.BV_BOTTOM_W, "motor_mass_flow"),
-                                     (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed"))
+                                     (L.BV_BOTTOM_U, "bit_velocity"), (L.BV_BOTTOM_OMEGA, "stator_speed"),
+                                     (L.BV_TOP_OMEGA, "top_drive_speed"))
                   for j, part in enumerate(("", "_slope", "_invariant")))
     _BVEL_AT = np.array([slot for slot, _name in _BVEL], dtype=np.intp)
     _read_bvel = staticmethod(operator.itemgetter(*(name for _slot, name in _BVEL)))
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)
-        self.sim.ports = string_alone_ports()
+        self.sim.ports = string_alone_ports(TopTorsionLaw.VELOCITY_LAW if self.parameters["top_drive_partner"]
+                                            else TopTorsionLaw.ROTARY_TABLE)
         p = self.steady.point
         inp = self.steady.inputs
         self.values.update({
             "pump_rate": float(inp[L.IN_QG]), "back_pressure": float(inp[L.IN_PG]),
             "rotary_speed": float(inp[L.IN_OMG]), "surface_velocity": p["rop_m_per_s"],
             "motor_mass_flow": p["mass_flow_kg_s"], "bit_velocity": p["rop_m_per_s"],
-            "stator_speed": p["stator_speed_rad_s"],
+            "stator_speed": p["stator_speed_rad_s"], "top_drive_speed": float(inp[L.IN_OMG]),
             "surface_velocity_slope": 0.0, "motor_mass_flow_slope": 0.0, "bit_velocity_slope": 0.0,
-            "stator_speed_slope": 0.0,
+            "stator_speed_slope": 0.0, "top_drive_speed_slope": 0.0,
             "hook_load": p["hook_load_N"], "standpipe_pressure": p["standpipe_pressure_Pa"],
             "surface_torque": p["surface_torque_Nm"], "bottomhole_pressure": p["bottomhole_pressure_Pa"],
         })
@@ -555,6 +595,7 @@ class StringHydraulicsUnit(_SolverUnit):
         self.values["motor_mass_flow_invariant"] = self.values["pipe_invariant"] - self.values["annulus_invariant"]
         self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
         self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
+        self.values["top_drive_speed_invariant"] = self.values["top_torsional_invariant"]
 
     def _publish(self, stepped=True):
         """The string's published values (stages.publish_string_ends); at the start only its end
@@ -573,6 +614,7 @@ class StringHydraulicsUnit(_SolverUnit):
     _LAW_WAVES = (("surface_velocity", lambda v: v["top_axial_invariant"]),
                   ("motor_mass_flow", lambda v: v["pipe_invariant"] - v["annulus_invariant"]),
                   ("stator_speed", lambda v: v["torsional_invariant"]),
+                  ("top_drive_speed", lambda v: v["top_torsional_invariant"]),
                   ("bit_velocity", lambda v: v["axial_invariant"]))
 
     def predict_lagged_inputs(self, t, h):
@@ -659,6 +701,60 @@ class DrawworksUnit(Unit):
         x[:] = self._read(self.values)
         drawworks_step(x, self.steady.model.params, self.brake_base + offset, h, self._out)
         self.values.update(zip(DRAWWORKS_OUTPUTS, self._out.tolist()))
+
+
+# ----------------------------------------------------------------------------- top drive
+
+class TopDriveUnit(Unit):
+    """Top drive (MODEL.md §12, physics.top_drive) against the string's torsional characteristic
+    at the top, B(0) = C_t − Z_t ω(0): the drum's counterpart at the top torsion port.
+
+    A step is the solver's Heun step of the drive (ports.top_drive_law, the monolithic DRIVE
+    law): a predictor stage against the string's top torsional wave at the step's start, a
+    corrector stage from its result against the wave at the string's predicted state, and the
+    mean of start and corrector as the new state (ω_td, T_i, T_m, T̄_s). The string takes the
+    speed as a velocity law ω + (dω/dC_t)(C_t − C_t,ref) (its top_drive_partner parameter).
+    With top_drive.mode = prescribed the drive is the rotary table: ω(0) = ω_g, slope 0."""
+    DESCRIPTION = ("Top drive: inertia J_td and PI speed loop (plain or impedance-matched), solved against "
+                   "the string's top torsional wave.")
+    VARIABLES = (
+        *TOP_DRIVE_PARAMETERS,
+        *_ports(("top_torsional_invariant", "top_torsional_impedance"), "input", heun.PREDICTED),
+        Var("rotary_speed", "input", "rad/s",
+            "Set speed ω_g (without follow_scenario_schedules; else the scenario's surface.rotary_speed)"),
+        *_ports(("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant"), "output",
+                heun.PREDICTOR),
+        Var("top_drive_motor_torque", "output", "N.m",
+            "Motor torque T_m (prescribed: the surface torque T_s = Z_t ω(0) − C_t)"),
+    )
+
+    def _start(self):
+        st = self.steady
+        p = st.point
+        b = st.bstate
+        omega = float(st.inputs[L.IN_OMG])
+        z = float(st.model.cells[L.C_ZT, 0])
+        c = float(z * p["rotary_speed_rad_s"] - p["surface_torque_Nm"])   # T_s = Z_t ω(0) − C_t
+        self.drive = self.scenario["top_drive"]["mode"] != "prescribed"
+        self.values.update({
+            "top_torsional_invariant": c, "top_torsional_impedance": z, "rotary_speed": omega,
+            "top_drive_speed": float(p["rotary_speed_rad_s"]), "top_drive_speed_slope": 0.0,
+            "top_drive_speed_invariant": c, "top_drive_motor_torque": float(b[L.B_TD_TORQUE]),
+            "state.top_drive_speed": float(b[L.B_TD_SPEED]), "state.integral_torque": float(b[L.B_TD_INTEGRAL]),
+            "state.motor_torque": float(b[L.B_TD_TORQUE]), "state.filtered_torque": float(b[L.B_TD_FILTERED]),
+        })
+        self._read, self._x, self._out = _flat(TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS)
+
+    def step(self, t, h):
+        self.check_step(t, h)
+        self.predict_lagged_inputs(t, h)
+        omega_set = self.values["rotary_speed"]
+        if self.parameters["follow_scenario_schedules"]:
+            omega_set = _schedule_at(self.steady.model, L.S_OMG, t)
+        x = self._x
+        x[:] = self._read(self.values)
+        top_drive_step(x, self.steady.model.params, omega_set, self.drive, h, self._out)
+        self.values.update(zip(TOP_DRIVE_OUTPUTS, self._out.tolist()))
 
 
 # ----------------------------------------------------------------------------- motor
@@ -835,6 +931,7 @@ class DrillingSystemUnit(_SolverUnit):
                    "drawworks (with the scenario's autodriller) in one monolithic solver.")
     VARIABLES = (
         *AUTODRILLER_PARAMETERS,
+        *TOP_DRIVE_PARAMETERS,
         Var("pump_rate", "input", "m3/s", "Pump rate at the standpipe Q_g", minimum=0.0),
         Var("back_pressure", "input", "Pa", "Wellhead back-pressure P_g", minimum=0.0),
         Var("rotary_speed", "input", "rad/s", "Rotary table speed ω_g"),
@@ -854,12 +951,15 @@ class DrillingSystemUnit(_SolverUnit):
         Var("surface_torque", "output", "N.m", "Surface torque"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution"),
+        Var("top_drive_speed", "output", "rad/s", "Top speed ω(0) (the top drive's ω_td, or ω_g prescribed)"),
+        Var("top_drive_motor_torque", "output", "N.m", "Top-drive motor torque T_m (prescribed: the surface torque)"),
     )
     OUTPUT_DIAG = (("rop", L.D_ROP), ("srp", L.D_SRP), ("hook_load", L.D_HOOK), ("wob", L.D_WOB),
                    ("bit_speed", L.D_BIT_SPEED), ("stator_speed", L.D_STATOR), ("tob", L.D_TOB),
                    ("motor_flow_rel", L.D_QREL), ("pdm_pressure_drop", L.D_PDM_DP),
                    ("standpipe_pressure", L.D_SPP), ("bottomhole_pressure", L.D_BHP),
-                   ("surface_torque", L.D_SURF_TORQUE), ("depth_of_cut", L.D_DOC))
+                   ("surface_torque", L.D_SURF_TORQUE), ("depth_of_cut", L.D_DOC),
+                   ("top_drive_speed", L.D_TOP_SPEED), ("top_drive_motor_torque", L.D_TD_TORQUE))
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)

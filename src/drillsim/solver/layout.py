@@ -104,12 +104,14 @@ N_NOZZLE = 4
 # --- boundary velocities prescribed to a string-only stepper (co-simulation): each a value at a
 # reference invariant and its slope against the invariant (the partner law's admittance), so the
 # string re-evaluates it against its current waves. Two sets of N_BVEL_LAW: the first closes the
-# predictor stage of every Heun step, the second (offset N_BVEL_LAW) the corrector stage
+# predictor stage of every Heun step, the second (offset N_BVEL_LAW) the corrector stage.
+# BV_TOP_OMEGA: the top drive's ω(0) against the top torsional invariant (a TopDrive partner)
 (BV_TOP_U, BV_TOP_U_SLOPE, BV_TOP_U_REF,
  BV_BOTTOM_W, BV_BOTTOM_W_SLOPE, BV_BOTTOM_W_REF,
  BV_BOTTOM_U, BV_BOTTOM_U_SLOPE, BV_BOTTOM_U_REF,
- BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_OMEGA_REF) = range(12)
-N_BVEL_LAW = 12
+ BV_BOTTOM_OMEGA, BV_BOTTOM_OMEGA_SLOPE, BV_BOTTOM_OMEGA_REF,
+ BV_TOP_OMEGA, BV_TOP_OMEGA_SLOPE, BV_TOP_OMEGA_REF) = range(15)
+N_BVEL_LAW = 15
 N_BVEL = 2 * N_BVEL_LAW
 
 # --- a stepper output row: t, then the diagnostics, then the boundary state

@@ -14,6 +14,7 @@ PORTS array (one entry per port, PortSlot order).
                     VELOCITY_LAW (a partner's, linear)
     top torsion     ROTARY_TABLE (ω_g prescribed)          ω(0)
                     DRIVE (top drive, MODEL.md §12)
+                    VELOCITY_LAW (a partner's, linear: TopDrive)
     bottom          MOTOR_AND_BIT (eqs. 20–27, 33–35)      W, u(L), ω_s(L) together
                     VELOCITY_LAWS (a partner's, linear)
 
@@ -38,7 +39,7 @@ from drillsim.solver.boundary import (
 from drillsim.solver.schedule import schedule_value
 from drillsim.solver.layout import (
     B_AD_INTEGRAL, B_AD_OUTPUT, B_AD_SAMPLES, B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
-    BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
+    BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_OMEGA, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
     D_HOOK, D_SPP, D_SRP, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, K_ZT, P_BA, P_JW,
     P_RW, P_TD_IMPEDANCE, P_TD_J, P_TD_KI, P_TD_KP, P_TD_TAU_F, P_TD_TAU_M, P_TD_TMAX,
     P_TD_ZREF, P_TW, P_AD_KI, P_AD_KP, P_AD_LIMIT, P_AD_MODE, P_AD_PERIOD, P_AD_RATE, P_AD_REFERENCE,
@@ -64,6 +65,7 @@ class TopAxialLaw(IntEnum):
 class TopTorsionLaw(IntEnum):
     ROTARY_TABLE = 0
     DRIVE = 1
+    VELOCITY_LAW = 2   # a top-drive partner's (the TopDrive FMU solved DRIVE against the string's waves)
 
 
 #: The law at the top torsion port for each scenario top_drive.mode.
@@ -97,7 +99,8 @@ def scenario_ports(sc):
 
 def string_alone_ports(top_torsion=TopTorsionLaw.ROTARY_TABLE):
     """The string with its partners' velocity laws at both ends (co-simulation); the surface
-    controls (pump, choke, the top torsion law) stay inside."""
+    controls (pump, choke) stay inside, and so does the top torsion law unless a top-drive partner
+    gives it (top_torsion=VELOCITY_LAW)."""
     return ports(top_axial=TopAxialLaw.VELOCITY_LAW, top_torsion=top_torsion, bottom=BottomLaw.VELOCITY_LAWS)
 
 
@@ -180,6 +183,11 @@ def close_top(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, b
         omega, _slope = top_drive_law(ctx[K_CT], ctx[K_ZT], bstate, bstate_new, inputs, params, dt)
         top_torsion_from_velocity(ctx, omega, face, diag)
         diag[D_TD_TORQUE] = bstate_new[B_TD_TORQUE]
+    elif ports_[PortSlot.TOP_TORSION] == TopTorsionLaw.VELOCITY_LAW:
+        # the drive's state and motor torque are the partner's: here the surface torque
+        omega, _slope = velocity_law(bvel, law + BV_TOP_OMEGA, ctx[K_CT])
+        top_torsion_from_velocity(ctx, omega, face, diag)
+        diag[D_TD_TORQUE] = diag[D_SURF_TORQUE]
     else:
         omega, _slope = rotary_table_law(inputs)
         top_torsion_from_velocity(ctx, omega, face, diag)
