@@ -1,6 +1,6 @@
 """Build the project's FMI 2.0 co-simulation FMUs into models/.
 
-    python build_fmu.py                 # all six
+    python build_fmu.py                 # all seven
     python build_fmu.py --only Bit Pdm  # some
     python build_fmu.py --out DIR
 

@@ -316,10 +316,14 @@ def test_bench_json_has_every_key_measured(system):
     assert res["scaling"]["cell_length_m"] == [10.0, 5.0]
     assert set(res["fmu_instantiate_warm_by_fmu_s"]) == {"Bit", "Pdm", "StringHydraulics"}
     rows = format_table(res).splitlines()
-    assert len(rows) == 12 + 5 and rows[12] == "  targets:"
-    assert not [row for row in rows[:12] if " — " in row], rows  # "—" stands for a value not measured
-    # a --quick run is not fig9's 60 s: that target alone is not measured
-    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[13:]] == [True, False, True, True]
+    assert len(rows) == 14 + 6 and rows[14] == "  targets:"
+    # "—" stands for a value not measured: here only the controlled system's ratio (its FMUs are
+    # not built for this system)
+    controlled = "with the Autodriller FMU / four FMUs"
+    assert not [row for row in rows[:14] if " — " in row and controlled not in row], rows
+    # a --quick run is not fig9's 60 s, and the controlled system is not here: those two targets
+    # alone are not measured
+    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[15:]] == [True, False, True, False, True]
     assert res["targets"]["monolithic_wall_s"]["met"] is None
     assert all(isinstance(res["targets"][k]["met"], bool) for k in
                ("cell_steps_per_s", "cosim_wall_ratio", "fmu_instantiate_warm_max_s"))

@@ -439,7 +439,8 @@ def test_docs_list_every_variable():
 
 # an output of each FMU read back by the C host
 HOST_OUTPUT = {"StringHydraulics": "hook_load", "Pdm": "bit_speed", "Bit": "wob",
-                 "Drawworks": "hook_load", "DrillingSystem": "wob"}
+                 "Drawworks": "hook_load", "DrillingSystem": "wob", "Autodriller": "wob_estimate",
+                 "TopDrive": "top_drive_motor_torque"}
 
 
 @pytest.fixture(scope="session")

@@ -284,7 +284,10 @@ def test_connections_are_matched_by_port_name():
         assert (a, base) in twins and (a, twin) in twins, av
     unconnected = {(b, v.name) for b, m in COMPONENTS.items() for v in UNITS[m].VARIABLES
                    if v.causality == "input"} - {(b, bv) for _a, _av, b, bv in CONNECTIONS}
+    # and the top drive's speed law, which only a TopDrive gives (the controlled system)
+    top_drive = {("string", n + sfx) for n in ("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant")
+                 for sfx in ("", "_predictor")}
     assert unconnected == {("string", "pump_rate"), ("string", "back_pressure"), ("string", "rotary_speed"),
-                           ("drawworks", "control_torque_offset"), ("bit", "intrinsic_energy")}
+                           ("drawworks", "control_torque_offset"), ("bit", "intrinsic_energy")} | top_drive
     with pytest.raises(ValueError, match="bit_speed: output by pdm and twin"):
         connections_by_port_name({"pdm": UNITS["Pdm"], "twin": UNITS["Pdm"], "bit": UNITS["Bit"]})

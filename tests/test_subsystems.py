@@ -2,18 +2,24 @@
 the pythonfmu script each FMU is built from."""
 
 import ast
+import importlib
 
 import pytest
 
 from drillsim.cosim import units
-from drillsim.cosim.subsystems import FMU_NAMES, SUBSYSTEMS, SYSTEM_COMPONENTS, Subsystem, fmu_script, subsystem
+from drillsim.cosim.subsystems import (
+    FMU_NAMES, SUBSYSTEMS, SYSTEM_COMPONENTS, Subsystem, fmu_script, subsystem, system_components,
+)
 from drillsim.cosim.system import COMPONENTS
 
 
 def test_the_system_holds_the_declared_instances():
     assert COMPONENTS == SYSTEM_COMPONENTS == {"string": "StringHydraulics", "drawworks": "Drawworks",
                                                "pdm": "Pdm", "bit": "Bit"}
-    assert set(FMU_NAMES) == set(SYSTEM_COMPONENTS.values()) | {"DrillingSystem"}
+    # the controlled system: the four and the surface controls (the autodriller, the top drive)
+    assert system_components("DrillingSystemControlled") == {**SYSTEM_COMPONENTS, "autodriller": "Autodriller",
+                                                              "top_drive": "TopDrive"}
+    assert set(FMU_NAMES) == set(system_components("DrillingSystemControlled").values()) | {"DrillingSystem"}
 
 
 @pytest.mark.parametrize("sub", SUBSYSTEMS, ids=lambda s: s.model)
@@ -26,9 +32,10 @@ def test_fmu_script_is_a_thin_slave_of_its_unit(sub):
     (decorator,) = classes[0].decorator_list
     assert decorator.func.id == "unit_slave" and decorator.args[0].id == sub.unit.__name__
     imported = {(n.module, a.name) for n in tree.body if isinstance(n, ast.ImportFrom) for a in n.names}
+    # the unit's own module: drillsim.cosim.units, or control_units for the Autodriller
     assert imported == {("pythonfmu", "Fmi2Slave"), ("drillsim.cosim.slave", "unit_slave"),
-                        ("drillsim.cosim.units", sub.unit.__name__)}
-    assert getattr(units, sub.unit.__name__) is sub.unit
+                        (sub.unit.__module__, sub.unit.__name__)}
+    assert getattr(importlib.import_module(sub.unit.__module__), sub.unit.__name__) is sub.unit
 
 
 def test_unknown_subsystem_and_bad_declarations_are_refused():

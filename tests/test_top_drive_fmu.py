@@ -141,6 +141,27 @@ def test_the_top_drive_unit_holds_the_steady_state():
     assert abs(unit.values["top_drive_motor_torque"] - torque) <= 1e-12 * torque
 
 
+def test_the_monolithic_system_unit_takes_the_top_drive_parameters():
+    """DrillingSystem's [top_drive] parameters reach its solver: with the impedance law over
+    fig9's hardening its top_drive_speed and top_drive_motor_torque are the monolithic run's
+    (the same solver: identical) and the top speed leaves ω_g."""
+    from drillsim.cosim.units import DrillingSystemUnit
+    from drillsim.solver import layout as L
+
+    unit = DrillingSystemUnit()
+    unit.set("scenario", "fig9")
+    unit.set("top_drive.mode", "impedance")
+    unit.set("top_drive.kp", 2e4)
+    unit.initialise()
+    sim = Simulation(load_scenario("fig9", overrides=('top_drive.mode="impedance"', "top_drive.kp=2e4")))
+    n = int(round(4.0 / unit.dt))   # past the hardening wave's arrival at the top
+    unit.step(0.0, n * unit.dt)
+    _t, d, _b = L.split_row(sim.advance(n)[-1])
+    assert unit.get("top_drive_speed") == d[L.D_TOP_SPEED]
+    assert unit.get("top_drive_motor_torque") == d[L.D_TD_TORQUE]
+    assert abs(unit.get("top_drive_speed") - 12.0) > 1e-6
+
+
 @pytest.fixture(scope="module")
 def monolithic_controlled():
     return _monolithic(CONTROLLED)
@@ -150,7 +171,7 @@ def test_iterative_reproduces_the_monolithic_run_to_round_off(models):
     """The iterative algorithm at the solver step solves the monolithic scheme's equations, the
     drive's two Heun stages included. At Courant 0.7 (where the discrete solution does not
     amplify round-off after the hardening, docs/validation.md) over 10 s: measured ≤ 6.5e-11 nRMS
-    on every column; held to 1e-9 (15×)."""
+    on every column, the run's round-off floor there ≤ 4.8e-11; held to 1e-9 (15×)."""
     parameters = {**CONTROLLED, "numerics.courant": 0.7}
     err = _nrms(_monolithic(parameters), _cosim(models, parameters, "iterative"))
     print({k: f"{v:.2e}" for k, v in err.items()})
@@ -160,9 +181,9 @@ def test_iterative_reproduces_the_monolithic_run_to_round_off(models):
 def test_iterative_at_the_default_courant_number_stays_below_the_round_off_floor(models, monolithic_controlled):
     """At Courant 0.9 the solution amplifies round-off after the hardening at 1 s; the
     co-simulation's difference is then of the order of the monolithic run's own floor (the run
-    against itself started 1e-14 apart, cmp.roundoff_floor). Measured over 10 s: ≤ 4.9e-4 nRMS
-    (autodriller offset; 2.7e-4 hook load) against a floor ≤ 1.7e-3 on the same columns; held to
-    2e-3 each, about 4× the measured."""
+    against itself started 1e-14 apart, as cmp.roundoff_floor, normalised as here: ≤ 2.2e-4, hook
+    load and autodriller offset). Measured over 10 s: ≤ 4.9e-4 nRMS (autodriller offset; hook
+    load 2.7e-4), within 2.2× of the floor; held to 2e-3 each, 4× the measured."""
     got = _cosim(models, CONTROLLED, "iterative")
     err = _nrms(monolithic_controlled, got)
     print({k: f"{v:.2e}" for k, v in err.items()})
@@ -198,3 +219,11 @@ def test_the_fmu_refuses_bad_values_with_fmi2error(models, name, value, also):
     with pytest.raises(CosimError) as err:
         Master(models / "DrillingSystemControlled.ssd", parameters={**also, name: value}).free()
     assert name in str(err.value)
+
+
+def test_a_top_drive_the_string_ignores_is_refused(models):
+    """A TopDrive beside a string whose top stays the rotary table would be stepped for nothing
+    (and its results columns would not be the string's top): the coordinator says so."""
+    with pytest.raises(CosimError, match="string.top_drive_partner is false"):
+        co.Coordinator(models / "DrillingSystemControlled.ssd", scenario="fig9",
+                       parameters={"string.top_drive_partner": False}).free()

@@ -119,8 +119,9 @@ def _fastest(run, repeat):
 
 
 def controlled_against_plain(models, *, span, repeat):
-    """What the autodriller costs: fig13-autodriller co-simulated (Gauss–Seidel) with the
-    Autodriller FMU (DrillingSystemControlled.ssd) over the four-FMU system on the same scenario,
+    """What the surface controls cost: fig13-autodriller co-simulated (Gauss–Seidel) with the
+    Autodriller and TopDrive FMUs (DrillingSystemControlled.ssd; the drive prescribed in that
+    scenario) over the four-FMU system on the same scenario,
     and monolithic with the autodriller over fig13 without; runs alternated, fastest of each."""
     from drillsim.cosim.coordinator import cosimulate
 
@@ -284,7 +285,7 @@ def format_table(res):
         ("co-simulated / monolithic wall, iterative", f(res.get("cosim_iterative_wall_ratio"), ".2f"),
          "(stage-exact)"),
         ("with the Autodriller FMU / four FMUs", f(res.get("controlled_cosim_wall_ratio"), ".2f"),
-         "(Gauss–Seidel, fig13-autodriller)"),
+         "(Gauss–Seidel, fig13-autodriller; the TopDrive FMU too)"),
         ("monolithic with / without the autodriller", f(res.get("controlled_monolithic_wall_ratio"), ".2f"), ""),
         ("FMU instantiate + initialise, cold", f(res["fmu_instantiate_cold_s"], ".2f"), "s"),
         ("FMU instantiate + initialise, warm", f(res["fmu_instantiate_warm_s"], ".2f"),

@@ -106,8 +106,9 @@ def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", e
     with roundoff, every result also carries the monolithic run's round-off floor
     ("roundoff_floor", the same for every step)."""
     if sc["top_drive"]["mode"] != "prescribed":
-        raise CosimError(f"top_drive.mode = {sc['top_drive']['mode']!r}: the co-simulated string's top is the "
-                         f"prescribed speed (no top-drive FMU); compare with top_drive.mode = 'prescribed'")
+        raise CosimError(f"top_drive.mode = {sc['top_drive']['mode']!r}: the four-FMU system's string top is the "
+                         f"prescribed speed (its TopDrive is in DrillingSystemControlled only, "
+                         f"tests/test_top_drive_fmu.py); compare with top_drive.mode = 'prescribed'")
     mono, wall_mono, _dt = monolithic_rows(sc, t_end)
     floor = roundoff_floor(sc, t_end, mono) if roundoff else None
     runs, results = [], []

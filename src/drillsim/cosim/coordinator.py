@@ -165,6 +165,13 @@ class Coordinator(Master):
     def _initialise(self, parameters):
         super()._initialise(parameters)
         t0 = self.system.start_time
+        if self.drilling and "top_drive" in self.roles:
+            # a TopDrive whose speed the string ignores would be stepped for nothing, its columns wrong
+            string = self.instances[self.roles["string"]]
+            if not string.get_typed(t0, ["top_drive_partner"])["top_drive_partner"]:
+                raise CosimError(f"{self.roles['top_drive']}: a TopDrive in the system, but "
+                                 f"{self.roles['string']}.top_drive_partner is false (the string's top would stay "
+                                 f"the rotary table): bind it true on the string")
         for name, slopes in self._unsloped.items():
             self.instances[name].set_typed(t0, dict.fromkeys(slopes, 0.0))
 
