@@ -334,10 +334,11 @@ def test_targets_are_judged_by_their_bounds():
     not measured is neither, and the 60 s wall time is judged only on a 60 s run."""
     from drillsim.bench import TARGETS, against_targets
     res = {"cell_steps_per_s": 15e6, "monolithic_wall_s": 0.6, "monolithic_simulated_s": 60.0,
-           "cosim_wall_ratio": 4.0, "fmu_instantiate_warm_max_s": 0.5}
+           "cosim_wall_ratio": 4.0, "controlled_cosim_wall_ratio": 1.2, "fmu_instantiate_warm_max_s": 0.5}
     assert {k: v["met"] for k, v in against_targets(res).items()} == {k: True for k in TARGETS}
     missed = {"cell_steps_per_s": 15e6 * (1 - 1e-12), "monolithic_wall_s": 0.6 * (1 + 1e-12),
               "monolithic_simulated_s": 60.0, "cosim_wall_ratio": 4.0 * (1 + 1e-12),
+              "controlled_cosim_wall_ratio": 1.2 * (1 + 1e-12),
               "fmu_instantiate_warm_max_s": 0.5 * (1 + 1e-12)}
     assert {k: v["met"] for k, v in against_targets(missed).items()} == {k: False for k in TARGETS}
     judged = against_targets({**res, "monolithic_simulated_s": 5.0, "cosim_wall_ratio": None})
