@@ -15,7 +15,6 @@ pytest.importorskip("pythonfmu")
 from fmpy import read_model_description  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from drillsim import compare as cmp  # noqa: E402
 from drillsim.cosim import coordinator as co  # noqa: E402
 from drillsim.cosim.fmi import CosimError  # noqa: E402
 from drillsim.cosim.master import Master  # noqa: E402
@@ -129,7 +128,8 @@ def test_the_string_without_a_top_drive_partner_is_the_rotary_table():
 
 def test_the_top_drive_unit_holds_the_steady_state():
     """Started from the steady state and fed the string's steady waves, the drive stays at ω_g
-    with its motor torque at the surface torque (measured ≤ 2.1e-14 relative; held to 1e-12)."""
+    with its motor torque at the surface torque over 100 steps (measured 1.5e-16 relative on the
+    speed, 1.7e-13 on the torque; held to 2e-12, about 10× the larger)."""
     unit = TopDriveUnit()
     unit.set("scenario", "fig9")
     unit.set("top_drive.mode", "impedance")
@@ -137,8 +137,8 @@ def test_the_top_drive_unit_holds_the_steady_state():
     omega, torque = unit.values["top_drive_speed"], unit.values["top_drive_motor_torque"]
     for k in range(100):
         unit.step(k * unit.dt, unit.dt)
-    assert abs(unit.values["top_drive_speed"] - omega) <= 1e-12 * omega
-    assert abs(unit.values["top_drive_motor_torque"] - torque) <= 1e-12 * torque
+    assert abs(unit.values["top_drive_speed"] - omega) <= 2e-12 * omega
+    assert abs(unit.values["top_drive_motor_torque"] - torque) <= 2e-12 * torque
 
 
 def test_the_monolithic_system_unit_takes_the_top_drive_parameters():
@@ -181,7 +181,7 @@ def test_iterative_reproduces_the_monolithic_run_to_round_off(models):
 def test_iterative_at_the_default_courant_number_stays_below_the_round_off_floor(models, monolithic_controlled):
     """At Courant 0.9 the solution amplifies round-off after the hardening at 1 s; the
     co-simulation's difference is then of the order of the monolithic run's own floor (the run
-    against itself started 1e-14 apart, as cmp.roundoff_floor, normalised as here: ≤ 2.2e-4, hook
+    against itself started 1e-14 apart, as compare.roundoff_floor, normalised as here: ≤ 2.2e-4, hook
     load and autodriller offset). Measured over 10 s: ≤ 4.9e-4 nRMS (autodriller offset; hook
     load 2.7e-4), within 2.2× of the floor; held to 2e-3 each, 4× the measured."""
     got = _cosim(models, CONTROLLED, "iterative")
