@@ -28,7 +28,7 @@ EPS = np.finfo(float).eps  # a time or step that measures exact (or 1 ulp off) i
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
     out = tmp_path_factory.mktemp("system")
-    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller"):
+    for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller", "TopDrive"):
         build_fmu.build(name, out)
     build_fmu.write_system(out, "DrillingSystemControlled")
     return build_fmu.write_system(out)

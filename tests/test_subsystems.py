@@ -16,8 +16,9 @@ from drillsim.cosim.system import COMPONENTS
 def test_the_system_holds_the_declared_instances():
     assert COMPONENTS == SYSTEM_COMPONENTS == {"string": "StringHydraulics", "drawworks": "Drawworks",
                                                "pdm": "Pdm", "bit": "Bit"}
+    # the controlled system: the four and the surface controls (the autodriller, the top drive)
     controlled = system_components("DrillingSystemControlled")
-    assert controlled == {**SYSTEM_COMPONENTS, "autodriller": "Autodriller"}
+    assert controlled == {**SYSTEM_COMPONENTS, "autodriller": "Autodriller", "top_drive": "TopDrive"}
     assert set(FMU_NAMES) == set(controlled.values()) | {"DrillingSystem"}
     with pytest.raises(KeyError, match="no system 'Drilling': the systems are DrillingSystem, DrillingSystemControlled"):
         system_components("Drilling")
@@ -33,6 +34,7 @@ def test_fmu_script_is_a_thin_slave_of_its_unit(sub):
     (decorator,) = classes[0].decorator_list
     assert decorator.func.id == "unit_slave" and decorator.args[0].id == sub.unit.__name__
     imported = {(n.module, a.name) for n in tree.body if isinstance(n, ast.ImportFrom) for a in n.names}
+    # the unit's own module: drillsim.cosim.units, or control_units for the Autodriller
     assert imported == {("pythonfmu", "Fmi2Slave"), ("drillsim.cosim.slave", "unit_slave"),
                         (sub.unit.__module__, sub.unit.__name__)}
     assert sub.unit.__module__ in ("drillsim.cosim.units", "drillsim.cosim.control_units")
