@@ -128,7 +128,8 @@ def controlled_against_plain(models, *, span, repeat):
     out = {}
     controlled, plain = models / "DrillingSystemControlled.ssd", models / "DrillingSystem.ssd"
     if controlled.exists() and plain.exists():
-        cosimulate(str(controlled), scenario="fig13-autodriller", t_end=0.1)   # warm-up
+        for ssd in (controlled, plain):   # warm-up: both systems' kernels and steady states loaded
+            cosimulate(str(ssd), scenario="fig13-autodriller", t_end=0.1)
         walls = {controlled: [], plain: []}
         for _ in range(repeat):
             for ssd in (controlled, plain):
@@ -284,7 +285,7 @@ def format_table(res):
         ("co-simulated / monolithic wall", f(res["cosim_wall_ratio"], ".2f"), "(default: Gauss–Seidel)"),
         ("co-simulated / monolithic wall, iterative", f(res.get("cosim_iterative_wall_ratio"), ".2f"),
          "(stage-exact)"),
-        ("with the Autodriller FMU / four FMUs", f(res.get("controlled_cosim_wall_ratio"), ".2f"),
+        ("controlled system (six FMUs) / four FMUs", f(res.get("controlled_cosim_wall_ratio"), ".2f"),
          "(Gauss–Seidel, fig13-autodriller; the TopDrive FMU too)"),
         ("monolithic with / without the autodriller", f(res.get("controlled_monolithic_wall_ratio"), ".2f"), ""),
         ("FMU instantiate + initialise, cold", f(res["fmu_instantiate_cold_s"], ".2f"), "s"),
@@ -302,7 +303,7 @@ def format_table(res):
     shown = {"cell_steps_per_s": ("monolithic throughput", 1e-6, ".3f", "M cell-steps/s"),
              "monolithic_wall_s": ("fig9, 60 s simulated, wall", 1.0, ".2f", "s"),
              "cosim_wall_ratio": ("co-simulated / monolithic wall", 1.0, ".2f", "×"),
-             "controlled_cosim_wall_ratio": ("with the Autodriller FMU / four FMUs", 1.0, ".2f", "×"),
+             "controlled_cosim_wall_ratio": ("controlled system / four FMUs", 1.0, ".2f", "×"),
              "fmu_instantiate_warm_max_s": ("slowest warm FMU start", 1.0, ".2f", "s")}
     targets = res.get("targets") or against_targets(res)
     table.append("  targets:")
