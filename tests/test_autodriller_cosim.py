@@ -6,9 +6,7 @@ refusals."""
 import csv
 import sys
 import textwrap
-import zipfile
 from pathlib import Path
-from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -19,7 +17,6 @@ pytest.importorskip("pythonfmu")
 from drillsim.cosim import coordinator as co  # noqa: E402
 from drillsim.cosim.fmi import CosimError  # noqa: E402
 from drillsim.cosim.master import Master, OutputsCsv  # noqa: E402
-from drillsim.cosim.ssp import SSD_NS, SSV_NS  # noqa: E402
 from drillsim.cosim.system import write_ssd  # noqa: E402
 from drillsim.monolithic import Simulation  # noqa: E402
 from drillsim.results import RESULT_COLUMNS, row_from_output  # noqa: E402
@@ -28,6 +25,7 @@ from drillsim.scenario import load_scenario  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
+from cosim_helpers import build_foreign_fmu, results_nrms, swap_component  # noqa: E402
 
 # A WOB controller written with pythonfmu alone: the rig's estimate from the hook load, a PI
 # sampled every `period` at the start of a step, its output the drawworks' control torque offset.
@@ -70,12 +68,7 @@ def models(tmp_path_factory):
     out = tmp_path_factory.mktemp("controlled")
     for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks", "Autodriller", "TopDrive", "DrillingSystem"):
         build_fmu.build(name, out)
-    script = out / "WobPi.py"
-    script.write_text(FOREIGN_PI)
-    from pythonfmu import FmuBuilder
-    FmuBuilder.build_FMU(script, dest=out)
-    with zipfile.ZipFile(out / "WobPi.fmu") as z:
-        assert not any("drillsim" in n for n in z.namelist())
+    build_foreign_fmu(out, "WobPi", FOREIGN_PI)
     write_ssd(out / "DrillingSystemControlled.ssd", system="DrillingSystemControlled", scenario="fig13-autodriller",
               fmu_folder=".")
     return out
@@ -93,18 +86,6 @@ def _cosim(system, t_end, **kw):
     return np.array(rows)
 
 
-def _nrms(a, b):
-    """nRMS of each results column (the difference over the monolithic column's range)."""
-    n = min(len(a), len(b))
-    a, b = a[:n], b[:n]
-    assert np.allclose(a[:, 0], b[:, 0], rtol=0, atol=1e-9)
-    out = {}
-    for j, c in enumerate(RESULT_COLUMNS[1:], start=1):
-        scale = np.ptp(a[:, j]) or np.max(np.abs(a[:, j])) or 1.0
-        out[c] = float(np.sqrt(np.mean((a[:, j] - b[:, j]) ** 2)) / scale)
-    return out
-
-
 @pytest.fixture(scope="module")
 def monolithic_fig13_autodriller():
     return _monolithic("fig13-autodriller", 10.0)
@@ -115,7 +96,7 @@ def test_gauss_seidel_matches_the_monolithic_controlled_run(models, monolithic_f
     stays on bottom; stick-slip starts after 13 s). Measured: every column ≤ 4.1e-5 nRMS; held to
     1e-3, 25× that and 10× inside the 1 % asked of a first-order coupling."""
     got = _cosim(models / "DrillingSystemControlled.ssd", 10.0, algorithm="gauss-seidel")
-    err = _nrms(monolithic_fig13_autodriller, got)
+    err = results_nrms(monolithic_fig13_autodriller, got)
     assert max(err.values()) < 1e-3, err
     assert got[-1, RESULT_COLUMNS.index("autodriller_offset_kNm")] < -4.0   # the controller acted
 
@@ -125,41 +106,16 @@ def test_iterative_reproduces_the_monolithic_controlled_run(models, monolithic_f
     the same samples from the same values. Measured ≤ 1.2e-10 nRMS over 10 s; held to 1e-8 (the
     fig13 round-off floor, the run against itself started 1e-14 apart, is 1.3e-8)."""
     got = _cosim(models / "DrillingSystemControlled.ssd", 10.0, algorithm="iterative")
-    err = _nrms(monolithic_fig13_autodriller, got)
+    err = results_nrms(monolithic_fig13_autodriller, got)
     assert max(err.values()) < 1e-8, err
 
 
 def _with_foreign_pi(models, parameters):
     """The controlled SSD with WobPi.fmu in the autodriller's place."""
-    ET.register_namespace("ssd", SSD_NS)
-    ET.register_namespace("ssv", SSV_NS)
-    path = models / "foreign.ssd"
-    write_ssd(path, system="DrillingSystemControlled", scenario="fig13", fmu_folder=".")
-    tree = ET.parse(path)
-    system = tree.getroot().find(f"{{{SSD_NS}}}System")
-    elements = system.find(f"{{{SSD_NS}}}Elements")
-    for comp in list(elements):
-        if comp.get("name") == "autodriller":
-            elements.remove(comp)
-    comp = ET.SubElement(elements, f"{{{SSD_NS}}}Component", {"name": "controller", "source": "WobPi.fmu",
-                                                              "type": "application/x-fmu-sharedlibrary"})
-    values = ET.SubElement(ET.SubElement(ET.SubElement(comp, f"{{{SSD_NS}}}ParameterBindings"),
-                                         f"{{{SSD_NS}}}ParameterBinding"), f"{{{SSD_NS}}}ParameterValues")
-    params = ET.SubElement(ET.SubElement(values, f"{{{SSV_NS}}}ParameterSet", {"version": "1.0", "name": "pi"}),
-                           f"{{{SSV_NS}}}Parameters")
-    for k, v in parameters.items():
-        ET.SubElement(ET.SubElement(params, f"{{{SSV_NS}}}Parameter", {"name": k}), f"{{{SSV_NS}}}Real",
-                      {"value": repr(float(v))})
-    conns = system.find(f"{{{SSD_NS}}}Connections")
-    for c in list(conns):
-        if "autodriller" in (c.get("startElement"), c.get("endElement")):
-            conns.remove(c)
-    for a, av, b, bv in (("drawworks", "hook_load", "controller", "hook_load"),
-                         ("controller", "control_torque_offset", "drawworks", "control_torque_offset")):
-        ET.SubElement(conns, f"{{{SSD_NS}}}Connection", {"startElement": a, "startConnector": av,
-                                                         "endElement": b, "endConnector": bv})
-    tree.write(path, xml_declaration=True, encoding="UTF-8")
-    return path
+    path = write_ssd(models / "foreign.ssd", system="DrillingSystemControlled", scenario="fig13", fmu_folder=".")
+    return swap_component(path, remove="autodriller", name="controller", source="WobPi.fmu", parameters=parameters,
+                          connections=(("drawworks", "hook_load", "controller", "hook_load"),
+                                       ("controller", "control_torque_offset", "drawworks", "control_torque_offset")))
 
 
 def test_a_foreign_controller_holds_the_wob_against_fig13s_brake_step(models, tmp_path):
@@ -180,7 +136,7 @@ def test_a_foreign_controller_holds_the_wob_against_fig13s_brake_step(models, tm
     assert summary["stepping_order"][0] == "controller"
     got = np.array(rows)
     want = _monolithic("fig13", 6.0, ('autodriller.mode="wob"', "autodriller.rate_limit=1e9"))
-    err = _nrms(want, got)
+    err = results_nrms(want, got)
     assert max(err.values()) < 1e-3, err
     # the controller's own output, recorded by instance.variable, is the autodriller's: it lifts the
     # brake back against fig13's −4.5 kN·m (by 6 s +3.3 kN·m; ≈ +4.5 in the mean by 12 s)

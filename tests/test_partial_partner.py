@@ -6,9 +6,7 @@ communication step: the error against the monolithic fig13 halves with the step.
 
 import sys
 import textwrap
-import zipfile
 from pathlib import Path
-from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -17,7 +15,6 @@ pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
 from drillsim.cosim import coordinator as co  # noqa: E402
-from drillsim.cosim.ssp import SSD_NS, SSV_NS  # noqa: E402
 from drillsim.cosim.system import write_ssd  # noqa: E402
 from drillsim.monolithic import Simulation  # noqa: E402
 from drillsim.scenario import load_scenario  # noqa: E402
@@ -26,6 +23,7 @@ from drillsim.solver import layout as L  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
+from cosim_helpers import build_foreign_fmu, swap_component  # noqa: E402
 
 # Eqs. 28 and 30 of the paper as a user would write them: the drum by backward Euler against the
 # string's characteristic T_e = C − Z u, the brake exactly, towards B_0 plus a step of the control.
@@ -83,12 +81,7 @@ def system(tmp_path_factory):
     out = tmp_path_factory.mktemp("partial")
     for name in ("StringHydraulics", "Pdm", "Bit"):
         build_fmu.build(name, out)
-    script = out / "PlainDrawworks.py"
-    script.write_text(FOREIGN_DRAWWORKS)
-    from pythonfmu import FmuBuilder
-    FmuBuilder.build_FMU(script, dest=out)
-    with zipfile.ZipFile(out / "PlainDrawworks.fmu") as z:
-        assert not any("drillsim" in n for n in z.namelist())
+    build_foreign_fmu(out, "PlainDrawworks", FOREIGN_DRAWWORKS)
     point = Simulation(load_scenario("fig13")).steady.point
     return _swap_drawworks(out, {"brake_base": point["brake_torque_Nm"], "control_step": -4500.0,
                                  "initial_velocity": point["rop_m_per_s"]})
@@ -97,36 +90,12 @@ def system(tmp_path_factory):
 def _swap_drawworks(out, parameters):
     """The four-FMU SSD of fig13 with PlainDrawworks.fmu in the drawworks' place, wired by the
     physical variables alone."""
-    ET.register_namespace("ssd", SSD_NS)
-    ET.register_namespace("ssv", SSV_NS)
-    path = out / "partial.ssd"
-    write_ssd(path, scenario="fig13", fmu_folder=".")
-    tree = ET.parse(path)
-    node = tree.getroot().find(f"{{{SSD_NS}}}System")
-    elements = node.find(f"{{{SSD_NS}}}Elements")
-    for comp in list(elements):
-        if comp.get("name") == "drawworks":
-            elements.remove(comp)
-    comp = ET.SubElement(elements, f"{{{SSD_NS}}}Component", {"name": "drawworks", "source": "PlainDrawworks.fmu",
-                                                              "type": "application/x-fmu-sharedlibrary"})
-    values = ET.SubElement(ET.SubElement(ET.SubElement(comp, f"{{{SSD_NS}}}ParameterBindings"),
-                                         f"{{{SSD_NS}}}ParameterBinding"), f"{{{SSD_NS}}}ParameterValues")
-    params = ET.SubElement(ET.SubElement(values, f"{{{SSV_NS}}}ParameterSet", {"version": "1.0", "name": "dw"}),
-                           f"{{{SSV_NS}}}Parameters")
-    for k, v in parameters.items():
-        ET.SubElement(ET.SubElement(params, f"{{{SSV_NS}}}Parameter", {"name": k}), f"{{{SSV_NS}}}Real",
-                      {"value": repr(float(v))})
-    conns = node.find(f"{{{SSD_NS}}}Connections")
-    for c in list(conns):
-        if "drawworks" in (c.get("startElement"), c.get("endElement")):
-            conns.remove(c)
-    for a, av, b, bv in (("string", "top_axial_invariant", "drawworks", "top_axial_invariant"),
-                         ("string", "top_axial_impedance", "drawworks", "top_axial_impedance"),
-                         ("drawworks", "surface_velocity", "string", "surface_velocity")):
-        ET.SubElement(conns, f"{{{SSD_NS}}}Connection", {"startElement": a, "startConnector": av,
-                                                         "endElement": b, "endConnector": bv})
-    tree.write(path, xml_declaration=True, encoding="UTF-8")
-    return path
+    path = write_ssd(out / "partial.ssd", scenario="fig13", fmu_folder=".")
+    return swap_component(path, remove="drawworks", name="drawworks", source="PlainDrawworks.fmu",
+                          parameters=parameters,
+                          connections=(("string", "top_axial_invariant", "drawworks", "top_axial_invariant"),
+                                       ("string", "top_axial_impedance", "drawworks", "top_axial_impedance"),
+                                       ("drawworks", "surface_velocity", "string", "surface_velocity")))
 
 
 T_END = 4.0

@@ -28,6 +28,7 @@ from drillsim.solver.ports import TopTorsionLaw, string_alone_ports  # noqa: E40
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
+from cosim_helpers import results_nrms  # noqa: E402
 
 # fig9 (the rock hardening by 1.5× at 1 s) with the drive's impedance law at the top and the
 # autodriller holding the steady WOB estimate: no stick-slip within 10 s (bit ≥ 228 rpm)
@@ -61,18 +62,6 @@ def _cosim(models, parameters, algorithm, t_end=SPAN):
                             algorithm=algorithm, parameters=parameters, output_interval=0.01, on_rows=rows.extend)
     assert summary["instances"]["top_drive"] == "TopDrive"
     return np.array(rows)
-
-
-def _nrms(a, b):
-    """nRMS of each results column (the difference over the monolithic column's range)."""
-    n = min(len(a), len(b))
-    a, b = a[:n], b[:n]
-    assert np.allclose(a[:, 0], b[:, 0], rtol=0, atol=1e-9)
-    out = {}
-    for j, c in enumerate(RESULT_COLUMNS[1:], start=1):
-        scale = np.ptp(a[:, j]) or np.max(np.abs(a[:, j])) or 1.0
-        out[c] = float(np.sqrt(np.mean((a[:, j] - b[:, j]) ** 2)) / scale)
-    return out
 
 
 def test_top_drive_fmu_validates_with_units(models):
@@ -173,7 +162,7 @@ def test_iterative_reproduces_the_monolithic_run_to_round_off(models):
     amplify round-off after the hardening, docs/validation.md) over 10 s: measured ≤ 6.5e-11 nRMS
     on every column, the run's round-off floor there ≤ 4.8e-11; held to 1e-9 (15×)."""
     parameters = {**CONTROLLED, "numerics.courant": 0.7}
-    err = _nrms(_monolithic(parameters), _cosim(models, parameters, "iterative"))
+    err = results_nrms(_monolithic(parameters), _cosim(models, parameters, "iterative"))
     print({k: f"{v:.2e}" for k, v in err.items()})
     assert max(err.values()) < 1e-9, err
 
@@ -185,7 +174,7 @@ def test_iterative_at_the_default_courant_number_stays_below_the_round_off_floor
     load and autodriller offset). Measured over 10 s: ≤ 4.9e-4 nRMS (autodriller offset; hook
     load 2.7e-4), within 2.2× of the floor; held to 2e-3 each, 4× the measured."""
     got = _cosim(models, CONTROLLED, "iterative")
-    err = _nrms(monolithic_controlled, got)
+    err = results_nrms(monolithic_controlled, got)
     print({k: f"{v:.2e}" for k, v in err.items()})
     assert max(err.values()) < 2e-3, err
     # the drive acted: the impedance law moved the top speed and the motor torque
@@ -200,7 +189,7 @@ def test_gauss_seidel_is_within_one_percent_before_any_stick_slip(models, monoli
     1 % target (7× the measured)."""
     bit = monolithic_controlled[:, RESULT_COLUMNS.index("bit_rpm")]
     assert bit.min() > 200.0
-    err = _nrms(monolithic_controlled, _cosim(models, CONTROLLED, "gauss-seidel"))
+    err = results_nrms(monolithic_controlled, _cosim(models, CONTROLLED, "gauss-seidel"))
     print({k: f"{v:.2e}" for k, v in err.items()})
     assert max(err.values()) < 1e-2, err
 
