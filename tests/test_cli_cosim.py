@@ -1,6 +1,7 @@
 """The co-simulation commands' options, checked before any FMU starts: a refused step, an
-unknown algorithm, missing FMUs and FMUs built from other sources are each one line with exit
-code 2 saying how to fix it."""
+unknown algorithm, missing FMUs and FMUs built from other sources, a surface control the system
+lacks are each one line with exit code 2 saying how to fix it; `compare --system` against the
+controlled system."""
 
 import os
 import shutil
@@ -127,3 +128,41 @@ def test_fmus_built_before_a_source_change_must_be_rebuilt(models, tmp_path):
     with pytest.raises(PreflightError, match="Pdm.fmu"):
         check_cosim_options(load_scenario("fig9"), models=old, algorithm="gauss-seidel",
                             extrapolation="linear")
+
+
+@pytest.mark.parametrize("setting, key", [((), "autodriller.mode = 'wob'"),
+                                         (("--set", "top_drive.mode=impedance"), "top_drive.mode = 'impedance'")])
+def test_compare_refuses_a_control_the_system_lacks(models, tmp_path, setting, key):
+    """fig13-autodriller (its autodriller on) or a top drive in the impedance mode, against the
+    four-FMU system: its co-simulation would leave the control out and compare two systems; refused
+    on one line naming the key and the system that holds it, before any run."""
+    out = tmp_path / "no"
+    line = _one_error_line(_drillsim("compare", "fig13-autodriller", *setting, "--t-end", "0.1", "--models",
+                                     str(models), "--out", str(out)))
+    assert key in line and "has no" in line and "--system models/DrillingSystemControlled.ssd" in line
+    assert not out.exists()
+
+
+def test_compare_with_the_controlled_system(models, tmp_path):
+    """`--system` compares against a system file: fig13-autodriller with the Autodriller and
+    TopDrive FMUs, iterative, 2 s (the set point steps at 1 s): every output within the monolithic
+    run's own round-off floor (the autodriller's offset column included). Measured: each nRMS
+    0.13–0.45 of its floor; held to 2× the floor."""
+    import json
+
+    for name in ("Autodriller", "TopDrive"):
+        build_fmu.build(name, models)
+    ssd = build_fmu.write_system(models, "DrillingSystemControlled")
+    out = tmp_path / "cmp"
+    proc = _drillsim("compare", "fig13-autodriller", "--system", str(ssd), "--t-end", "2.0", "--algorithm",
+                     "iterative", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "comparison.json").read_text())
+    nrms = {k: v["nrms"] for k, v in doc["outputs"].items() if v["nrms"] is not None}
+    assert "autodriller_offset_kNm" in nrms
+    floor = doc["roundoff_floor"]
+    ratio = {k: v / floor[k]["nrms"] for k, v in nrms.items() if floor[k]["nrms"]}
+    assert max(ratio.values()) < 2.0, ratio
+    line = _one_error_line(_drillsim("compare", "fig9", "--system", str(models / "nowhere.ssd"), "--t-end", "0.1",
+                                     "--out", str(tmp_path / "no")))
+    assert "nowhere.ssd" in line

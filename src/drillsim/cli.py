@@ -364,8 +364,11 @@ def _system_facts(ssd):
 @_algorithm_option
 @_models_option
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@click.option("--system", "system_file", default=None, type=click.Path(dir_okay=False),
+              help="Co-simulate this SSP system (.ssd or .ssp) instead of MODELS/DrillingSystem.ssd; it must hold "
+                   "the four drilling FMUs (e.g. models/DrillingSystemControlled.ssd, with the surface controls).")
 @click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
-def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, models, out_dir, as_json):
+def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, models, system_file, out_dir, as_json):
     """Run SCENARIO monolithic and co-simulated and compare every output."""
     from drillsim import compare as cmp
     from drillsim.cosim.coordinator import CosimError
@@ -384,7 +387,18 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
     for h in hs:
         if h is not None and not (h > 0 and math.isfinite(h)):
             fail(f"communication step {h}: must be a finite number > 0")
-    ssd = _checked_ssd(sc, models, hs, algorithm, extrapolation, "--steps" if steps else "--step")
+    ssd = _checked_ssd(sc, None if system_file else models, hs, algorithm, extrapolation,
+                       "--steps" if steps else "--step")
+    if system_file:
+        _stop, drilling = _system_facts(system_file)
+        if not drilling:
+            fail(f"--system {system_file}: it does not hold the four drilling FMUs (StringHydraulics, Drawworks, "
+                 f"Pdm, Bit) that a comparison with the monolithic run needs")
+        ssd = system_file
+    try:
+        cmp.refuse_missing_controls(sc, cmp.system_models(ssd), ssd)
+    except CosimError as err:
+        fail(str(err))
     os.makedirs(out_dir, exist_ok=True)
     try:
         mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,

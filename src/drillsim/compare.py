@@ -1,5 +1,6 @@
 """Monolithic against co-simulated: the same scenario through the one-loop solver and through
-the four FMUs, with per-output differences.
+the four FMUs (or a system file holding them, e.g. with the surface controls), with per-output
+differences.
 
 nRMS of an output = RMS(co-simulated − monolithic) / RMS(monolithic − its initial value), over
 the output rows of the run (every 0.01 s); max_abs = the largest |co-simulated − monolithic|, in
@@ -75,6 +76,34 @@ def fmu_parameters(overrides):
     return params
 
 
+#: A surface control a scenario switches on, and the FMU a system must hold to run it.
+CONTROL_FMUS = {"top_drive": ("mode", "prescribed", "TopDrive"), "autodriller": ("mode", "off", "Autodriller")}
+
+
+def system_models(ssd_path):
+    """The model identifiers of a system file's components."""
+    from fmpy import read_model_description
+
+    from drillsim.cosim.ssp import read_system
+
+    desc = read_system(ssd_path)
+    try:
+        return {read_model_description(str(c.fmu)).coSimulation.modelIdentifier for c in desc.components.values()}
+    finally:
+        desc.close()
+
+
+def refuse_missing_controls(sc, models, ssd_path):
+    """A scenario whose top drive or autodriller is on, against a system without that FMU, would
+    compare two different systems: refused, naming the key and a system that holds it."""
+    for table, (key, off, fmu) in CONTROL_FMUS.items():
+        value = sc[table][key]
+        if value != off and fmu not in models:
+            raise CosimError(f"{table}.{key} = {value!r}: {ssd_path} has no {fmu} FMU, so its co-simulation would "
+                             f"leave it out; compare with --system models/DrillingSystemControlled.ssd (the drilling "
+                             f"FMUs, Autodriller and TopDrive), or with {table}.{key} = {off!r}")
+
+
 ROUNDOFF_RELATIVE = 1e-14
 ROUNDOFF_SEEDS = (1, 2)
 
@@ -105,10 +134,7 @@ def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", e
     once per communication step. Returns (mono rows, [cosim rows per step], [result per step]);
     with roundoff, every result also carries the monolithic run's round-off floor
     ("roundoff_floor", the same for every step)."""
-    if sc["top_drive"]["mode"] != "prescribed":
-        raise CosimError(f"top_drive.mode = {sc['top_drive']['mode']!r}: the four-FMU system's string top is the "
-                         f"prescribed speed (its TopDrive is in DrillingSystemControlled only, "
-                         f"tests/test_top_drive_fmu.py); compare with top_drive.mode = 'prescribed'")
+    refuse_missing_controls(sc, system_models(ssd_path), ssd_path)
     mono, wall_mono, _dt = monolithic_rows(sc, t_end)
     floor = roundoff_floor(sc, t_end, mono) if roundoff else None
     runs, results = [], []
