@@ -175,11 +175,15 @@ def test_cli_exits_2_naming_the_key(args, needle):
 
 
 def test_compare_refuses_a_drive_the_cosimulation_lacks():
-    """The co-simulated string's top is the prescribed speed: comparing a pi run against it is
-    refused before anything runs."""
-    from drillsim.compare import compare
+    """Against a system without a TopDrive FMU (the four-FMU system) the string's top is the
+    prescribed speed: comparing a pi run against it is refused, naming the key and the system
+    that holds a TopDrive; with one in the system it is not."""
+    from drillsim.compare import refuse_missing_controls
     from drillsim.cosim.coordinator import CosimError
 
     sc = load_scenario("paper", overrides=('top_drive.mode="pi"',))
-    with pytest.raises(CosimError, match="top_drive.mode"):
-        compare("paper", sc, ssd_path="unused.ssd", t_end=0.1, steps=[0.01])
+    four = {"StringHydraulics", "Drawworks", "Pdm", "Bit"}
+    with pytest.raises(CosimError, match=r"top_drive\.mode = 'pi': DrillingSystem\.ssd has no TopDrive FMU.*"
+                                         r"--system models/DrillingSystemControlled\.ssd"):
+        refuse_missing_controls(sc, four, "DrillingSystem.ssd")
+    refuse_missing_controls(sc, four | {"TopDrive"}, "DrillingSystemControlled.ssd")
