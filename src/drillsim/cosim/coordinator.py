@@ -4,7 +4,8 @@ optional TopDrive, and which declare the solver's stage variables — are advanc
 top drive is a partner of the string like the drawworks (stepped before it, rolled back with it);
 a system without one is stepped exactly as before. Any other FMU in the system is
 stepped by the master's own rule, before the drilling instances (Gauss–Seidel) or beside them
-(Jacobi), and is not rolled back by the iterative algorithm.
+(Jacobi), and is not rolled back by the iterative algorithm; a sampled controller among them
+(SAMPLED: the Autodriller) is stepped, before them, only where one of its samples falls due.
 
 Algorithms (docs/cosimulation.md):
 - "jacobi": every FMU steps with the outputs of the previous communication point;
@@ -25,6 +26,7 @@ The motor–bit exchange is never extrapolated (it is stiff: extrapolating it is
 solver steps); iterate it instead.
 """
 
+import math
 import time
 
 import numpy as np
@@ -44,6 +46,9 @@ REQUIRED_ROLES = ("string", "drawworks", "pdm", "bit")   # the drilling system; 
 ORDER = ("drawworks", "top_drive", "pdm", "bit", "string")
 TOP_PARTNERS = ("drawworks", "top_drive")
 EXTRAPOLATED_SOURCE = "string"
+
+# a sampled controller, by model identifier → its sample-period parameter (Coordinator._step_foreign)
+SAMPLED = {"Autodriller": "autodriller.sample_period"}
 
 # results column → (role, variable, scale to drilling units)
 RESULT_SOURCES = {
@@ -140,6 +145,7 @@ class Coordinator(Master):
         named = set(self.roles.values())
         self.foreign = [n for n in self.order if n not in named]
         self._unsloped = self._complete_partial_partners(named)
+        self._due = {}
 
     def _complete_partial_partners(self, named):
         """A partner that offers only the physical variable a drilling FMU takes (a velocity,
@@ -174,6 +180,13 @@ class Coordinator(Master):
                                  f"the rotary table): bind it true on the string")
         for name, slopes in self._unsloped.items():
             self.instances[name].set_typed(t0, dict.fromkeys(slopes, 0.0))
+        # the sampled controllers among the foreign FMUs, and their periods
+        self._sampled = {}
+        for name in self.foreign:
+            inst = self.instances[name]
+            parameter = SAMPLED.get(inst.model_identifier)
+            if parameter is not None and inst.types.get(parameter) == "Real":
+                self._sampled[name] = float(inst.get_values(t0, [parameter])[parameter])
 
     @property
     def stepping(self):
@@ -290,6 +303,29 @@ class Coordinator(Master):
             pdm.free_state(t, saved[0])
             bit.free_state(t, saved[1])
 
+    def _step_foreign(self, t, h):
+        """The FMUs outside the drilling roles, Gauss–Seidel, before the drilling ones. A sampled
+        controller (SAMPLED: its sample period a parameter) is stepped only at the communication
+        points where a sample of its falls due, over to the next such point: it takes its samples
+        from the inputs at the start of a doStep and holds its outputs between them, so the
+        offset it gives and the timing of its samples are those of stepping it every time, with
+        one doStep per sample (docs/cosimulation.md)."""
+        for name in self.foreign:
+            period = self._sampled.get(name)
+            if period is None:
+                self.feed(t, name)
+                self.advance(t, h, name)
+                continue
+            if t + 1e-6 * h < self._due.get(name, 0.0):
+                continue
+            # its next sample instant after those due by t, and the first communication point at it
+            k = math.floor(t / period + 1e-9) + 1
+            ahead = math.ceil(k * period / h - 1e-6) * h
+            span = ahead - t if ahead > t + 1e-6 * h else h
+            self.feed(t, name)
+            self.advance(t, span, name)
+            self._due[name] = t + span
+
     def step(self, t, h):
         """One communication step from t to t + h."""
         if not self.drilling:
@@ -309,12 +345,12 @@ class Coordinator(Master):
                 self.advance(t, h, name)
         elif self.algorithm == "gauss-seidel":
             if self.foreign:
-                Master.step(self, t, h, self.foreign)
+                self._step_foreign(t, h)
             for name in order:
                 self._step_one(t, h, name, extrapolated)
         else:
             if self.foreign:
-                Master.step(self, t, h, self.foreign)
+                self._step_foreign(t, h)
             # pass 1 learns the string's predicted waves; pass 2 repeats the step with them
             drilling = [self.instances[n] for n in order]
             saved = [inst.get_state(t) for inst in drilling]
