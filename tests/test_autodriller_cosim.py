@@ -180,3 +180,34 @@ def test_the_fmu_refuses_bad_values_with_fmi2error(models, name, value, says):
     with pytest.raises(CosimError) as err:
         Master(models / "DrillingSystemControlled.ssd", parameters={name: value}).free()
     assert says in str(err.value)
+
+
+def test_the_sampled_autodriller_is_stepped_once_per_sample(models):
+    """The coordinator steps the Autodriller only where a sample falls due, over to the next
+    such communication point: 1.5 s at the solver step is 900 steps of the drilling FMUs and 15
+    of the autodriller (its samples at 0, 0.1, … 1.4 s), and every results row equals the one of
+    stepping it every communication step, bit for bit."""
+    from drillsim.cosim.coordinator import Coordinator
+
+    def run(sampled):
+        coord = Coordinator(models / "DrillingSystemControlled.ssd")
+        calls = []
+        advance = coord.advance
+        coord.advance = lambda t, h, name: (calls.append((name, h)), advance(t, h, name))
+        if not sampled:
+            coord._sampled = {}
+        try:
+            h = coord.step_size
+            rows = []
+            for k in range(900):
+                coord.step(k * h, h)
+                rows.append(coord.row((k + 1) * h))
+        finally:
+            coord.free()
+        return np.array(rows), [c for c in calls if c[0] == "autodriller"], h
+
+    rows, calls, h = run(True)
+    every, calls_every, _h = run(False)
+    assert len(calls) == 15 and len(calls_every) == 900
+    assert all(abs(span - 60 * h) < 1e-9 for _name, span in calls)
+    assert np.array_equal(rows, every)
