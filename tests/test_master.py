@@ -27,6 +27,7 @@ from drillsim.scenario import load_scenario  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
+from cosim_helpers import build_foreign_fmu  # noqa: E402
 
 OFFSET = -3000.0  # N·m: the foreign controller's brake control torque offset
 
@@ -64,12 +65,7 @@ def fmus(tmp_path_factory):
     out = tmp_path_factory.mktemp("master")
     for name in ("StringHydraulics", "Pdm", "Bit", "Drawworks"):
         build_fmu.build(name, out)
-    script = out / "BrakeOffset.py"
-    script.write_text(FOREIGN_SCRIPT)
-    from pythonfmu import FmuBuilder
-    FmuBuilder.build_FMU(script, dest=out)
-    with zipfile.ZipFile(out / "BrakeOffset.fmu") as z:
-        assert not any("drillsim" in n for n in z.namelist())
+    build_foreign_fmu(out, "BrakeOffset", FOREIGN_SCRIPT)
     return out
 
 

@@ -297,7 +297,7 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, sy
     ssd = _checked_ssd(sc, None if system_file else models, [step] if sc else [], algorithm, extrapolation)
     ssd = system_file or ssd
     # the system file read once for what the command needs of it; the master reads it to run it
-    stop_time, drilling = _system_facts(ssd)
+    stop_time, drilling, _models = _system_facts(ssd)
     total = t_end if t_end is not None else (sc["numerics"]["t_end"] if sc else stop_time)
     if total is None:
         fail(f"{ssd} gives no stop time (DefaultExperiment stopTime): give --t-end")
@@ -334,25 +334,20 @@ def cosim(scenario, overrides, t_end, step, algorithm, extrapolation, models, sy
 
 def _system_facts(ssd):
     """(stop time or None, whether the system holds the four drilling FMUs: then results.csv
-    is written) of a system file."""
-    from fmpy import read_model_description
-
+    is written, the model identifiers of its components) of a system file."""
     from drillsim.cosim.coordinator import REQUIRED_ROLES, ROLES
-    from drillsim.cosim.ssp import SystemFileError, read_system
+    from drillsim.cosim.ssp import SystemFileError, component_models, read_system
     try:
         desc = read_system(ssd)
     except SystemFileError as err:
         fail(str(err))
     try:
-        models = set()
-        for comp in desc.components.values():
-            try:
-                models.add(read_model_description(str(comp.fmu)).coSimulation.modelIdentifier)
-            except Exception as err:
-                fail(f"component {comp.name!r}: {comp.fmu} is not a readable FMU: {err}")
-        return desc.stop_time, {m for m, role in ROLES.items() if role in REQUIRED_ROLES} <= models
+        models = set(component_models(desc).values())
+    except SystemFileError as err:
+        fail(str(err))
     finally:
         desc.close()
+    return desc.stop_time, {m for m, role in ROLES.items() if role in REQUIRED_ROLES} <= models, models
 
 
 @main.command()
@@ -389,19 +384,18 @@ def compare(scenario, overrides, t_end, step, steps, algorithm, extrapolation, m
             fail(f"communication step {h}: must be a finite number > 0")
     ssd = _checked_ssd(sc, None if system_file else models, hs, algorithm, extrapolation,
                        "--steps" if steps else "--step")
-    if system_file:
-        _stop, drilling = _system_facts(system_file)
-        if not drilling:
-            fail(f"--system {system_file}: it does not hold the four drilling FMUs (StringHydraulics, Drawworks, "
-                 f"Pdm, Bit) that a comparison with the monolithic run needs")
-        ssd = system_file
+    ssd = system_file or ssd
+    _stop, drilling, system_models = _system_facts(ssd)
+    if not drilling:
+        fail(f"--system {system_file}: it does not hold the four drilling FMUs (StringHydraulics, Drawworks, "
+             f"Pdm, Bit) that a comparison with the monolithic run needs")
     try:
-        cmp.refuse_missing_controls(sc, cmp.system_models(ssd), ssd)
+        cmp.refuse_missing_controls(sc, system_models, ssd)
     except CosimError as err:
         fail(str(err))
     os.makedirs(out_dir, exist_ok=True)
     try:
-        mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, t_end=total, steps=hs,
+        mono, runs, results = cmp.compare(scenario, sc, ssd_path=ssd, models=system_models, t_end=total, steps=hs,
                                           algorithm=algorithm, extrapolation=extrapolation,
                                           overrides=overrides)
     except CosimError as err:

@@ -82,13 +82,11 @@ CONTROL_FMUS = {"top_drive": ("mode", "prescribed", "TopDrive"), "autodriller": 
 
 def system_models(ssd_path):
     """The model identifiers of a system file's components."""
-    from fmpy import read_model_description
-
-    from drillsim.cosim.ssp import read_system
+    from drillsim.cosim.ssp import component_models, read_system
 
     desc = read_system(ssd_path)
     try:
-        return {read_model_description(str(c.fmu)).coSimulation.modelIdentifier for c in desc.components.values()}
+        return set(component_models(desc).values())
     finally:
         desc.close()
 
@@ -129,12 +127,13 @@ def roundoff_floor(sc, t_end, mono, *, relative=ROUNDOFF_RELATIVE, seeds=ROUNDOF
 
 
 def compare(scenario, sc, *, ssd_path, t_end, steps, algorithm="gauss-seidel", extrapolation="linear",
-            overrides=(), roundoff=True):
+            overrides=(), roundoff=True, models=None):
     """Run scenario sc (loaded from `scenario` with `overrides`) monolithic once and co-simulated
     once per communication step. Returns (mono rows, [cosim rows per step], [result per step]);
     with roundoff, every result also carries the monolithic run's round-off floor
-    ("roundoff_floor", the same for every step)."""
-    refuse_missing_controls(sc, system_models(ssd_path), ssd_path)
+    ("roundoff_floor", the same for every step). `models`: the model identifiers of the system's
+    components, when the caller has read them."""
+    refuse_missing_controls(sc, system_models(ssd_path) if models is None else models, ssd_path)
     mono, wall_mono, _dt = monolithic_rows(sc, t_end)
     floor = roundoff_floor(sc, t_end, mono) if roundoff else None
     runs, results = [], []

@@ -261,7 +261,7 @@ def _autodriller_steady(sc, st, dt, max_iterations):
     params = st.model.params
     p = st.point
     if mode in ("wob", "differential_pressure") and math.isnan(params[L.P_AD_REFERENCE]):
-        off = _computed_steady_state(off_bottom_scenario(sc), dt=dt, max_iterations=max_iterations).point
+        off = steady_state(off_bottom_scenario(sc), dt=dt, max_iterations=max_iterations).point
         key = "hook_load_N" if mode == "wob" else "standpipe_pressure_Pa"
         params[L.P_AD_REFERENCE] = off[key]
     reference = float(params[L.P_AD_REFERENCE])

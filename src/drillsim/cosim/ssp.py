@@ -202,6 +202,20 @@ def read_system(path, *, require_fmus=True):
         raise
 
 
+def component_models(system):
+    """{instance: model identifier} of an open system description's components (their
+    modelDescriptions read); a component whose FMU is not readable is refused naming it."""
+    from fmpy import read_model_description
+
+    out = {}
+    for name, comp in system.components.items():
+        try:
+            out[name] = read_model_description(str(comp.fmu)).coSimulation.modelIdentifier
+        except Exception as err:
+            raise SystemFileError(f"component {name!r}: {comp.fmu} is not a readable FMU: {err}") from None
+    return out
+
+
 def _unit(variable):
     if variable.unit:
         return variable.unit
