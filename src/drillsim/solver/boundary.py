@@ -46,27 +46,33 @@ CONTACT_TOLERANCE = 1e-9  # m: the bit counts as on bottom within this of the ho
 # ----------------------------------------------------------------------------- contexts
 
 @jit
-def top_context(U, q_left, aux, cells, faces, ctx):
-    """Left-going invariants and impedances at s = 0 from the first cell's left face."""
-    ctx[K_ZI] = aux[A_ZI, 0]
-    ctx[K_ZO] = aux[A_ZO, 0]
-    ctx[K_CI] = q_left[Q_RI, 0] - ctx[K_ZI] * q_left[Q_WI, 0]
-    ctx[K_CO] = q_left[Q_RO, 0] - ctx[K_ZO] * q_left[Q_WO, 0]
-    ctx[K_ZA] = cells[C_ZA, 0]
-    ctx[K_CA] = q_left[Q_T, 0] + ctx[K_ZA] * q_left[Q_U, 0]
-    ctx[K_ZT] = cells[C_ZT, 0]
-    ctx[K_CT] = q_left[Q_B, 0] + ctx[K_ZT] * q_left[Q_W, 0]
-    ctx[K_AREA_IN] = bore_area(0, aux[A_PI, 0], aux[A_PO, 0], U[EPS, 0], cells)
-    ctx[K_AREA_OUT] = annulus_area(0, aux[A_PI, 0], aux[A_PO, 0], U[EPS, 0], cells)
-    ctx[K_DEPTH] = faces[F_Y, 0]
-    ctx[K_RHO_IN] = aux[A_RHOI, 0]
-    ctx[K_RHO_OUT] = aux[A_RHOO, 0]
+def top_context(U, q_left, aux, cells, faces, ctx, lane=0):
+    """Left-going invariants and impedances at s = 0 from the first cell's left face (of run
+    `lane` of an ensemble, solver.ensemble: its first cell is column `lane`)."""
+    j = lane
+    ctx[K_ZI] = aux[A_ZI, j]
+    ctx[K_ZO] = aux[A_ZO, j]
+    ctx[K_CI] = q_left[Q_RI, j] - ctx[K_ZI] * q_left[Q_WI, j]
+    ctx[K_CO] = q_left[Q_RO, j] - ctx[K_ZO] * q_left[Q_WO, j]
+    ctx[K_ZA] = cells[C_ZA, j]
+    ctx[K_CA] = q_left[Q_T, j] + ctx[K_ZA] * q_left[Q_U, j]
+    ctx[K_ZT] = cells[C_ZT, j]
+    ctx[K_CT] = q_left[Q_B, j] + ctx[K_ZT] * q_left[Q_W, j]
+    ctx[K_AREA_IN] = bore_area(j, aux[A_PI, j], aux[A_PO, j], U[EPS, j], cells)
+    ctx[K_AREA_OUT] = annulus_area(j, aux[A_PI, j], aux[A_PO, j], U[EPS, j], cells)
+    ctx[K_DEPTH] = faces[F_Y, j]
+    ctx[K_RHO_IN] = aux[A_RHOI, j]
+    ctx[K_RHO_OUT] = aux[A_RHOO, j]
 
 
 @jit
-def bottom_context(U, q_right, aux, cells, faces, ctx):
-    """Right-going invariants and impedances at s = L from the last cell's right face."""
-    last = U.shape[1] - 1
+def bottom_context(U, q_right, aux, cells, faces, ctx, lane=0):
+    """Right-going invariants and impedances at s = L from the last cell's right face (of run
+    `lane` of an ensemble: with K runs side by side its last cell is column N − K + lane and its
+    bottom face column N + lane, N the columns of U)."""
+    n = U.shape[1]
+    lanes = faces.shape[1] - n
+    last = n - lanes + lane
     ctx[K_ZI] = aux[A_ZI, last]
     ctx[K_ZO] = aux[A_ZO, last]
     ctx[K_CI] = q_right[Q_RI, last] + ctx[K_ZI] * q_right[Q_WI, last]
@@ -77,7 +83,7 @@ def bottom_context(U, q_right, aux, cells, faces, ctx):
     ctx[K_CT] = q_right[Q_B, last] - ctx[K_ZT] * q_right[Q_W, last]
     ctx[K_AREA_IN] = bore_area(last, aux[A_PI, last], aux[A_PO, last], U[EPS, last], cells)
     ctx[K_AREA_OUT] = annulus_area(last, aux[A_PI, last], aux[A_PO, last], U[EPS, last], cells)
-    ctx[K_DEPTH] = faces[F_Y, U.shape[1]]
+    ctx[K_DEPTH] = faces[F_Y, n + lane]
     ctx[K_RHO_IN] = aux[A_RHOI, last]
     ctx[K_RHO_OUT] = aux[A_RHOO, last]
 

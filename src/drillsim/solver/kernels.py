@@ -19,7 +19,7 @@ interface agree, every Riemann problem is trivial and the update vanishes to rou
 
 import math
 
-from drillsim.jit import jit
+from drillsim.jit import jit, jit_inline
 from drillsim.physics.friction import axial_friction, contact_force_from_sine, friction_torque
 from drillsim.physics.rheology import hb_loss, hb_loss_row
 from drillsim.solver.layout import (
@@ -239,14 +239,15 @@ def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, faces, p
     ir, ol, orr: from R and W at its left face (left[:, j + lo]) and at its right face
     (right[:, j + ro]) with the cell's own mass — the exponents (face_exponent), then their
     exponentials in SIMD lanes. The reconstruction passes its face values, interface_fluxes the
-    interface solutions."""
+    interface solutions (ro: the lane count, the right face's offset in the face columns)."""
     inv_c2 = 1.0 / (params[P_C] * params[P_C])
     gravity = params[P_G]
+    lanes = faces.shape[1] - aux.shape[1]
     for j in range(aux.shape[1]):
         inv_mi = aux[A_INV_MI, j]
         inv_mo = aux[A_INV_MO, j]
         y_l = faces[F_Y, j]
-        y_r = faces[F_Y, j + 1]
+        y_r = faces[F_Y, j + lanes]
         aux[il, j] = face_exponent(left[Q_RI, j + lo], left[Q_WI, j + lo], inv_mi, y_l, gravity, inv_c2)
         aux[ir, j] = face_exponent(right[Q_RI, j + ro], right[Q_WI, j + ro], inv_mi, y_r, gravity, inv_c2)
         aux[ol, j] = face_exponent(left[Q_RO, j + lo], left[Q_WO, j + lo], inv_mo, y_l, gravity, inv_c2)
@@ -274,7 +275,7 @@ def limited_slope(a, b, limiter):
 
 
 @jit
-def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, stop):
+def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, stop, lanes):
     """For the rows first … stop − 1 of q: σ, the limited slope of the deviation from
     equilibrium (0 in the end cells and at first order), and the face values q ∓ ½Δs (S + σ).
     One call for a block of rows: each call taking arrays costs atomic reference counts."""
@@ -282,20 +283,27 @@ def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, st
     second_order = params[P_ORDER] >= 2.0
     lim = int(params[P_LIMITER])
     for row in range(first, stop):
-        # the end cells: no limited slope
-        for j in (0, n - 1):
+        # the end cells (each run's first and last): no limited slope
+        for j in range(lanes):
             sigma[row, j] = 0.0
             half = 0.5 * cells[C_DS, j] * slope[row, j]
             q_left[row, j] = q[row, j] - half
             q_right[row, j] = q[row, j] + half
-        for j in range(1, n - 1):
+        for j in range(max(lanes, n - lanes), n):
+            sigma[row, j] = 0.0
+            half = 0.5 * cells[C_DS, j] * slope[row, j]
+            q_left[row, j] = q[row, j] - half
+            q_right[row, j] = q[row, j] + half
+        for j in range(lanes, n - lanes):
             s = 0.0
             if second_order:
                 # jumps between the equilibrium-extrapolated faces over the distance between the
                 # centres: exactly zero at a marched steady state on any grid
+                w = j - lanes
+                e = j + lanes
                 dl = ((q[row, j] - 0.5 * cells[C_DS, j] * slope[row, j])
-                      - (q[row, j - 1] + 0.5 * cells[C_DS, j - 1] * slope[row, j - 1])) * cells[C_INV_HL, j]
-                dr = ((q[row, j + 1] - 0.5 * cells[C_DS, j + 1] * slope[row, j + 1])
+                      - (q[row, w] + 0.5 * cells[C_DS, w] * slope[row, w])) * cells[C_INV_HL, j]
+                dr = ((q[row, e] - 0.5 * cells[C_DS, e] * slope[row, e])
                       - (q[row, j] + 0.5 * cells[C_DS, j] * slope[row, j])) * cells[C_INV_HR, j]
                 s = limited_slope(dl, dr, lim)
             sigma[row, j] = s
@@ -374,6 +382,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     rho (2, n) holds the densities; it is the Newton guess on entry and the solution on exit.
     """
     n = U.shape[1]
+    lanes = faces.shape[1] - n  # runs side by side (solver.ensemble); 1 for a single run
     c = params[P_C]
     consistency = params[P_K]
     flow_index = params[P_N]
@@ -397,11 +406,11 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         slope[Q_WI, j] = 0.0
         slope[Q_RO, j] = aux[A_PHIO, j]
         slope[Q_WO, j] = 0.0
-    _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_RI, Q_WO + 1)
+    _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_RI, Q_WO + 1, lanes)
     # string: pressure gradients from the fluid faces, then loads
     _face_pressures_of_cells(q_left, 0, q_right, 0, aux, A_PIL, A_PIR, A_POL, A_POR, faces, params)
     _string_loads(U, cells, params, aux, q, slope)
-    _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_T, Q_W + 1)
+    _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_T, Q_W + 1, lanes)
 
 
 @jit
@@ -442,8 +451,17 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
     for k in range(8):
         flux[k, 0] = face_top[k]
         flux[k, n] = face_bottom[k]
-    for f in range(1, n):
-        l = f - 1
+    interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux)
+
+
+@jit_inline
+def interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux):
+    """interface_fluxes inside the string, the end faces' values already in flux (the first and
+    last `lanes` columns: one per run of an ensemble, solver.ensemble)."""
+    n = q_left.shape[1]
+    lanes = flux.shape[1] - n
+    for f in range(lanes, n):
+        l = f - lanes
         r = f
         ri, wi = fluid_riemann(q_right[Q_RI, l], q_right[Q_WI, l], aux[A_ZI, l],
                                q_left[Q_RI, r], q_left[Q_WI, r], aux[A_ZI, r])
@@ -455,10 +473,10 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
         flux[Q_WO, f] = wo
     # each cell's pressures at its two faces from the interface values (the end faces carry the
     # closures' values), with its own mass
-    _face_pressures_of_cells(flux, 0, flux, 1, aux, A_PIL_STAR, A_PIR_STAR, A_POL_STAR, A_POR_STAR, faces,
-                             params)
-    for f in range(1, n):
-        l = f - 1
+    _face_pressures_of_cells(flux, 0, flux, lanes, aux, A_PIL_STAR, A_PIR_STAR, A_POL_STAR, A_POR_STAR,
+                             faces, params)
+    for f in range(lanes, n):
+        l = f - lanes
         r = f
         t_l = q_right[Q_T, l] + pressure_part(l, aux[A_PIR_STAR, l], aux[A_POR_STAR, l], cells, params) - (
             pressure_part(l, aux[A_PIR, l], aux[A_POR, l], cells, params))
@@ -481,20 +499,23 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
     own cell's mass, as interface_fluxes left it in aux), replacing the reconstructed one inside
     the load; at a steady state the two coincide."""
     n = dudt.shape[1]
+    lanes = flux.shape[1] - n
     # two loops: one writing all eight rows is not vectorised
     for j in range(n):
         inv_ds = cells[C_INV_DS, j]
-        dudt[V_I, j] = -(flux[Q_RI, j + 1] - flux[Q_RI, j]) * inv_ds + aux[A_PHII, j]
-        dudt[M_I, j] = -(flux[Q_WI, j + 1] - flux[Q_WI, j]) * inv_ds
-        dudt[V_O, j] = -(flux[Q_RO, j + 1] - flux[Q_RO, j]) * inv_ds + aux[A_PHIO, j]
-        dudt[M_O, j] = -(flux[Q_WO, j + 1] - flux[Q_WO, j]) * inv_ds
+        e = j + lanes
+        dudt[V_I, j] = -(flux[Q_RI, e] - flux[Q_RI, j]) * inv_ds + aux[A_PHII, j]
+        dudt[M_I, j] = -(flux[Q_WI, e] - flux[Q_WI, j]) * inv_ds
+        dudt[V_O, j] = -(flux[Q_RO, e] - flux[Q_RO, j]) * inv_ds + aux[A_PHIO, j]
+        dudt[M_O, j] = -(flux[Q_WO, e] - flux[Q_WO, j]) * inv_ds
     for j in range(n):
+        e = j + lanes
         inv_ds = cells[C_INV_DS, j]
         dps_in = (aux[A_PIR_STAR, j] - aux[A_PIL_STAR, j]) - (aux[A_PIR, j] - aux[A_PIL, j])
         dps_out = (aux[A_POR_STAR, j] - aux[A_POL_STAR, j]) - (aux[A_POR, j] - aux[A_POL, j])
         # slope[Q_T] = −m0 ψ (with the reconstructed ∂P/∂s) and slope[Q_B] = b are the loads
         load = -slope[Q_T, j] + (cells[C_API, j] * dps_in - cells[C_APO, j] * dps_out) * inv_ds
-        dudt[U_AX, j] = ((flux[Q_T, j + 1] - flux[Q_T, j]) * inv_ds + load) * cells[C_INV_M0, j]
-        dudt[EPS, j] = (flux[Q_U, j + 1] - flux[Q_U, j]) * inv_ds
-        dudt[OMEGA, j] = ((flux[Q_B, j + 1] - flux[Q_B, j]) * inv_ds - slope[Q_B, j]) * cells[C_INV_RIP, j]
-        dudt[THETA, j] = (flux[Q_W, j + 1] - flux[Q_W, j]) * inv_ds
+        dudt[U_AX, j] = ((flux[Q_T, e] - flux[Q_T, j]) * inv_ds + load) * cells[C_INV_M0, j]
+        dudt[EPS, j] = (flux[Q_U, e] - flux[Q_U, j]) * inv_ds
+        dudt[OMEGA, j] = ((flux[Q_B, e] - flux[Q_B, j]) * inv_ds - slope[Q_B, j]) * cells[C_INV_RIP, j]
+        dudt[THETA, j] = (flux[Q_W, e] - flux[Q_W, j]) * inv_ds
