@@ -206,7 +206,7 @@ class Ensemble:
         self.control_base = np.array([float(s.steady.control_base) for s in sims])
         self.ports = np.ascontiguousarray(np.stack([s.ports for s in sims]))
         self.alive = np.ones(lanes, dtype=np.bool_)
-        self.failed_at = [None] * lanes    # the time near which a run became non-finite
+        self.failed_at = [None] * lanes    # the start of the advance in which a run became non-finite
         self._pack()
         width = n * lanes
         self.aux = np.zeros((N_AUX, width))
@@ -280,7 +280,7 @@ class Ensemble:
         for k, s in enumerate(self.sims):
             r = int(rows[k])
             if was_alive[k] and not self.alive[k]:
-                self.failed_at[k] = out[k, r - 1, 0] if r else t_start
+                self.failed_at[k] = t_start   # as a single run reports it: the chunk's start
             if r:
                 s.last_row = out[k, r - 1].copy()
             result.append(out[k, :r])

@@ -62,36 +62,116 @@ def run_metrics(sc: dict, run_length: float, metrics_window: float,
     STABILITY_METRIC among metrics: ``max_growth_rate``, the largest growth rate σ (1/s) of the
     steady state's modes (drillsim.stability; no time stepping).
     Raises what the solver raises (SteadyStateError, SolverDiverged, ...)."""
-    import numpy as np
+    sim, out = _start(sc, metrics)
+    metrics = tuple(m for m in metrics if m != STABILITY_METRIC)
+    if run_length == 0.0:
+        return _steady_metrics(sim, metrics, out)
+    n_before, n_window, every = _plan(sim, run_length, metrics_window)
+    if n_before:
+        sim.advance(n_before, out_every=NO_OUTPUT)
+    raw = sim.advance(n_window, out_every=every)
+    return _window_metrics(sim, raw, metrics, period_of, out)
 
+
+def run_metrics_ensemble(scenarios, run_length: float, metrics_window: float,
+                         metrics=DEFAULT_METRICS, period_of: str = "bit_rpm") -> list:
+    """run_metrics of several scenarios, those that share a grid advanced together
+    (solver.ensemble: the same results, run by run). Returns [(metrics dict or None, error
+    text)] in the order of scenarios: one run's failure is that run's entry."""
+    from drillsim.monolithic import SolverDiverged
+    from drillsim.solver.ensemble import Ensemble, grid_key
+    from drillsim.sweep.spec import one_line
+
+    results: list = [None] * len(scenarios)
+    started = {}
+    for i, sc in enumerate(scenarios):
+        try:
+            started[i] = _start(sc, metrics)
+        except Exception as err:  # noqa: BLE001 - one run's failure is its row
+            results[i] = (None, one_line(err))
+    metrics = tuple(m for m in metrics if m != STABILITY_METRIC)
+    groups: dict = {}
+    for i, (sim, _out) in started.items():
+        groups.setdefault(grid_key(sim.model), []).append(i)
+    for members in groups.values():
+        sims = [started[i][0] for i in members]
+        try:
+            if run_length == 0.0:
+                rows = [None] * len(sims)
+            else:
+                ensemble = Ensemble(sims)
+                n_before, n_window, every = _plan(sims[0], run_length, metrics_window)
+                if n_before:
+                    ensemble.advance(n_before, out_every=NO_OUTPUT)
+                rows = ensemble.advance(n_window, out_every=every)
+        except Exception as err:  # noqa: BLE001 - the group failed as a whole
+            for i in members:
+                results[i] = (None, one_line(err))
+            continue
+        for k, i in enumerate(members):
+            sim, out = started[i]
+            try:
+                if run_length == 0.0:
+                    results[i] = (_steady_metrics(sim, metrics, out), "")
+                    continue
+                if ensemble.failed_at[k] is not None:
+                    raise SolverDiverged(f"non-finite state near t = {ensemble.failed_at[k]:.6g} s")
+                results[i] = (_window_metrics(sim, rows[k], metrics, period_of, out), "")
+            except Exception as err:  # noqa: BLE001 - one run's failure is its row
+                results[i] = (None, one_line(err))
+    return results
+
+
+#: out_every for a stretch without output rows (no step index reaches a multiple of it)
+NO_OUTPUT = 10 ** 12
+
+
+def _start(sc, metrics):
+    """(the run's Simulation at its steady state, its metrics dict so far: the stability metric
+    when asked for)."""
     from drillsim.monolithic import Simulation
-    from drillsim.results import RESULT_COLUMNS, row_from_output
-    from drillsim.solver import layout as L
     from drillsim.steady import steady_state
 
-    index = {c: i for i, c in enumerate(RESULT_COLUMNS)}
     st = steady_state(sc)
     sim = Simulation(sc, steady=st)
     out: dict = {}
     if STABILITY_METRIC in metrics:
         from drillsim.stability import stability_report
         out[STABILITY_METRIC] = stability_report(sc, n_modes=1, steady=st)["max_growth_rate_per_s"]
-        metrics = tuple(m for m in metrics if m != STABILITY_METRIC)
-    if run_length == 0.0:
-        row = row_from_output(sim.last_row)
-        for m in metrics:
-            out[f"{m}_mean"] = float(row[index[m]])
-            out[f"{m}_ptp"] = 0.0
-        out["period_s"] = math.nan
-        out["stalled"] = 1 if st.point["regime"] == "stalled" else 0
-        out["off_bottom"] = 0
-        return out
+    return sim, out
+
+
+def _plan(sim, run_length, metrics_window):
+    """(steps before the window, steps of the window, output every): the window's rows at the
+    output interval, at least 16 of them."""
     n_total = max(1, int(round(run_length / sim.dt)))
     n_window = min(n_total, max(1, int(round(metrics_window / sim.dt))))
     every = max(1, min(sim.model.out_every, n_window // 16))
-    if n_total > n_window:
-        sim.advance(n_total - n_window, out_every=10 ** 12)  # no output before the window
-    raw = sim.advance(n_window, out_every=every)
+    return n_total - n_window, n_window, every
+
+
+def _steady_metrics(sim, metrics, out):
+    from drillsim.results import RESULT_COLUMNS, row_from_output
+
+    index = {c: i for i, c in enumerate(RESULT_COLUMNS)}
+    row = row_from_output(sim.last_row)
+    for m in metrics:
+        out[f"{m}_mean"] = float(row[index[m]])
+        out[f"{m}_ptp"] = 0.0
+    out["period_s"] = math.nan
+    out["stalled"] = 1 if sim.steady.point["regime"] == "stalled" else 0
+    out["off_bottom"] = 0
+    return out
+
+
+def _window_metrics(sim, raw, metrics, period_of, out):
+    """The metrics from the window's output rows (t, diag, bstate)."""
+    import numpy as np
+
+    from drillsim.results import RESULT_COLUMNS, row_from_output
+    from drillsim.solver import layout as L
+
+    index = {c: i for i, c in enumerate(RESULT_COLUMNS)}
     if len(raw) == 0:
         raw = np.array([sim.last_row])
     rows = np.array([row_from_output(r) for r in raw], dtype=float)
@@ -107,4 +187,3 @@ def run_metrics(sc: dict, run_length: float, metrics_window: float,
     out["stalled"] = int(np.any(on_bottom & (diag[:, L.D_BIT_SPEED] <= 0.0)))
     out["off_bottom"] = int(np.any(~on_bottom))
     return out
-

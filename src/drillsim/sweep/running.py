@@ -13,7 +13,7 @@ from typing import Callable
 
 from drillsim.scenario import ScenarioError
 from drillsim.sweep.cluster import Cluster
-from drillsim.sweep.metrics import run_metrics
+from drillsim.sweep.metrics import run_metrics, run_metrics_ensemble
 from drillsim.sweep.spec import CSV_NAME, Sweep, load_sweep, one_line
 from drillsim.sweep.table import CsvLog, grid_rows
 
@@ -27,6 +27,56 @@ def run_task(sc, run_length, metrics_window, metrics, period_of):
         return res, "", time.perf_counter() - t0
     except Exception as err:  # noqa: BLE001 - any failure of one run is that run's result
         return None, one_line(err), time.perf_counter() - t0
+
+
+def run_ensemble_task(scenarios, run_length, metrics_window, metrics, period_of):
+    """What a worker runs for runs that share a grid: [(metrics dict or None, error text, wall
+    seconds)] per run, advanced together (solver.ensemble); each run's wall is its share of the
+    ensemble's."""
+    t0 = time.perf_counter()
+    try:
+        results = run_metrics_ensemble(scenarios, run_length, metrics_window, metrics, period_of)
+    except Exception as err:  # noqa: BLE001 - any failure is every run's result
+        results = [(None, one_line(err))] * len(scenarios)
+    wall = (time.perf_counter() - t0) / len(scenarios)
+    return [(m, e, wall) for m, e in results]
+
+
+#: doubles in one SIMD register (AVX-512); an ensemble holds a multiple of it
+SIMD_WIDTH = 8
+#: the most runs one ensemble holds (docs/performance.md: the throughput is flat beyond; the
+#: arrays of more runs leave the caches)
+MAX_LANES = 32
+
+
+def ensemble_lanes(n_runs, workers):
+    """Runs per ensemble for n_runs sharing a grid on `workers`: a multiple of SIMD_WIDTH, at most
+    MAX_LANES, small enough that every worker gets an ensemble."""
+    per_worker = math.ceil(n_runs / max(1, workers))
+    return max(SIMD_WIDTH, min(MAX_LANES, SIMD_WIDTH * math.ceil(per_worker / SIMD_WIDTH)))
+
+
+def pack_jobs(jobs, workers, ensembles=True):
+    """The jobs [(params, scenario)] as tasks [[(params, scenario), ...]]: the runs that share a
+    grid (solver.ensemble.grid_key) in ensembles of ensemble_lanes runs, the others one per task
+    (a sweep over the geometry runs them singly). Grid order is kept inside each group."""
+    if not ensembles:
+        return [[job] for job in jobs]
+    from drillsim.solver.ensemble import grid_key
+    from drillsim.solver.model import build_model
+
+    groups: dict = {}
+    for job in jobs:
+        try:
+            key = grid_key(build_model(job[1]))
+        except Exception:  # noqa: BLE001 - the worker reports the run's error
+            key = object()
+        groups.setdefault(key, []).append(job)
+    tasks = []
+    for group in groups.values():
+        lanes = ensemble_lanes(len(group), workers)
+        tasks += [group[i:i + lanes] for i in range(0, len(group), lanes)]
+    return tasks
 
 
 @dataclass
@@ -65,31 +115,42 @@ class _Dispatch:
         self._tag = uuid.uuid4().hex[:12]
         self._counter = itertools.count()
 
-    def submit(self, params, sc):
-        f = self.client.submit(run_task, sc, *self.args, pure=False,
-                               key=f"drillsim-sweep-{self.sweep.name}-{self._tag}-{next(self._counter)}")
-        self.futures[f] = params
+    def submit(self, task):
+        """One task: a single run, or an ensemble of runs that share a grid."""
+        key = f"drillsim-sweep-{self.sweep.name}-{self._tag}-{next(self._counter)}"
+        if len(task) == 1:
+            f = self.client.submit(run_task, task[0][1], *self.args, pure=False, key=key)
+        else:
+            f = self.client.submit(run_ensemble_task, [sc for _p, sc in task], *self.args, pure=False,
+                                   key=key)
+        self.futures[f] = task
         return f
 
     def collect(self, futures):
         from distributed import as_completed
 
         for f in as_completed(futures, loop=self.client.loop):
-            params = self.futures.pop(f)
+            task = self.futures.pop(f)
             try:
-                metrics, error, wall = f.result()
+                answer = f.result()
             except Exception as err:  # noqa: BLE001 - the worker or the transport failed
-                self.lost += 1
+                self.lost += len(task)
                 self.lost_error = self.lost_error or one_line(err)
                 continue
-            self.record(params, metrics, error, wall)
-            self.executed += 1
+            answers = [answer] if len(task) == 1 else answer
+            for (params, _sc), (metrics, error, wall) in zip(task, answers):
+                self.record(params, metrics, error, wall)
+                self.executed += 1
 
-    def run(self, jobs):
-        # the first run alone: it compiles (or loads) the kernels into the numba cache once,
-        # and the other workers then load them instead of all writing it at once
-        self.collect([self.submit(*jobs[0])])
-        self.collect([self.submit(p, sc) for p, sc in jobs[1:]])
+    def run(self, tasks):
+        # the first task alone (an ensemble of at most SIMD_WIDTH runs): it compiles (or loads)
+        # the kernels into the numba cache once, and the other workers then load them instead of
+        # all writing it at once
+        first, rest = tasks[0], tasks[1:]
+        if len(first) > SIMD_WIDTH:
+            first, rest = first[:SIMD_WIDTH], [first[SIMD_WIDTH:]] + rest
+        self.collect([self.submit(first)])
+        self.collect([self.submit(task) for task in rest])
 
     def cancel(self):
         if self.futures:
@@ -126,12 +187,14 @@ def _jobs(sweep: Sweep, pending: list, record) -> tuple:
 def run_sweep(sweep: Sweep | str, out_dir, *, scheduler: str | None = None, workers: int | None = None,
               max_runs: int | None = None, plots: bool = True,
               on_result: Callable[[dict], None] | None = None,
-              on_start: Callable[[int, int], None] | None = None) -> SweepResult:
+              on_start: Callable[[int, int], None] | None = None, ensembles: bool = True) -> SweepResult:
     """Run every grid point of sweep not yet in out_dir/sweep.csv on Dask and append its row.
 
     scheduler: address of an existing Dask scheduler (tcp://HOST:PORT); default a LocalCluster
     of ``workers`` processes (default: the cores of this machine), one thread each.
     max_runs: run at most this many of the missing grid points (the rest on a later call).
+    ensembles: runs that share a grid advance together (solver.ensemble; the same rows as
+    single runs); False runs each alone.
     on_start(planned, already_done) is called once before the runs; on_result(row) after each
     row is written. Plots of the grid's rows go to out_dir (see plot_sweep) unless plots=False.
     Raises SweepError when the sweep cannot start; KeyboardInterrupt leaves the rows written.
@@ -159,7 +222,7 @@ def run_sweep(sweep: Sweep | str, out_dir, *, scheduler: str | None = None, work
             cluster = Cluster(scheduler, workers)
             workers_seen = cluster.n_workers
             dispatch = _Dispatch(sweep, cluster.client, record)
-            dispatch.run(jobs)
+            dispatch.run(pack_jobs(jobs, max(1, workers_seen), ensembles))
     except BaseException:
         if dispatch is not None:
             dispatch.cancel()
