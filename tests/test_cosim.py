@@ -312,16 +312,21 @@ def test_bench_json_has_every_key_measured(system):
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(proc.stdout)
     for key in BENCH_KEYS + ("cosim_iterative_wall_ratio", "fmu_instantiate_warm_max_s", "controlled_cosim_wall_ratio",
-                             "controlled_monolithic_wall_ratio"):
+                             "controlled_monolithic_wall_ratio", "ensemble_cell_steps_per_s", "sweep_speedup",
+                             "sweep_wall_ensembles_s", "sweep_wall_single_s"):
         assert isinstance(res[key], float) and math.isfinite(res[key]) and res[key] > 0.0, (key, res[key])
     assert "note" not in res  # the FMUs were found
     assert res["scaling"]["cell_length_m"] == [10.0, 5.0]
     assert set(res["fmu_instantiate_warm_by_fmu_s"]) == {"Bit", "Pdm", "StringHydraulics"}
+    assert res["ensemble_best_k"] in (1, 8, 16, 32, 64)
+    assert set(res["ensemble_cell_steps_per_s_by_k"]) == {"1", "8", "16", "32", "64"}
+    assert res["sweep_runs"] == 16
     rows = format_table(res).splitlines()
-    assert len(rows) == 14 + 6 and rows[14] == "  targets:"
-    assert not [row for row in rows[:14] if " — " in row], rows  # "—" stands for a value not measured
-    # a --quick run is not fig9's 60 s: that target alone is not measured
-    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[15:]] == [True, False, True, True, True]
+    assert len(rows) == 16 + 8 and rows[16] == "  targets:"
+    assert not [row for row in rows[:16] if " — " in row], rows  # "—" stands for a value not measured
+    # a --quick run is neither fig9's 60 s nor the 256-run sweep: those two targets are not measured
+    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[17:]] == [
+        True, False, True, True, True, True, False]
     assert res["targets"]["monolithic_wall_s"]["met"] is None
     assert all(isinstance(res["targets"][k]["met"], bool) for k in
                ("cell_steps_per_s", "cosim_wall_ratio", "controlled_cosim_wall_ratio", "fmu_instantiate_warm_max_s"))
@@ -332,13 +337,17 @@ def test_targets_are_judged_by_their_bounds():
     not measured is neither, and the 60 s wall time is judged only on a 60 s run."""
     from drillsim.bench import TARGETS, against_targets
     res = {"cell_steps_per_s": 15e6, "monolithic_wall_s": 0.6, "monolithic_simulated_s": 60.0,
-           "cosim_wall_ratio": 4.0, "controlled_cosim_wall_ratio": 1.2, "fmu_instantiate_warm_max_s": 0.5}
+           "cosim_wall_ratio": 4.0, "controlled_cosim_wall_ratio": 1.2, "fmu_instantiate_warm_max_s": 0.5,
+           "ensemble_cell_steps_per_s": 25e6, "sweep_speedup": 3.0, "sweep_runs": 256}
     assert {k: v["met"] for k, v in against_targets(res).items()} == {k: True for k in TARGETS}
     missed = {"cell_steps_per_s": 15e6 * (1 - 1e-12), "monolithic_wall_s": 0.6 * (1 + 1e-12),
               "monolithic_simulated_s": 60.0, "cosim_wall_ratio": 4.0 * (1 + 1e-12),
               "controlled_cosim_wall_ratio": 1.2 * (1 + 1e-12),
-              "fmu_instantiate_warm_max_s": 0.5 * (1 + 1e-12)}
+              "fmu_instantiate_warm_max_s": 0.5 * (1 + 1e-12),
+              "ensemble_cell_steps_per_s": 25e6 * (1 - 1e-12), "sweep_speedup": 3.0 * (1 - 1e-12),
+              "sweep_runs": 256}
     assert {k: v["met"] for k, v in against_targets(missed).items()} == {k: False for k in TARGETS}
     judged = against_targets({**res, "monolithic_simulated_s": 5.0, "cosim_wall_ratio": None})
     assert judged["monolithic_wall_s"] == {"target": "<= 0.6", "value": None, "met": None}
     assert judged["cosim_wall_ratio"]["met"] is None and judged["cell_steps_per_s"]["met"] is True
+    assert against_targets({**res, "sweep_runs": 16})["sweep_speedup"]["met"] is None

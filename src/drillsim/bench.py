@@ -146,6 +146,23 @@ def controlled_against_plain(models, *, span, repeat):
     return out
 
 
+def ensembles_and_sweep(*, quick, repeat, workers=2):
+    """Ensemble throughput for K = 1 … 64 (run-cell-steps/s, one core) and the wob-rpm sweep on
+    a 16 × 16 grid of 10 s runs (4 × 4 of 2 s with quick) with and without ensembles on the same
+    Dask workers."""
+    from drillsim.bench_ensemble import ensemble_throughput, sweep_walls
+
+    by_k, single = ensemble_throughput(0.2 if quick else 1.0, repeat)
+    best = max(by_k, key=by_k.get)
+    grid, run_length = (4, 2.0) if quick else (16, 10.0)
+    packed, alone, runs = sweep_walls(grid, run_length, workers)
+    return {"ensemble_cell_steps_per_s": by_k[best], "ensemble_best_k": best,
+            "ensemble_cell_steps_per_s_by_k": {str(k): v for k, v in by_k.items()},
+            "ensemble_single_run_cell_steps_per_s": single,
+            "sweep_runs": runs, "sweep_workers": workers, "sweep_run_length_s": run_length,
+            "sweep_wall_ensembles_s": packed, "sweep_wall_single_s": alone, "sweep_speedup": alone / packed}
+
+
 def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False):
     """All measurements, as a dict with the keys of `drillsim bench --json`. Wall times of runs
     are the fastest of three (one with quick), and each ratio is taken between runs made one
@@ -187,6 +204,8 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
         "as array expressions, no numba in them) over that of the compiled solver, fig9 from its "
         "steady state, " + ("0.1" if quick else "0.3") + " s simulated, fastest of "
         + ("1" if quick else "3") + " runs each")
+
+    res.update(ensembles_and_sweep(quick=quick, repeat=repeat))
 
     ssd = Path(models) / "DrillingSystem.ssd"
     if ssd.exists():
@@ -253,6 +272,8 @@ TARGETS = {
     "cosim_wall_ratio": ("<=", 4.0),
     "controlled_cosim_wall_ratio": ("<=", 1.2),
     "fmu_instantiate_warm_max_s": ("<=", 0.5),
+    "ensemble_cell_steps_per_s": (">=", 25e6),
+    "sweep_speedup": (">=", 3.0),
 }
 
 
@@ -265,9 +286,15 @@ def against_targets(res):
         value = res.get(key)
         if key == "monolithic_wall_s" and res.get("monolithic_simulated_s") != 60.0:
             value = None
+        if key == "sweep_speedup" and res.get("sweep_runs") != 256:
+            value = None   # the target is for the 256-run sweep
         met = None if value is None else (value >= bound if op == ">=" else value <= bound)
         out[key] = {"target": f"{op} {bound:g}", "value": value, "met": met}
     return out
+
+
+def _scaled(x, scale):
+    return None if x is None else x * scale
 
 
 def format_table(res):
@@ -293,6 +320,13 @@ def format_table(res):
          "s (StringHydraulics, median of fresh processes)"),
         ("FMU instantiate + initialise, warm, slowest", f(res.get("fmu_instantiate_warm_max_s"), ".2f"),
          "s (of " + ", ".join(FMU_STARTUP_NAMES) + ")"),
+        ("ensemble throughput, best K", f(_scaled(res.get("ensemble_cell_steps_per_s"), 1e-6), ".3f"),
+         f"M run-cell-steps/s (K = {res.get('ensemble_best_k')}; by K: "
+         + ", ".join(f"{k}: {v / 1e6:.2f}" for k, v in (res.get("ensemble_cell_steps_per_s_by_k") or {}).items())
+         + ")"),
+        (f"sweep of {res.get('sweep_runs')} runs, single / ensembles", f(res.get("sweep_speedup"), ".2f"),
+         f"× ({f(res.get('sweep_wall_single_s'), '.1f')} s / {f(res.get('sweep_wall_ensembles_s'), '.1f')} s "
+         f"on {res.get('sweep_workers')} workers)"),
         ("scaling exponent against 1/Δs", f(res["scaling_exponent"], ".2f"), "(cells × steps: 2)"),
         ("speed-up over plain numpy (same scheme)", f(res["numpy_speedup"], ".1f"),
          f"× (numpy {ms(res.get('numpy_step_s'))} / numba {ms(res.get('numba_step_s'))} ms per step, fig9)"),
@@ -304,7 +338,9 @@ def format_table(res):
              "monolithic_wall_s": ("fig9, 60 s simulated, wall", 1.0, ".2f", "s"),
              "cosim_wall_ratio": ("co-simulated / monolithic wall", 1.0, ".2f", "×"),
              "controlled_cosim_wall_ratio": ("controlled system / four FMUs", 1.0, ".2f", "×"),
-             "fmu_instantiate_warm_max_s": ("slowest warm FMU start", 1.0, ".2f", "s")}
+             "fmu_instantiate_warm_max_s": ("slowest warm FMU start", 1.0, ".2f", "s"),
+             "ensemble_cell_steps_per_s": ("ensemble throughput", 1e-6, ".3f", "M run-cell-steps/s"),
+             "sweep_speedup": ("256-run sweep, single / ensembles", 1.0, ".2f", "×")}
     targets = res.get("targets") or against_targets(res)
     table.append("  targets:")
     for key, (what, scale, spec, unit) in shown.items():
