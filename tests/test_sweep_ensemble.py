@@ -28,10 +28,11 @@ def _rows_by_run(path, keys):
         return {tuple(r[k] for k in keys): r for r in csv.DictReader(f)}
 
 
-def test_ensembles_hold_a_multiple_of_the_simd_width_and_feed_every_worker():
-    assert ensemble_lanes(256, 2) == MAX_LANES
-    assert ensemble_lanes(36, 2) == 24
-    assert ensemble_lanes(36, 4) == 16
+def test_ensembles_hold_a_multiple_of_the_simd_width_and_feed_every_worker_several():
+    assert ensemble_lanes(256, 2) == MAX_LANES       # 8 ensembles, 4 per worker
+    assert ensemble_lanes(512, 2) == MAX_LANES       # not more: the arrays leave the caches
+    assert ensemble_lanes(100, 2) == 16
+    assert ensemble_lanes(36, 2) == SIMD_WIDTH
     assert ensemble_lanes(3, 2) == SIMD_WIDTH
     for n, w in [(256, 2), (36, 2), (100, 3), (9, 1)]:
         assert ensemble_lanes(n, w) % SIMD_WIDTH == 0
@@ -41,7 +42,7 @@ def test_runs_that_share_a_grid_are_packed_and_a_geometry_sweep_runs_singly():
     sw = S.load_sweep("wob-rpm")
     jobs = [(p, sw.scenario(p)) for p in sw.runs()]
     tasks = pack_jobs(jobs, workers=2)
-    assert [len(t) for t in tasks] == [24, 12]
+    assert [len(t) for t in tasks] == [8, 8, 8, 8, 4]
     assert [p for t in tasks for p, _sc in t] == [p for p, _sc in jobs]   # grid order kept
     geometry = [({"numerics.cell_length": ds}, sw.scenario({"numerics.cell_length": ds}))
                 for ds in (8.0, 10.0, 12.0)]

@@ -49,11 +49,17 @@ SIMD_WIDTH = 8
 MAX_LANES = 32
 
 
+#: ensembles per worker a sweep aims at: the last ones to finish leave the other workers idle
+#: for less of the sweep than one large ensemble each would
+TASKS_PER_WORKER = 4
+
+
 def ensemble_lanes(n_runs, workers):
     """Runs per ensemble for n_runs sharing a grid on `workers`: a multiple of SIMD_WIDTH, at most
-    MAX_LANES, small enough that every worker gets an ensemble."""
-    per_worker = math.ceil(n_runs / max(1, workers))
-    return max(SIMD_WIDTH, min(MAX_LANES, SIMD_WIDTH * math.ceil(per_worker / SIMD_WIDTH)))
+    MAX_LANES, small enough that every worker gets TASKS_PER_WORKER ensembles (a run's cost hardly
+    depends on the ensemble's size: docs/performance.md, "Ensembles")."""
+    per_task = math.ceil(n_runs / (TASKS_PER_WORKER * max(1, workers)))
+    return max(SIMD_WIDTH, min(MAX_LANES, SIMD_WIDTH * math.ceil(per_task / SIMD_WIDTH)))
 
 
 def pack_jobs(jobs, workers, ensembles=True):
