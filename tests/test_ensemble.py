@@ -131,3 +131,19 @@ def test_the_cell_kernels_read_no_parameter_the_runs_may_not_share():
     read = {getattr(L, name) for name in re.findall(r"params\[(P_[A-Z0-9_]+)\]", source)}
     assert read, "the pattern found no parameter read"
     assert read <= set(CELL_PARAMS), sorted(read - set(CELL_PARAMS))
+
+
+def test_runs_with_different_port_laws_and_controllers_share_an_ensemble():
+    """The rotary table, the top drive's PI loop and the autodriller side by side: each run's
+    closures are its own, so each is its single run."""
+    scenarios = [load_scenario("fig13"), load_scenario("fig13-autodriller"),
+                 load_scenario("fig13", overrides={"top_drive.mode": "pi"})]
+    ensemble = Ensemble([Simulation(sc) for sc in scenarios])
+    assert len({tuple(p) for p in ensemble.ports}) == 2
+    lanes = ensemble.advance(900)
+    offsets = []
+    for sc, rows in zip(scenarios, lanes):
+        single = Simulation(sc).advance(900)
+        np.testing.assert_array_equal(rows, single)
+        offsets.append(np.ptp(single[:, 1 + L.N_DIAG + L.B_AD_OUTPUT]))
+    assert offsets[0] == 0.0 and offsets[1] > 0.0   # the autodriller acted in its run alone

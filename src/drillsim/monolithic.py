@@ -11,7 +11,7 @@ import numpy as np
 
 from drillsim.results import row_from_output, RESULT_COLUMNS
 from drillsim.solver import layout as L
-from drillsim.solver.ports import autodriller_samples, scenario_ports
+from drillsim.solver.ports import sampled_laws, scenario_ports
 from drillsim.solver.stepper import Workspace, advance
 from drillsim.steady import SteadyState, steady_state
 
@@ -90,7 +90,7 @@ class Simulation:
         state a step left, before the next step's samples: the initial row, the state before them."""
         m = self.model
         _t, d, _b = L.split_row(self.last_row)
-        autodriller_samples(0.0, m.dt, self.bstate, d, m.params, m.sched_keys, m.sched_values, m.sched_len)
+        sampled_laws(0.0, m.dt, self.bstate, d, m.params, m.sched_keys, m.sched_values, m.sched_len)
 
     def advance(self, n_steps, out_every=None, *, last_only=False):
         """Advance n_steps; returns the output rows (t, diag, bstate) written every out_every

@@ -29,7 +29,7 @@ from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, D_BIT_SPEED, D_HOOK, D_QREL, D_WOB, N_BVEL_LAW,
     N_FACEVAL, N_RECON, Q_WI, Q_WO, U_AX, V_I,
 )
-from drillsim.solver.ports import autodriller_samples, close_bottom, close_top
+from drillsim.solver.ports import close_bottom, close_top, sampled_laws
 from drillsim.solver.stepper import evaluate_inputs
 
 #: The parameters the cell kernels read (the rest only the closures): runs of one ensemble must
@@ -136,8 +136,8 @@ def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports,
             if alive[k]:
                 evaluate_inputs(t, bstate[k], sched_keys[k], sched_values[k], sched_len[k], sched_kind[k],
                                 control_base[k], inputs[k])
-                autodriller_samples(t, dt, bstate[k], diag[k], run_params[k], sched_keys[k], sched_values[k],
-                                    sched_len[k])
+                sampled_laws(t, dt, bstate[k], diag[k], run_params[k], sched_keys[k], sched_values[k],
+                             sched_len[k])
         step_lanes(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, run_params, alive, aux, q,
                    slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
                    ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2)

@@ -182,6 +182,14 @@ def autodriller_samples(t, dt, bstate, diag, params, sched_keys, sched_values, s
         bstate[B_AD_SAMPLES] += 1.0
 
 
+@jit
+def sampled_laws(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len):
+    """Every sampled law's samples due by time t, from the outputs of the step before (diag):
+    the one hook the single-run stepper, the ensemble and Simulation's first samples call. A
+    sampled surface controller adds its call here (today: the autodriller)."""
+    autodriller_samples(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
+
+
 # ----------------------------------------------------------------------------- dispatch
 
 @jit

@@ -20,7 +20,7 @@ from drillsim.solver.layout import (
 )
 from drillsim.solver.heun import heun_state
 from drillsim.solver.schedule import schedule_value
-from drillsim.solver.ports import autodriller_samples, close_bottom, close_top
+from drillsim.solver.ports import close_bottom, close_top, sampled_laws
 
 
 
@@ -136,7 +136,7 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel,
         t = t0 + (step_index + k) * dt
         if follow_schedules:
             evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
-        autodriller_samples(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
+        sampled_laws(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
         step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
              q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
              ctx_top, ctx_bottom, bitlaw, nozzle)
