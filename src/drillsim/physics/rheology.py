@@ -364,3 +364,151 @@ def annulus_pressure_gradient(velocity, density, yield_stress, consistency, flow
     """p = 2 f rho V^2 / (D_hole - D_pipe) * sign(v), alpha = 1: concentric annulus loss (Pa/m)."""
     return hb_pressure_gradient(velocity, density, yield_stress, consistency, flow_index,
                                 hole_diameter - pipe_outer_diameter, 1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# The tabulated law (numerics.friction = "table")
+#
+# In every regime |dP/ds| = 4 τ_w φ(Re_G) / D_hyd with φ = f Re_G / 16, the laminar ratio
+# (_laminar_ratio): blended Fanning f over laminar f. φ depends on Re_G and on the mud's n alone
+# (a, b, Re_c derive from n), not on the conduit, so one table per mud serves pipe and annulus
+# of every section. It is a piecewise cubic Hermite interpolant of φ on a uniform grid in
+# s = ln Re_G, with φ and dφ/ds exact at the nodes; an interval holds the four coefficients of
+# its cubic in the local coordinate t ∈ [0, 1):
+#
+#     table[at]              s_0 = ln Re_0, the grid's first node
+#     table[at + 1]          1/h, h the spacing in s
+#     table[at + 2]          N, the number of intervals (the grid ends at s_0 + N h = ln Re_1)
+#     table[at + 3 + 4 i + k]  c_k of interval i:  φ = c_0 + t (c_1 + t (c_2 + t c_3))
+#
+# Below Re_0 = 0.2 Re_c, φ = 1 to round-off: φ = (1 + g^12)^(1/12) with g = f_p Re/16 ≤ f_tr Re/16
+# = (Re/Re_c)², so φ − 1 ≤ (Re/Re_c)^24 / 12 ≤ 0.2^24 / 12 = 1.4e-18, under a tenth of an ulp of 1.
+# Above Re_1 the exact φ is computed (a loop over those rare cells).
+
+# h = 1/128: the cubic's error is largest where the blend turns over, at Re_c (measured
+# 2.8e-8 relative, n = 0.35 … 1; 4.4e-7 at h = 1/64, the h⁴ of a cubic)
+TABLE_STEPS_PER_UNIT = 128
+TABLE_LOW_FRACTION = 0.2     # Re_0 = 0.2 Re_c: the laminar ratio is exactly 1 below (see above)
+TABLE_HIGH_REYNOLDS = 1e8    # Re_1: beyond any flow of a drilling mud; the exact law past it
+TABLE_HEADER = 3
+
+
+def _laminar_ratio_and_slope(s, flow_index):
+    """(φ, dφ/ds) at s = ln Re_G (numpy arrays), in logarithms so no power overflows:
+    ln g = −ln(x^-8 + y^-8)/8 with x = (Re/Re_c)², y = a Re^(1−b)/16, ln φ = ln(1 + g^12)/12."""
+    import numpy as np
+
+    n = flow_index
+    lg = math.log10(n)
+    a = (lg + 3.93) / 50.0
+    b = (1.75 - lg) / 7.0
+    ln_x = 2.0 * (s - math.log(_critical_reynolds(n)))
+    ln_y = math.log(a / 16.0) + (1.0 - b) * s
+    ln_g = -np.logaddexp(-8.0 * ln_x, -8.0 * ln_y) / 8.0
+    # d ln g/ds: the slopes 2 and 1 − b weighted by x^-8 and y^-8 (the smaller term dominates)
+    wx = 0.5 * (1.0 - np.tanh(4.0 * (ln_x - ln_y)))    # x^-8/(x^-8 + y^-8), no overflow
+    dln_g = 2.0 * wx + (1.0 - b) * (1.0 - wx)
+    ln_phi = np.logaddexp(12.0 * ln_g, 0.0) / 12.0
+    dln_phi = 0.5 * (1.0 + np.tanh(6.0 * ln_g)) * dln_g  # g^12/(1 + g^12) d ln g/ds
+    phi = np.exp(ln_phi)
+    return phi, phi * dln_phi
+
+
+def laminar_ratio_table(flow_index):
+    """The table of φ(ln Re_G) for a mud of flow index n, laid out as above (a float64 array)."""
+    import numpy as np
+
+    h = 1.0 / TABLE_STEPS_PER_UNIT
+    s0 = math.log(TABLE_LOW_FRACTION * _critical_reynolds(flow_index))
+    intervals = int(math.ceil((math.log(TABLE_HIGH_REYNOLDS) - s0) / h))
+    s = s0 + h * np.arange(intervals + 1)
+    phi, dphi = _laminar_ratio_and_slope(s, flow_index)
+    p0, p1 = phi[:-1], phi[1:]
+    d0, d1 = h * dphi[:-1], h * dphi[1:]
+    coeffs = np.empty((intervals, 4))
+    coeffs[:, 0] = p0
+    coeffs[:, 1] = d0
+    coeffs[:, 2] = 3.0 * (p1 - p0) - 2.0 * d0 - d1
+    coeffs[:, 3] = 2.0 * (p0 - p1) + d0 + d1
+    return np.concatenate([[s0, 1.0 / h, float(intervals)], coeffs.ravel()])
+
+
+@jit
+def _table_position(s, table, at):
+    """t = (s − s_0)/h on the table's grid (NaN counts as below the grid)."""
+    t = (s - table[at]) * table[at + 1]
+    return t if t > 0.0 else 0.0
+
+
+@jit
+def _tabulated_ratio(t, table, at):
+    """φ at grid position t (0 ≤ t; t ≥ N is clamped into the last interval: the caller takes the
+    exact law there): 1 at t = 0, i.e. for every Re_G ≤ Re_0."""
+    last = table[at + 2] - 1.0
+    i = t if t < last else last
+    k = int(i)
+    u = t - k
+    c = at + TABLE_HEADER + 4 * k
+    return table[c] + u * (table[c + 1] + u * (table[c + 2] + u * table[c + 3]))
+
+
+@jit
+def hb_loss_tabulated(velocity, density, yield_term, shear_factor, consistency, flow_index,
+                      hydraulic_diameter, table, at):
+    """hb_loss with φ = f Re_G/16 from laminar_ratio_table (the table at table[at:]):
+    p = 4 τ_w φ(Re_G) / D_hyd with the sign of v, 0 at v = 0; τ_w = yield_term + K (shear_factor V)^n,
+    Re_G = 8 ρ V² / τ_w. hb_loss_tabulated_row is the same law over a row of cells, to the last bit
+    when its exp and log are the C library's."""
+    v = abs(velocity)
+    if v == 0.0:
+        return 0.0
+    tau_w = yield_term + consistency * math.exp(flow_index * math.log(shear_factor * v))
+    re = 8.0 * density * v * v / tau_w
+    t = _table_position(math.log(re if re > 0.0 else 1.0), table, at)
+    if t >= table[at + 2]:
+        phi = _laminar_ratio(re, flow_index)
+    else:
+        phi = _tabulated_ratio(t, table, at)
+    mag = 4.0 * tau_w * phi / hydraulic_diameter
+    if velocity < 0.0:
+        return -mag
+    return mag
+
+
+@jit
+def hb_loss_tabulated_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consistency,
+                          flow_index, table, at, work, w0, w1, w2, out_row):
+    """hb_loss_tabulated for every cell of a row, arranged like hb_loss_row (same arguments, the
+    table at table[at:] for a, b, Re_c): three SIMD rows (τ_w's power as log and exp, ln Re_G)
+    and the table instead of hb_loss_row's seven and the blend."""
+    n = work.shape[1]
+    for j in range(n):
+        v = abs(vel[vr, j])
+        work[w0, j] = cells[shear_row, j] * (v if v != 0.0 else 1.0)
+    log_row(work, w0)
+    for j in range(n):
+        work[w0, j] = flow_index * work[w0, j]
+    exp_row(work, w0)
+    for j in range(n):
+        v = abs(vel[vr, j])
+        v = v if v != 0.0 else 1.0
+        tau_w = cells[yield_row, j] + consistency * work[w0, j]
+        re = 8.0 * dens[dr, j] * v * v / tau_w
+        work[w2, j] = tau_w
+        work[w1, j] = re
+        work[w0, j] = re if re > 0.0 else 1.0
+    log_row(work, w0)
+    top = table[at + 2]
+    for j in range(n):
+        velocity = vel[vr, j]
+        t = _table_position(work[w0, j], table, at)
+        mag = 4.0 * work[w2, j] * _tabulated_ratio(t, table, at) / cells[dhyd_row, j]
+        mag = -mag if velocity < 0.0 else mag
+        work[out_row, j] = 0.0 if velocity == 0.0 else mag
+        work[w0, j] = t
+    # the rare cells past the table's end: the exact laminar ratio
+    for j in range(n):
+        velocity = vel[vr, j]
+        if work[w0, j] >= top and velocity != 0.0:
+            mag = 4.0 * work[w2, j] * _laminar_ratio(work[w1, j], flow_index) / cells[dhyd_row, j]
+            work[out_row, j] = -mag if velocity < 0.0 else mag

@@ -334,6 +334,12 @@ _FIELDS: list[Field] = [
           choices=("muscl", "first_order")),
     Field("numerics.limiter", "str", "mc", "", "Slope limiter of the MUSCL reconstruction.",
           choices=("mc", "minmod", "superbee", "vanleer")),
+    Field("numerics.friction", "str", "exact", "",
+          "Herschel–Bulkley friction law of the solver and its steady state: exact (API RP 13D's "
+          "blended Fanning factor, evaluated per cell) or table (the laminar ratio f Re_G/16 "
+          "tabulated once per mud against ln Re_G, cubic Hermite; relative error of the loss "
+          "≤ 1e-6, faster).",
+          choices=("exact", "table")),
     Field("numerics.gravity", "float", 9.81, "m/s^2", "Gravitational acceleration.",
           minimum=0.0),
 ]

@@ -21,15 +21,15 @@ import math
 
 from drillsim.jit import jit
 from drillsim.physics.friction import axial_friction, contact_force_from_sine, friction_torque
-from drillsim.physics.rheology import hb_loss, hb_loss_row
+from drillsim.physics.rheology import hb_loss, hb_loss_row, hb_loss_tabulated, hb_loss_tabulated_row
 from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
     C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD,
     C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP,
     C_KFR, C_M0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_INV_ZA, F_INV_ZT, F_Y,
-    LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I, M_O, OMEGA, P_C, P_G, P_HB_A, P_HB_B,
-    P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG, Q_B, Q_RI, Q_RO, Q_T,
-    Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
+    FRICTION_TABLE, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I, M_O, OMEGA, P_C, P_FRICTION,
+    P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TABLE,
+    P_VREG, Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
 from drillsim.vector_math import exp_row, log_row
 
@@ -147,14 +147,22 @@ def _densities_of_cells(U, rho, cells, params, aux, flag):
 
 @jit
 def pipe_loss(j, velocity, density, cells, params):
-    """Frictional loss per length in the pipe of cell j (Pa/m, signed with the flow)."""
+    """Frictional loss per length in the pipe of cell j (Pa/m, signed with the flow), by the law
+    of numerics.friction (params[P_FRICTION]): the one reconstruct takes over the rows."""
+    if params[P_FRICTION] == FRICTION_TABLE:
+        return hb_loss_tabulated(velocity, density, cells[C_HBI_YIELD, j], cells[C_HBI_SHEAR, j],
+                                 params[P_K], params[P_N], cells[C_HBI_DHYD, j], params, P_TABLE)
     return hb_loss(velocity, density, cells[C_HBI_YIELD, j], cells[C_HBI_SHEAR, j], params[P_K],
                    params[P_N], cells[C_HBI_DHYD, j], params[P_HB_A], params[P_HB_B], params[P_HB_REC])
 
 
 @jit
 def annulus_loss(j, velocity, density, cells, params):
-    """Frictional loss per length in the annulus of cell j (Pa/m, signed with the flow)."""
+    """Frictional loss per length in the annulus of cell j (Pa/m, signed with the flow), by the
+    law of numerics.friction, as pipe_loss."""
+    if params[P_FRICTION] == FRICTION_TABLE:
+        return hb_loss_tabulated(velocity, density, cells[C_HBO_YIELD, j], cells[C_HBO_SHEAR, j],
+                                 params[P_K], params[P_N], cells[C_HBO_DHYD, j], params, P_TABLE)
     return hb_loss(velocity, density, cells[C_HBO_YIELD, j], cells[C_HBO_SHEAR, j], params[P_K],
                    params[P_N], cells[C_HBO_DHYD, j], params[P_HB_A], params[P_HB_B], params[P_HB_REC])
 
@@ -386,10 +394,18 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     # the laws with exponentials and logarithms, a row of cells at a time (SIMD lanes)
     _momentum_fluxes(q, Q_RI, U, V_I, cells, c * c, params[P_G])
     _momentum_fluxes(q, Q_RO, U, V_O, cells, c * c, params[P_G])
-    hb_loss_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, consistency, flow_index,
-                hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
-    hb_loss_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, consistency, flow_index,
-                hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
+    # the friction law of numerics.friction: the tabulated laminar ratio (its table in params
+    # from P_TABLE) or the exact blend
+    if params[P_FRICTION] == FRICTION_TABLE:
+        hb_loss_tabulated_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, consistency,
+                              flow_index, params, P_TABLE, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
+        hb_loss_tabulated_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, consistency,
+                              flow_index, params, P_TABLE, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
+    else:
+        hb_loss_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, consistency, flow_index,
+                    hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
+        hb_loss_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, consistency, flow_index,
+                    hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
     for j in range(n):
         aux[A_PHII, j] = -aux[A_LOSSI, j] / aux[A_RHOI, j]
         aux[A_PHIO, j] = -aux[A_LOSSO, j] / aux[A_RHOO, j]

@@ -48,12 +48,21 @@ N_FACE = 3
  P_JW, P_RW, P_TW, P_BA,
  P_LIMITER, P_ORDER, P_HB_A, P_HB_B, P_HB_REC,
  P_TD_IMPEDANCE, P_TD_J, P_TD_KP, P_TD_KI, P_TD_TMAX, P_TD_TAU_M, P_TD_TAU_F, P_TD_ZREF,
- P_AD_MODE, P_AD_PERIOD, P_AD_KP, P_AD_KI, P_AD_LIMIT, P_AD_RATE, P_AD_REFERENCE) = range(49)
-N_PARAM = 49
+ P_AD_MODE, P_AD_PERIOD, P_AD_KP, P_AD_KI, P_AD_LIMIT, P_AD_RATE, P_AD_REFERENCE,
+ P_FRICTION) = range(50)
+N_PARAM = 50
 # P_TD_*: the top drive (physics.top_drive): 1 for the impedance law's ω_ref (else ω_g), J_td,
 # k_p, k_i, T_max, τ_m, τ_f = 1/(2π f_c), Z_t of the impedance law
 # P_AD_*: the autodriller (physics.autodriller): its mode's code (0: off), Δt_c, k_p, k_i,
 # ΔB_max, r_max, and the off-bottom reference of its signal (T_hook,off or P_i,off(0))
+# P_FRICTION: the friction law (numerics.friction), FRICTION_EXACT or FRICTION_TABLE. With the
+# table, params has a tail after its N_PARAM entries: from P_TABLE, the laminar-ratio table of
+# physics.rheology.laminar_ratio_table (s_0, 1/h, N, then 4 coefficients per interval); with the
+# exact law params has exactly N_PARAM entries.
+P_TABLE = N_PARAM
+
+FRICTION_EXACT, FRICTION_TABLE = range(2)
+FRICTIONS = {"exact": FRICTION_EXACT, "table": FRICTION_TABLE}
 
 LIMITER_MINMOD, LIMITER_MC, LIMITER_SUPERBEE, LIMITER_VANLEER = range(4)
 LIMITERS = {"minmod": LIMITER_MINMOD, "mc": LIMITER_MC, "superbee": LIMITER_SUPERBEE,

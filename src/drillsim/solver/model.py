@@ -9,7 +9,7 @@ import numpy as np
 from drillsim.physics.autodriller import MODES as AUTODRILLER_MODES
 from drillsim.physics.conduit import area_coefficients, effective_wave_speed
 from drillsim.physics.pdm import displacement, ideal_pressure_slope
-from drillsim.physics.rheology import hb_constants
+from drillsim.physics.rheology import hb_constants, laminar_ratio_table
 from drillsim.scenario import schedule_arrays
 from drillsim.solver import layout as L
 from drillsim.solver.layout import KIND_DEPTH, KIND_TIME, N_SCHED, S_AD_SET, S_BWG, S_E, S_OMG, S_PG, S_QG
@@ -29,7 +29,7 @@ class Model:
     well: Well
     cells: np.ndarray       # (N_CELL, n)
     faces: np.ndarray       # (N_FACE, n + 1)
-    params: np.ndarray      # (N_PARAM,)
+    params: np.ndarray      # (N_PARAM,), with the friction table after it (layout P_TABLE)
     sched_keys: np.ndarray  # (N_SCHED, m)
     sched_values: np.ndarray
     sched_len: np.ndarray   # int64 (N_SCHED,)
@@ -64,6 +64,7 @@ def build_model(sc, dt=None):
     _top_drive_parameters(sc["top_drive"], cells, params)
     _autodriller_parameters(sc["autodriller"], params)
     _friction_constants(sc["mud"], well, cells, params)
+    params = _friction_law(sc["numerics"], sc["mud"], params)
     sched_keys, sched_values, sched_len, sched_kind = _schedules(sc)
     lam, dt_max, dt, out_every = _time_step(sc["numerics"], well, cells, c_a, c_t, dt)
     return Model(scenario=sc, well=well, cells=np.ascontiguousarray(cells),
@@ -239,6 +240,16 @@ def _friction_constants(mud, well, cells, params):
         yt, sf, a, b, re_c = hb_constants(mud["yield_stress"], mud["flow_index"], d_out, 1.0)
         cells[L.C_HBO_YIELD, j], cells[L.C_HBO_SHEAR, j], cells[L.C_HBO_DHYD, j] = yt, sf, d_out
     params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC] = a, b, re_c
+
+
+def _friction_law(num, mud, params):
+    """params with the friction law's code (P_FRICTION) and, for the tabulated law, the mud's
+    laminar-ratio table appended (from P_TABLE); the exact law keeps params at N_PARAM entries."""
+    law = L.FRICTIONS[num["friction"]]
+    params[L.P_FRICTION] = float(law)
+    if law == L.FRICTION_EXACT:
+        return params
+    return np.ascontiguousarray(np.concatenate([params, laminar_ratio_table(mud["flow_index"])]))
 
 
 def _time_step(num, well, cells, c_a, c_t, dt):
