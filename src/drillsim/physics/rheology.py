@@ -386,7 +386,8 @@ def annulus_pressure_gradient(velocity, density, yield_stress, consistency, flow
 # Above Re_1 the exact φ is computed (a loop over those rare cells).
 
 # h = 1/128: the cubic's error is largest where the blend turns over, at Re_c (measured
-# 2.8e-8 relative, n = 0.35 … 1; 4.4e-7 at h = 1/64, the h⁴ of a cubic)
+# 8.3e-9, 2.6e-8, 2.8e-8 relative for n = 0.35, 0.6, 1; 4.4e-7 at h = 1/64: the h⁴ of a cubic),
+# ≈ 1560 intervals, 50 kB of which a run touches the few its flows fall in
 TABLE_STEPS_PER_UNIT = 128
 TABLE_LOW_FRACTION = 0.2     # Re_0 = 0.2 Re_c: the laminar ratio is exactly 1 below (see above)
 TABLE_HIGH_REYNOLDS = 1e8    # Re_1: beyond any flow of a drilling mud; the exact law past it

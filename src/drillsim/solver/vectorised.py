@@ -4,7 +4,8 @@ The same discrete scheme as `drillsim.solver.stepper.step` with the system's por
 step over the well-balanced MUSCL reconstruction, the two end closures, the interior Riemann
 solutions and the cell rates — with every per-cell loop of `kernels.reconstruct`,
 `kernels.interface_fluxes` and `kernels.cell_rates` (and the laws they call per cell: the
-density Newton of `densities_from_masses`, `hb_loss` for pipe and annulus, the momentum fluxes,
+density Newton of `densities_from_masses`, `hb_loss` (or `hb_loss_tabulated`, numerics.friction
+= "table") for pipe and annulus, the momentum fluxes,
 the face pressures of `face_exponent`, `effective_tension`, the axial and torque load densities
 with the soft-string contact force, the limited slopes, the faces, the Riemann solutions and
 the rates) written as numpy array expressions over all cells at once: branches by `np.where` /
@@ -47,13 +48,13 @@ from drillsim.solver.kernels import (
 )
 from drillsim.solver.layout import (
     B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0,
-    C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO, C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA,
-    C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD,
-    C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP, C_KFR, C_M0, C_OD, C_SINA, C_SPLIT, C_Y,
-    C_ZA, C_ZT, EPS, F_INV_ZA, F_INV_ZT, F_Y, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I,
-    M_O, N_BITLAW, N_BSTATE, N_CONTEXT, N_DIAG, N_NOZZLE, N_RECON, OMEGA, P_C, P_G, P_HB_A,
-    P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_VREG, Q_B, Q_RI, Q_RO,
-    Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
+    C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO, C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP,
+    C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD, C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INV_DS, C_INV_HL,
+    C_INV_HR, C_INV_M0, C_INV_RIP, C_KFR, C_M0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS,
+    F_INV_ZA, F_INV_ZT, F_Y, FRICTION_TABLE, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I, M_O,
+    N_BITLAW, N_BSTATE, N_CONTEXT, N_DIAG, N_NOZZLE, N_RECON, OMEGA, P_C, P_FRICTION, P_G, P_HB_A,
+    P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TABLE, P_VREG, Q_B, Q_RI,
+    Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
 )
 from drillsim.solver.stepper import evaluate_inputs
 
@@ -174,6 +175,45 @@ def _hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_inde
     return np.where(velocity == 0.0, 0.0, mag)
 
 
+_laminar_ratio = np.frompyfunc(_R._laminar_ratio, 2, 1)
+
+
+def _hb_loss_tabulated(velocity, density, yield_term, shear_factor, consistency, flow_index, d_hyd,
+                       table, at):
+    """rheology.hb_loss_tabulated (as hb_loss_tabulated_row computes it) over arrays: the
+    laminar ratio from the table at table[at:], the exact one past its end."""
+    v = np.where(velocity == 0.0, 1.0, np.abs(velocity))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        tau_w = yield_term + consistency * _exp(flow_index * _log(shear_factor * v))
+        re = 8.0 * density * v * v / tau_w
+        t = (_log(np.where(re > 0.0, re, 1.0)) - table[at]) * table[at + 1]
+        t = np.where(t > 0.0, t, 0.0)
+        last = table[at + 2] - 1.0
+        k = np.where(t < last, t, last).astype(np.int64)
+        u = t - k
+        c = at + _R.TABLE_HEADER + 4 * k
+        phi = table[c] + u * (table[c + 1] + u * (table[c + 2] + u * table[c + 3]))
+        past = (t >= table[at + 2]) & (velocity != 0.0)
+        if past.any():
+            phi = np.where(past, np.asarray(_laminar_ratio(re, flow_index), dtype=float), phi)
+        mag = 4.0 * tau_w * phi / d_hyd
+    mag = np.where(velocity < 0.0, -mag, mag)
+    return np.where(velocity == 0.0, 0.0, mag)
+
+
+def _friction_losses(v_in, rho_in, v_out, rho_out, cells, p):
+    """The pipe's and the annulus's losses by the law of numerics.friction (kernels.reconstruct)."""
+    if p[P_FRICTION] == FRICTION_TABLE:
+        return (_hb_loss_tabulated(v_in, rho_in, cells[C_HBI_YIELD], cells[C_HBI_SHEAR], p[P_K], p[P_N],
+                                   cells[C_HBI_DHYD], p, P_TABLE),
+                _hb_loss_tabulated(v_out, rho_out, cells[C_HBO_YIELD], cells[C_HBO_SHEAR], p[P_K], p[P_N],
+                                   cells[C_HBO_DHYD], p, P_TABLE))
+    return (_hb_loss(v_in, rho_in, cells[C_HBI_YIELD], cells[C_HBI_SHEAR], p[P_K], p[P_N],
+                     cells[C_HBI_DHYD], p[P_HB_A], p[P_HB_B], p[P_HB_REC]),
+            _hb_loss(v_out, rho_out, cells[C_HBO_YIELD], cells[C_HBO_SHEAR], p[P_K], p[P_N],
+                     cells[C_HBO_DHYD], p[P_HB_A], p[P_HB_B], p[P_HB_REC]))
+
+
 def _limited_slope(a, b, limiter):
     """kernels.limited_slope over arrays."""
     s = np.where(a > 0.0, 1.0, -1.0)
@@ -241,10 +281,7 @@ def reconstruct(U, rho, cells, faces, p):
     aux[A_RHOO] = rho_out
     aux[A_PI] = _pressure(rho_in, p)
     aux[A_PO] = _pressure(rho_out, p)
-    loss_in = _hb_loss(v_in, rho_in, cells[C_HBI_YIELD], cells[C_HBI_SHEAR], p[P_K], p[P_N],
-                       cells[C_HBI_DHYD], p[P_HB_A], p[P_HB_B], p[P_HB_REC])
-    loss_out = _hb_loss(v_out, rho_out, cells[C_HBO_YIELD], cells[C_HBO_SHEAR], p[P_K], p[P_N],
-                        cells[C_HBO_DHYD], p[P_HB_A], p[P_HB_B], p[P_HB_REC])
+    loss_in, loss_out = _friction_losses(v_in, rho_in, v_out, rho_out, cells, p)
     aux[A_LOSSI] = loss_in
     aux[A_LOSSO] = loss_out
     aux[A_PHII] = -loss_in / rho_in
