@@ -51,6 +51,25 @@ def test_well_balanced_outputs_after_10s(paper_after_10s):
     assert abs(last[L.D_WOB] - p["wob_N"]) < 2e-11 * p["wob_N"]
 
 
+def test_well_balanced_with_the_friction_table_after_10s():
+    """numerics.friction = "table": the steady state marched with the tabulated law's scalar
+    form is the fixed point of the scheme that reconstructs with its row form, so 10 s without
+    a disturbance leave the standpipe and bottom-hole pressures within 1 Pa of the steady ones at
+    every output (measured 1.8e-6 and 2.2e-6 Pa; the exact law's 1.3e-6 and 1.8e-6) and every
+    cell pressure within 3e-5 Pa (measured 4.9e-6 Pa), as the exact law's test above."""
+    sim = Simulation(load_scenario("paper", overrides=['numerics.friction="table"']))
+    rho0 = sim.rho.copy()
+    rows = sim.advance(int(round(10.0 / sim.dt)))
+    p = sim.steady.point
+    diag = rows[:, 1:1 + L.N_DIAG]
+    spp = np.max(np.abs(diag[:, L.D_SPP] - p["standpipe_pressure_Pa"]))
+    bhp = np.max(np.abs(diag[:, L.D_BHP] - p["bottomhole_pressure_Pa"]))
+    cells = np.max(np.abs(sim.model.params[L.P_C] ** 2 * (sim.rho - rho0)))
+    print(f"drift after 10 s with the table: SPP {spp:.2e} Pa, BHP {bhp:.2e} Pa, cells {cells:.2e} Pa")
+    assert spp < 1.0 and bhp < 1.0
+    assert cells < 3e-5
+
+
 def test_fluid_mass_balance_fig9():
     """Through the hardening transient the mud mass in pipe + annulus changes exactly by the mass
     the surface boundary let in minus what it let out (bottom exchange is internal)."""
