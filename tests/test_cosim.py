@@ -291,7 +291,8 @@ def test_cosim_profile_script_sees_the_slaves_inside_the_fmus(system):
     assert 0.0 < res["string_solver_us"] and math.isfinite(res["step_us"])
 
 
-BENCH_KEYS = ("cell_steps_per_s", "realtime_factor", "jit_cold_s", "jit_warm_s", "cosim_wall_ratio",
+BENCH_KEYS = ("cell_steps_per_s", "cell_steps_per_s_table", "friction_table_speedup",
+              "friction_table_max_rel_error", "realtime_factor", "jit_cold_s", "jit_warm_s", "cosim_wall_ratio",
               "cosim_realtime_factor", "fmu_instantiate_cold_s", "fmu_instantiate_warm_s",
               "scaling_exponent", "numpy_speedup")
 
@@ -318,10 +319,10 @@ def test_bench_json_has_every_key_measured(system):
     assert res["scaling"]["cell_length_m"] == [10.0, 5.0]
     assert set(res["fmu_instantiate_warm_by_fmu_s"]) == {"Bit", "Pdm", "StringHydraulics"}
     rows = format_table(res).splitlines()
-    assert len(rows) == 14 + 6 and rows[14] == "  targets:"
-    assert not [row for row in rows[:14] if " — " in row], rows  # "—" stands for a value not measured
+    assert len(rows) == 16 + 6 and rows[16] == "  targets:"
+    assert not [row for row in rows[:16] if " — " in row], rows  # "—" stands for a value not measured
     # a --quick run is not fig9's 60 s: that target alone is not measured
-    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[15:]] == [True, False, True, True, True]
+    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[17:]] == [True, False, True, True, True]
     assert res["targets"]["monolithic_wall_s"]["met"] is None
     assert all(isinstance(res["targets"][k]["met"], bool) for k in
                ("cell_steps_per_s", "cosim_wall_ratio", "controlled_cosim_wall_ratio", "fmu_instantiate_warm_max_s"))

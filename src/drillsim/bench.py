@@ -112,6 +112,47 @@ def numpy_against_numba(sc, span, repeat=3):
     return min(numpy_s), min(numba_s)
 
 
+# the flows of friction_table_error: |v| from 1e-6 to 20 m/s, both signs, at the mud's density
+# and ±3 % (a run's compression)
+TABLE_SPEEDS = np.geomspace(1e-6, 20.0, 4001)
+TABLE_DENSITY_FACTORS = (0.97, 1.0, 1.03)
+
+
+def friction_table_error(names=None):
+    """The largest relative difference of the tabulated friction law's loss gradient (the row
+    law the solver takes with numerics.friction = "table") from the exact law's, over a dense
+    sample of flows in every conduit section (pipe and annulus) of the shipped scenarios."""
+    from drillsim.physics import rheology as R
+    from drillsim.scenario import shipped_scenarios
+    from drillsim.solver import layout as L
+    from drillsim.solver.model import build_model
+
+    worst = 0.0
+    seen = set()
+    for name in names or shipped_scenarios():
+        sc = load_scenario(name, overrides=['numerics.friction="table"'])
+        m = build_model(sc)
+        p = m.params
+        rho0 = sc["mud"]["density"]
+        v = np.tile(np.concatenate([TABLE_SPEEDS, -TABLE_SPEEDS]), len(TABLE_DENSITY_FACTORS))
+        rho = np.repeat([f * rho0 for f in TABLE_DENSITY_FACTORS], 2 * TABLE_SPEEDS.size)
+        n = v.size
+        mud = (rho0, p[L.P_K], p[L.P_N])
+        for rows in ((L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD), (L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD)):
+            for yt, sf, d in set(zip(*(m.cells[r] for r in rows))):
+                if (mud, yt, sf, d) in seen:
+                    continue
+                seen.add((mud, yt, sf, d))
+                cells = np.array([np.full(n, yt), np.full(n, sf), np.full(n, d)])
+                work = np.zeros((4, n))
+                R.hb_loss_tabulated_row(v.reshape(1, n), 0, rho.reshape(1, n), 0, cells, 0, 1, 2,
+                                        p[L.P_K], p[L.P_N], p, L.P_TABLE, work, 1, 2, 3, 0)
+                exact = np.array([R.hb_loss(x, r, yt, sf, p[L.P_K], p[L.P_N], d, p[L.P_HB_A],
+                                            p[L.P_HB_B], p[L.P_HB_REC]) for x, r in zip(v, rho)])
+                worst = max(worst, float(np.max(np.abs(work[0] - exact) / np.abs(exact))))
+    return worst
+
+
 def _fastest(run, repeat):
     """The run (a callable returning a tuple whose first item is wall seconds) with the smallest
     wall time of `repeat`: on a shared machine the noise only ever adds time."""
@@ -154,9 +195,19 @@ def run_benchmark(*, t_end=60.0, cosim_t_end=10.0, models="models", quick=False)
     repeat = 1 if quick else 3
     res["timing"] = f"fastest of {repeat} runs each"
     sc = load_scenario("fig9")
-    wall, cells, steps = _fastest(lambda: monolithic_run(sc, 5.0 if quick else t_end), repeat)
     simulated = (5.0 if quick else t_end)
+    # the exact friction law and the tabulated one (numerics.friction), runs alternated
+    sc_table = load_scenario("fig9", overrides=['numerics.friction="table"'])
+    runs, runs_table = [], []
+    for _ in range(repeat):
+        runs.append(monolithic_run(sc, simulated))
+        runs_table.append(monolithic_run(sc_table, simulated))
+    wall, cells, steps = min(runs)
+    wall_table = min(runs_table)[0]
     res["cell_steps_per_s"] = cells * steps / wall
+    res["cell_steps_per_s_table"] = cells * steps / wall_table
+    res["friction_table_speedup"] = wall / wall_table
+    res["friction_table_max_rel_error"] = friction_table_error()
     res["realtime_factor"] = simulated / wall
     res["monolithic_wall_s"] = wall
     res["monolithic_simulated_s"] = simulated
@@ -278,6 +329,10 @@ def format_table(res):
         return f(None if seconds is None else 1e3 * seconds, ".2f")
     rows = [
         ("monolithic throughput", f(res["cell_steps_per_s"] / 1e6, ".3f"), "M cell-steps/s"),
+        ("monolithic throughput, friction table", f(res["cell_steps_per_s_table"] / 1e6, ".3f"),
+         f"M cell-steps/s (× {f(res.get('friction_table_speedup'), '.2f')} the exact law's)"),
+        ("friction table, max relative error", f(res["friction_table_max_rel_error"], ".1e"),
+         "(loss gradient, dense sample of flows, every section)"),
         ("real-time factor (fig9)", f(res["realtime_factor"], ".2f"), "simulated s / wall s"),
         ("JIT start-up, cold cache", f(res["jit_cold_s"], ".2f"), "s"),
         ("JIT start-up, warm cache", f(res["jit_warm_s"], ".2f"), "s"),
