@@ -2,6 +2,7 @@
 
     python scripts/profile_solver.py                 # fig9 at t = 48 s (stick-slip), a table
     python scripts/profile_solver.py --t 3 --json
+    python scripts/profile_solver.py --friction table   # the solver with numerics.friction = "table"
 
 Runs `scenario` (default fig9) from its steady state to `--t` simulated seconds, then times, in
 loops of `--calls` calls (fastest of `--repeat` loops), on that state:
@@ -11,7 +12,8 @@ loops of `--calls` calls (fastest of `--repeat` loops), on that state:
 * inside the reconstruction, per cell, the parts it is made of, the kernels' own functions on
   the same arrays: the density Newton (passes over the cells), the fluid's cell
   quantities, the two momentum-flux rows (logarithms in SIMD lanes), the two Herschel–Bulkley
-  friction rows (`hb_loss_row`), the four face-pressure rows (exponentials in SIMD lanes), the
+  friction rows (`hb_loss_row`; and the tabulated law's, `hb_loss_tabulated_row`, on the same
+  state), the four face-pressure rows (exponentials in SIMD lanes), the
   string's loads, and the limited slopes and faces of the eight fields.
 
 Numbers are wall nanoseconds per cell (µs for the whole kernels) on one core; the machine's
@@ -26,10 +28,11 @@ import time
 import numba
 
 from drillsim.monolithic import Simulation
-from drillsim.physics.rheology import hb_loss_row
+from drillsim.physics.rheology import hb_loss_row, hb_loss_tabulated_row
 from drillsim.scenario import load_scenario
 from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
+from drillsim.solver.model import build_model
 from drillsim.solver.stepper import step
 
 _jit = numba.njit(error_model="numpy")
@@ -50,6 +53,15 @@ def _losses(U, rho, cells, params, aux):
                 aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSI)
     hb_loss_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, k, n, a, b, rec,
                 aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSO)
+
+
+@_jit
+def _losses_table(U, rho, cells, params, aux):
+    k, n = params[L.P_K], params[L.P_N]
+    hb_loss_tabulated_row(U, L.V_I, rho, 0, cells, L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD, k, n,
+                          params, L.P_TABLE, aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSI)
+    hb_loss_tabulated_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, k, n,
+                          params, L.P_TABLE, aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSO)
 
 
 @_jit
@@ -84,9 +96,11 @@ def _best(fun, args, calls, repeat):
     return best
 
 
-def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
-    """{"cells", "t_s", "kernels_us": {...}, "reconstruction_ns_per_cell": {...}}."""
-    sim = Simulation(load_scenario(scenario))
+def profile(scenario="fig9", t=48.0, calls=2000, repeat=5, friction="exact"):
+    """{"cells", "t_s", "kernels_us": {...}, "reconstruction_ns_per_cell": {...}}; the solver with
+    the friction law `friction` (numerics.friction)."""
+    sim = Simulation(load_scenario(scenario, overrides=[f'numerics.friction="{friction}"']))
+    table_params = build_model(load_scenario(scenario, overrides=['numerics.friction="table"'])).params
     sim.advance(max(1, int(round(t / sim.dt))))
     m, ws = sim.model, sim.ws
     n = m.n_cells
@@ -126,6 +140,8 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
         "momentum fluxes (log rows x 2)": _best(_momentum_fluxes, (U, rho, m.cells, m.params, q), calls, repeat),
         "friction, pipe + annulus (hb_loss_row x 2)": _best(_losses, (U, rho, m.cells, m.params, aux),
                                                             calls, repeat),
+        "friction table, pipe + annulus (x 2)": _best(_losses_table, (U, rho, m.cells, table_params, aux),
+                                                      calls, repeat),
         "face pressures (exp rows x 4)": _best(_face_pressures, (aux, ws.q_left, ws.q_right, m.faces, m.params),
                                                calls, repeat),
         "string loads (T_e, contact force, friction)": _best(K._string_loads, (U, m.cells, m.params, aux, q, slope),
@@ -133,7 +149,7 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5):
         "slopes and faces, 8 fields": _best(_slopes_and_faces, (ws.q, ws.slope, m.cells, m.params, sigma,
                                                                 q_left, q_right), calls, repeat),
     }
-    return {"scenario": scenario, "cells": n, "t_s": sim.time,
+    return {"scenario": scenario, "friction": friction, "cells": n, "t_s": sim.time,
             "kernels_us": {k: v * 1e6 for k, v in parts.items()},
             "reconstruction_ns_per_cell": {k: v * 1e9 / n for k, v in laws.items()},
             "reconstruct_ns_per_cell": parts["reconstruct"] * 1e9 / n}
@@ -145,13 +161,15 @@ def main(argv=None):
     ap.add_argument("--t", type=float, default=48.0, help="simulated seconds before profiling (default 48)")
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--friction", default="exact", choices=("exact", "table"),
+                    help="the solver's friction law (numerics.friction; default exact)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    res = profile(args.scenario, args.t, args.calls, args.repeat)
+    res = profile(args.scenario, args.t, args.calls, args.repeat, args.friction)
     if args.json:
         print(json.dumps(res, indent=2))
         return
-    print(f"{res['scenario']} at t = {res['t_s']:.2f} s, {res['cells']} cells")
+    print(f"{res['scenario']} at t = {res['t_s']:.2f} s, {res['cells']} cells, friction {res['friction']}")
     for k, v in res["kernels_us"].items():
         print(f"  {k:<46} {v:8.1f} µs")
     print(f"  reconstruction per cell: {res['reconstruct_ns_per_cell']:.0f} ns, of which")
