@@ -641,6 +641,8 @@ def test_profile_script_reports_every_part_of_a_stage():
     assert res["scenario"] == "fig9" and res["cells"] == 211 and abs(res["t_s"] - 0.05) < 1e-9
     assert set(res["kernels_us"]) == {"reconstruct", "interface_fluxes", "cell_rates",
                                       "step (two stages, closures, update)"}
-    assert len(res["reconstruction_ns_per_cell"]) == 7
+    # the reconstruction's seven parts, and the tabulated friction law's rows beside the exact's
+    assert len(res["reconstruction_ns_per_cell"]) == 8 and res["friction"] == "exact"
+    assert "friction table, pipe + annulus (x 2)" in res["reconstruction_ns_per_cell"]
     for value in [*res["kernels_us"].values(), *res["reconstruction_ns_per_cell"].values()]:
         assert math.isfinite(value) and value > 0.0
