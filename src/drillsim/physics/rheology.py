@@ -373,16 +373,17 @@ def annulus_pressure_gradient(velocity, density, yield_stress, consistency, flow
 # (_laminar_ratio): blended Fanning f over laminar f. φ depends on Re_G and on the mud's n alone
 # (a, b, Re_c derive from n), not on the conduit, so one table per mud serves pipe and annulus
 # of every section. It is a piecewise cubic Hermite interpolant of φ on a uniform grid in
-# s = ln Re_G, with φ and dφ/ds exact at the nodes; an interval holds the four coefficients of
-# its cubic in the local coordinate t ∈ [0, 1):
+# s = ln Re_G, with φ and dφ/ds exact at the nodes; interval i holds the four coefficients of
+# its cubic in the local coordinate u = t − i ∈ [0, 1), t = (s − s_0)/h the position on the grid:
 #
 #     table[at]              s_0 = ln Re_0, the grid's first node
 #     table[at + 1]          1/h, h the spacing in s
-#     table[at + 2]          N, the number of intervals (the grid ends at s_0 + N h = ln Re_1)
-#     table[at + 3 + 4 i + k]  c_k of interval i:  φ = c_0 + t (c_1 + t (c_2 + t c_3))
+#     table[at + 2]          N, the number of intervals (the grid ends at s_0 + N h ≥ ln Re_1)
+#     table[at + 3 + 4 i + k]  c_k of interval i:  φ = c_0 + u (c_1 + u (c_2 + u c_3))
 #
 # Below Re_0 = 0.2 Re_c, φ = 1 to round-off: φ = (1 + g^12)^(1/12) with g = f_p Re/16 ≤ f_tr Re/16
-# = (Re/Re_c)², so φ − 1 ≤ (Re/Re_c)^24 / 12 ≤ 0.2^24 / 12 = 1.4e-18, under a tenth of an ulp of 1.
+# = (Re/Re_c)², so φ − 1 ≤ (Re/Re_c)^24 / 12 ≤ 0.2^24 / 12 = 1.4e-18, under a hundredth of an
+# ulp of 1.
 # Above Re_1 the exact φ is computed (a loop over those rare cells).
 
 # h = 1/128: the cubic's error is largest where the blend turns over, at Re_c (measured
