@@ -291,7 +291,8 @@ def test_cosim_profile_script_sees_the_slaves_inside_the_fmus(system):
     assert 0.0 < res["string_solver_us"] and math.isfinite(res["step_us"])
 
 
-BENCH_KEYS = ("cell_steps_per_s", "realtime_factor", "jit_cold_s", "jit_warm_s", "cosim_wall_ratio",
+BENCH_KEYS = ("cell_steps_per_s", "cell_steps_per_s_table", "friction_table_speedup",
+              "friction_table_max_rel_error", "realtime_factor", "jit_cold_s", "jit_warm_s", "cosim_wall_ratio",
               "cosim_realtime_factor", "fmu_instantiate_cold_s", "fmu_instantiate_warm_s",
               "scaling_exponent", "numpy_speedup")
 
@@ -322,11 +323,11 @@ def test_bench_json_has_every_key_measured(system):
     assert set(res["ensemble_cell_steps_per_s_by_k"]) == {"1", "8", "16", "32", "64"}
     assert res["sweep_runs"] == 16
     rows = format_table(res).splitlines()
-    assert len(rows) == 16 + 8 and rows[16] == "  targets:"
-    assert not [row for row in rows[:16] if " — " in row], rows  # "—" stands for a value not measured
+    assert len(rows) == 18 + 9 and rows[18] == "  targets:"
+    assert not [row for row in rows[:18] if " — " in row], rows  # "—" stands for a value not measured
     # a --quick run is neither fig9's 60 s nor the 256-run sweep: those two targets are not measured
-    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[17:]] == [
-        True, False, True, True, True, True, False]
+    assert [row.rsplit("  ", 1)[-1] in ("met", "not met") for row in rows[19:]] == [
+        True, False, True, True, True, True, True, False]
     assert res["targets"]["monolithic_wall_s"]["met"] is None
     assert all(isinstance(res["targets"][k]["met"], bool) for k in
                ("cell_steps_per_s", "cosim_wall_ratio", "controlled_cosim_wall_ratio", "fmu_instantiate_warm_max_s"))
@@ -338,12 +339,14 @@ def test_targets_are_judged_by_their_bounds():
     from drillsim.bench import TARGETS, against_targets
     res = {"cell_steps_per_s": 15e6, "monolithic_wall_s": 0.6, "monolithic_simulated_s": 60.0,
            "cosim_wall_ratio": 4.0, "controlled_cosim_wall_ratio": 1.2, "fmu_instantiate_warm_max_s": 0.5,
-           "ensemble_cell_steps_per_s": 25e6, "sweep_speedup": 3.0, "sweep_runs": 256}
+           "cell_steps_per_s_table": 7e6, "ensemble_cell_steps_per_s": 25e6, "sweep_speedup": 3.0,
+           "sweep_runs": 256}
     assert {k: v["met"] for k, v in against_targets(res).items()} == {k: True for k in TARGETS}
     missed = {"cell_steps_per_s": 15e6 * (1 - 1e-12), "monolithic_wall_s": 0.6 * (1 + 1e-12),
               "monolithic_simulated_s": 60.0, "cosim_wall_ratio": 4.0 * (1 + 1e-12),
               "controlled_cosim_wall_ratio": 1.2 * (1 + 1e-12),
               "fmu_instantiate_warm_max_s": 0.5 * (1 + 1e-12),
+              "cell_steps_per_s_table": 7e6 * (1 - 1e-12),
               "ensemble_cell_steps_per_s": 25e6 * (1 - 1e-12), "sweep_speedup": 3.0 * (1 - 1e-12),
               "sweep_runs": 256}
     assert {k: v["met"] for k, v in against_targets(missed).items()} == {k: False for k in TARGETS}

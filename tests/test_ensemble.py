@@ -147,3 +147,13 @@ def test_runs_with_different_port_laws_and_controllers_share_an_ensemble():
         np.testing.assert_array_equal(rows, single)
         offsets.append(np.ptp(single[:, 1 + L.N_DIAG + L.B_AD_OUTPUT]))
     assert offsets[0] == 0.0 and offsets[1] > 0.0   # the autodriller acted in its run alone
+
+
+def test_runs_with_the_friction_table_are_their_single_runs_and_do_not_mix_with_exact_ones():
+    table = [load_scenario("fig9", overrides={"numerics.friction": "table", "bit.wob_initial": w})
+             for w in (30e3, 40e3)]
+    ensemble = Ensemble([Simulation(sc) for sc in table])
+    for sc, rows in zip(table, ensemble.advance(300)):
+        np.testing.assert_array_equal(rows, Simulation(sc).advance(300))
+    with pytest.raises(EnsembleMismatch, match="grid"):
+        Ensemble([Simulation(table[0]), Simulation(load_scenario("fig9"))])

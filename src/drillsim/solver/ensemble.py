@@ -36,7 +36,7 @@ from drillsim.solver.stepper import evaluate_inputs
 #: agree on these, and on the cells, the faces and the time step (tests/test_ensemble.py checks
 #: that the kernels read no other).
 CELL_PARAMS = (L.P_RHO0, L.P_C, L.P_P0, L.P_K, L.P_N, L.P_G, L.P_NU, L.P_VREG, L.P_LIMITER, L.P_ORDER,
-               L.P_HB_A, L.P_HB_B, L.P_HB_REC)
+               L.P_HB_A, L.P_HB_B, L.P_HB_REC, L.P_FRICTION)
 
 
 class EnsembleMismatch(ValueError):
