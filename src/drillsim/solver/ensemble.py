@@ -23,14 +23,12 @@ import numpy as np
 from drillsim.jit import jit, jit_inline
 from drillsim.solver import layout as L
 from drillsim.solver.boundary import bottom_context, top_context
-from drillsim.solver.heun import heun_state
 from drillsim.solver.kernels import N_AUX, cell_rates, interior_fluxes, reconstruct
-from drillsim.solver.layout import (
-    B_BIT_DEPTH, B_HOLE_DEPTH, B_MOTOR_TORQUE, D_BIT_SPEED, D_HOOK, D_QREL, D_WOB, N_BVEL_LAW,
-    N_FACEVAL, N_RECON, Q_WI, Q_WO, U_AX, V_I,
-)
+from drillsim.solver.layout import N_BVEL_LAW, N_FACEVAL, N_RECON, Q_WI, Q_WO
 from drillsim.solver.ports import close_bottom, close_top, sampled_laws
-from drillsim.solver.stepper import evaluate_inputs
+from drillsim.solver.stepper import (
+    boundary_update, corrector_fields, evaluate_inputs, finite_step, predictor_fields, write_row,
+)
 
 #: The parameters the cell kernels read (the rest only the closures): runs of one ensemble must
 #: agree on these, and on the cells, the faces and the time step (tests/test_ensemble.py checks
@@ -96,28 +94,18 @@ def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, params, r
 def step_lanes(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, run_params, alive, aux, q,
                slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
                ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2):
-    """stepper.step for K runs side by side: one Heun step, in place on U and bstate."""
-    nf, n = U.shape
+    """stepper.step for K runs side by side: one Heun step, in place on U and bstate, of the same
+    pieces (the stages' fields and each run's boundary update are stepper's)."""
     _stage(U, rho, bstate, inputs, dt, ports, bvel, 0, cells, faces, params, run_params, alive, aux, q,
            slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag, ctx_top, ctx_bottom,
            bitlaw, nozzle, net1)
-    for f in range(nf):
-        for j in range(n):
-            u1[f, j] = U[f, j] + dt * dudt[f, j]
+    predictor_fields(U, dudt, dt, u1)
     _stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, cells, faces, params, run_params, alive, aux,
            q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag, ctx_top,
            ctx_bottom, bitlaw, nozzle, net2)
-    for f in range(nf):
-        for j in range(n):
-            U[f, j] = 0.5 * (U[f, j] + u1[f, j] + dt * dudt[f, j])
+    corrector_fields(U, u1, dudt, dt)
     for k in range(bstate.shape[0]):
-        hole_old = bstate[k, B_HOLE_DEPTH]
-        for b in range(bstate.shape[1]):
-            bstate[k, b] = heun_state(bstate[k, b], b2[k, b])
-        bstate[k, B_MOTOR_TORQUE] = b2[k, B_MOTOR_TORQUE]
-        bstate[k, B_HOLE_DEPTH] = max(hole_old, bstate[k, B_BIT_DEPTH])
-        totals[k, 0] += 0.5 * dt * (net1[k] + net2[k])
-        totals[k, 1] += 1.0
+        boundary_update(bstate[k], b2[k], totals[k], dt, net1[k], net2[k])
 
 
 @jit
@@ -129,7 +117,6 @@ def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports,
     every out_every-th step write run k's (t, diag..., bstate...) into out[k, rows[k]]. A run
     whose state becomes non-finite leaves `alive` (rows[k] then counts the rows it wrote)."""
     runs = bstate.shape[0]
-    nd = diag.shape[1]
     for s in range(n_steps):
         t = t0 + (step_index + s) * dt
         for k in range(runs):
@@ -145,18 +132,12 @@ def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports,
         for k in range(runs):
             if not alive[k]:
                 continue
-            if not np.isfinite(diag[k, D_WOB] + diag[k, D_QREL] + diag[k, D_HOOK] + diag[k, D_BIT_SPEED]
-                               + U[V_I, k] + U[U_AX, k]):
+            if not finite_step(diag[k], U, k):
                 alive[k] = False
                 continue
             if due:
-                r = rows[k]
-                out[k, r, 0] = t0 + (step_index + s + 1) * dt
-                for d in range(nd):
-                    out[k, r, 1 + d] = diag[k, d]
-                for d in range(bstate.shape[1]):
-                    out[k, r, 1 + nd + d] = bstate[k, d]
-                rows[k] = r + 1
+                write_row(out[k], rows[k], t0 + (step_index + s + 1) * dt, diag[k], bstate[k])
+                rows[k] += 1
 
 
 def _padded(tables):

@@ -80,26 +80,28 @@ def evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, p
     return (flux[Q_WI, 0] + flux[Q_WO, 0]) - (flux[Q_WI, n] + flux[Q_WO, n])
 
 
-@jit
-def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
-         q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals, ctx_top,
-         ctx_bottom, bitlaw, nozzle):
-    """One Heun step, in place on U and bstate, of the string closed by the port laws registered
-    in `ports` (ports.system_ports: the whole system; ports.string_alone_ports: the string with
-    its partners' velocity laws)."""
+@jit_inline
+def predictor_fields(U, dudt, dt, u1):
+    """U¹ = Uⁿ + Δt L(Uⁿ): the predictor stage's state."""
     nf, n = U.shape
-    f1 = evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, 0, cells, faces, params, aux, q,
-                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
-                        ctx_top, ctx_bottom, bitlaw, nozzle)
     for k in range(nf):
         for j in range(n):
             u1[k, j] = U[k, j] + dt * dudt[k, j]
-    f2 = evaluate_stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, cells, faces, params, aux, q,
-                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
-                        ctx_top, ctx_bottom, bitlaw, nozzle)
+
+
+@jit_inline
+def corrector_fields(U, u1, dudt, dt):
+    """Uⁿ⁺¹ = ½ (Uⁿ + U¹ + Δt L(U¹)), in place on U."""
+    nf, n = U.shape
     for k in range(nf):
         for j in range(n):
             U[k, j] = 0.5 * (U[k, j] + u1[k, j] + dt * dudt[k, j])
+
+
+@jit_inline
+def boundary_update(bstate, b2, totals, dt, f1, f2):
+    """The boundary state's new values from the corrector stage's (heun_state; the motor torque
+    is the corrector's, the hole depth never decreases) and the mass crossing the surface."""
     hole_old = bstate[B_HOLE_DEPTH]
     for k in range(bstate.shape[0]):
         bstate[k] = heun_state(bstate[k], b2[k])
@@ -107,6 +109,24 @@ def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, 
     bstate[B_HOLE_DEPTH] = max(hole_old, bstate[B_BIT_DEPTH])
     totals[0] += 0.5 * dt * (f1 + f2)
     totals[1] += 1.0
+
+
+@jit
+def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
+         q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals, ctx_top,
+         ctx_bottom, bitlaw, nozzle):
+    """One Heun step, in place on U and bstate, of the string closed by the port laws registered
+    in `ports` (ports.system_ports: the whole system; ports.string_alone_ports: the string with
+    its partners' velocity laws)."""
+    f1 = evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, 0, cells, faces, params, aux, q,
+                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
+                        ctx_top, ctx_bottom, bitlaw, nozzle)
+    predictor_fields(U, dudt, dt, u1)
+    f2 = evaluate_stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, cells, faces, params, aux, q,
+                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
+                        ctx_top, ctx_bottom, bitlaw, nozzle)
+    corrector_fields(U, u1, dudt, dt)
+    boundary_update(bstate, b2, totals, dt, f1, f2)
 
 
 @jit
@@ -140,16 +160,29 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel,
         step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
              q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
              ctx_top, ctx_bottom, bitlaw, nozzle)
-        if not np.isfinite(diag[D_WOB] + diag[D_QREL] + diag[D_HOOK] + diag[D_BIT_SPEED] + U[V_I, 0] + U[U_AX, 0]):
+        if not finite_step(diag, U, 0):
             return -1 - rows
         if (step_index + k + 1) % out_every == 0:
-            out[rows, 0] = t0 + (step_index + k + 1) * dt
-            for d in range(diag.shape[0]):
-                out[rows, 1 + d] = diag[d]
-            for d in range(bstate.shape[0]):
-                out[rows, 1 + diag.shape[0] + d] = bstate[d]
+            write_row(out, rows, t0 + (step_index + k + 1) * dt, diag, bstate)
             rows += 1
     return rows
+
+
+@jit_inline
+def finite_step(diag, U, first_cell):
+    """Whether the step left the outputs and the first cell's velocities finite."""
+    return np.isfinite(diag[D_WOB] + diag[D_QREL] + diag[D_HOOK] + diag[D_BIT_SPEED] + U[V_I, first_cell]
+                       + U[U_AX, first_cell])
+
+
+@jit_inline
+def write_row(out, row, t, diag, bstate):
+    """out[row] = (t, diag..., bstate...): an output row (layout ROW_*)."""
+    out[row, 0] = t
+    for d in range(diag.shape[0]):
+        out[row, 1 + d] = diag[d]
+    for d in range(bstate.shape[0]):
+        out[row, 1 + diag.shape[0] + d] = bstate[d]
 
 
 @jit
