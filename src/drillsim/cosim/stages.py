@@ -16,7 +16,8 @@ import numpy as np
 from drillsim.jit import jit
 from drillsim.physics.bit import cutting_coefficients
 from drillsim.solver.boundary import (
-    bit_on_bottom, bit_response, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
+    NEWTON_ITERATIONS, bit_on_bottom, bit_response, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
+    rotor_speed_torque_slope,
 )
 from drillsim.solver.layout import (
     B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE, IN_BWG, IN_OMG, N_BSTATE, N_INPUT, BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
@@ -174,7 +175,10 @@ PDM_STAGE = ("bit_speed", "motor_torque", "transmitted_torque", "stator_speed", 
 PDM_PREDICTOR = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow",
                  "motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant")
-PDM_OUTPUTS = PDM_STAGE + predictor(PDM_PREDICTOR) + ("state.rotor_speed",)
+# the motor's law in the bit torque for the step that follows, each stage's: a point of it and
+# its slope dΩ/dB_c (what a bit stepped beside the motor, a step late, closes its own law on)
+PDM_NEXT = ("bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope")
+PDM_OUTPUTS = PDM_STAGE + predictor(PDM_PREDICTOR) + PDM_NEXT + predictor(PDM_NEXT) + ("state.rotor_speed",)
 
 _PDM_SLOTS = tuple(k for _n, k in PDM_CONTEXT)
 _PDM_PREDICTOR_OF_STAGE = _positions(PDM_PREDICTOR, PDM_STAGE)
@@ -192,7 +196,8 @@ _PDM_ROTOR = 2 * (_N_WAVES + _N_LAW)
 @jit
 def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
     """One backward-Euler stage of the rotor against the waves at x[waves:] and the bit's laws
-    at x[law:]. Returns the stage's values in PDM_STAGE order."""
+    at x[law:]. Returns the stage's values in PDM_STAGE order and after them dΩ/dB_c, the
+    rotor's answer as a law in the bit torque (0 while stuck: Ω = 0 whatever the bit holds)."""
     ctx = np.zeros(N_CONTEXT)
     for j in range(_N_WAVES):
         ctx[_PDM_SLOTS[j]] = x[waves + j]
@@ -215,31 +220,69 @@ def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
     omega, bm, stuck = rotor_solve(omega_old, h, bm_guess, ctx, bitlaw, nozzle, params)
     w, rho, q, dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
     dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
+    dspeed = 0.0 if stuck else rotor_speed_torque_slope(omega, bm, h, ctx, nozzle, params)
     return (omega, bm, bm - params[P_JR] * (omega - omega_old) / h, (-bm - ctx[K_CT]) / ctx[K_ZT], w,
             q, q / params[P_QNOM], dpi + params[P_KP] * bm, rho, 1.0 if stuck else 0.0,
-            dw, ctx[K_CI] - ctx[K_CO], domega, ctx[K_CT])
+            dw, ctx[K_CI] - ctx[K_CO], domega, ctx[K_CT], dspeed)
+
+
+_N_STAGE = len(PDM_STAGE)
+_PDM_NEXT_AT = _N_STAGE + len(PDM_PREDICTOR)
 
 
 @jit
-def pdm_step(x, params, t, h, out):
+def _pdm_next(stage, out, at):
+    """A stage's point of the law in the bit torque and its slope, in PDM_NEXT order at out[at:]."""
+    out[at] = stage[0]
+    out[at + 1] = stage[2]
+    out[at + 2] = stage[_N_STAGE]
+
+
+@jit
+def pdm_step(x, params, t, h, look_ahead, out):
     """A motor step from x (PDM_INPUTS): out (PDM_OUTPUTS) gets the corrector stage's values,
     the predictor's laws and the rotor speed moved to the mean of start and corrector. The
-    predictor starts from the last corrector's motor torque."""
+    predictor starts from the last corrector's motor torque.
+
+    `look_ahead`: the law of the step that follows (PDM_NEXT) is its two stages taken from the
+    state reached, against the waves at the predicted state (its start, U¹ ≈ U(t + h)) and those
+    extrapolated a step further (2 U¹ − U(t): its end), with the bit's laws at hand — the points
+    lie on the laws of that step, which move with the bit's new laws only through the bit torque.
+    Else this step's own."""
     omega0 = x[_PDM_ROTOR]
     first = _pdm_stage(x, 0, 2 * _N_WAVES, omega0, x[_PDM_ROTOR + 1], t, h, params)
     second = _pdm_stage(x, _N_WAVES, 2 * _N_WAVES + _N_LAW, first[0], first[1], t, h, params)
-    n = len(second)
-    for j in range(n):
+    for j in range(_N_STAGE):
         out[j] = second[j]
     for j in range(len(_PDM_PREDICTOR_OF_STAGE)):
-        out[n + j] = first[_PDM_PREDICTOR_OF_STAGE[j]]
-    out[n + len(_PDM_PREDICTOR_OF_STAGE)] = heun_state(omega0, second[0])
+        out[_N_STAGE + j] = first[_PDM_PREDICTOR_OF_STAGE[j]]
+    omega = heun_state(omega0, second[0])
+    out[_PDM_NEXT_AT + 2 * len(PDM_NEXT)] = omega
+    if not look_ahead:
+        _pdm_next(second, out, _PDM_NEXT_AT)
+        _pdm_next(first, out, _PDM_NEXT_AT + len(PDM_NEXT))
+        return
+    ahead = x.copy()
+    for j in range(_N_WAVES):
+        ahead[j] = x[_N_WAVES + j]
+        ahead[_N_WAVES + j] = 2.0 * x[_N_WAVES + j] - x[j]
+    next_first = _pdm_stage(ahead, 0, 2 * _N_WAVES, omega, second[1], t + h, h, params)
+    next_second = _pdm_stage(ahead, _N_WAVES, 2 * _N_WAVES + _N_LAW, next_first[0], next_first[1], t + h, h,
+                             params)
+    total = next_first[0] + next_first[2] + next_first[_N_STAGE] + next_second[0] + next_second[2]
+    if math.isfinite(total + next_second[_N_STAGE]):
+        first, second = next_first, next_second
+    # else (no solution against the waves carried a step on): this step's own, the step not refused
+    _pdm_next(second, out, _PDM_NEXT_AT)
+    _pdm_next(first, out, _PDM_NEXT_AT + len(PDM_NEXT))
 
 
 # ----------------------------------------------------------------------------- bit
 
 BIT_WAVES = ("axial_invariant", "axial_impedance")
-BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
+# the motor's answers: the bit speed and the torque it transmits, the stuck flag, the flow, and
+# the motor's law in the bit torque for the step that follows (PDM_NEXT)
+BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density") + PDM_NEXT
 BIT_STATE = ("bit_depth", "hole_depth")
 BIT_INPUTS = (BIT_WAVES + predicted(BIT_WAVES) + predictor(BIT_MOTOR) + BIT_MOTOR + BIT_STATE
               + ("intrinsic_energy",))
@@ -266,6 +309,7 @@ _BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
      "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity", "bit_velocity_slope",
      "bit_velocity_invariant", "rop", "depth_of_cut"), BIT_LINEARISATION)
 _BIT_MOTOR_AT = 2 * len(BIT_WAVES)
+_MOTOR_NEXT_SPEED, _MOTOR_NEXT_TORQUE, _MOTOR_SPEED_SLOPE = _positions(PDM_NEXT, BIT_MOTOR)
 _BIT_DEPTH = _BIT_MOTOR_AT + 2 * len(BIT_MOTOR)
 
 
@@ -322,14 +366,47 @@ def _axial_context(x, waves):
 
 
 @jit
-def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at):
+def motor_bit_speed(ctx, on_bottom, e, speed, torque, speed_slope, params):
+    """The bit speed where the bit's torque law B_c(Ω) (eq. 27 against the axial wave ctx, rock
+    e) meets the motor's law in the bit torque, Ω = Ω_m + (dΩ/dB_c)(B_c − B_m,t) through a point
+    of it (speed Ω_m, transmitted torque B_m,t): the two laws the monolithic bottom closure
+    solves together, by Newton on g(Ω) = B_c(Ω) − B_m,t − (Ω − Ω_m)/(dΩ/dB_c). g rises with Ω
+    (−1/(dΩ/dB_c) = J_r/Δt + 1/m exceeds |dB_c/dΩ|, the rotor solve's own condition). NaN where
+    the motor's law does not move with the torque (stuck, no flow), where Newton fails or would
+    need Ω ≤ 0 on bottom (a stall is the motor's to decide)."""
+    if not speed_slope < 0.0:
+        return math.nan
+    omega = speed
+    for _ in range(2 * NEWTON_ITERATIONS):
+        if on_bottom and not omega > 0.0:
+            return math.nan
+        _h, _u, _wob, tob, dtob = bit_response(omega, False, on_bottom, ctx, e, params)
+        step = (tob - torque - (omega - speed) / speed_slope) / (dtob - 1.0 / speed_slope)
+        if not math.isfinite(step):
+            return math.nan
+        omega -= step
+        if abs(step) <= 1e-13 * (abs(omega) + 1.0):
+            return omega if omega > 0.0 or not on_bottom else math.nan
+    return math.nan
+
+
+@jit
+def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at, lagged, speed_shift):
     """One stage of the bit from (depth, hole) against the axial wave at x[waves:] and the
     motor's answers at x[motor:]: its linearisation at out[at:]. Returns the new depth and hole,
-    and the bit speed and contact its torque law was made for."""
+    and the bit speed and contact its torque law was made for. `lagged`: the motor's answers are
+    of the step before (a master that steps the bit beside the motor), extrapolated; the bit
+    speed is then where the bit's law meets the motor's law for this step (PDM_NEXT, its speed
+    moved by speed_shift; motor_bit_speed), the extrapolated speed where they do not meet."""
     ctx = _axial_context(x, waves)
     on_bottom = bit_on_bottom(ctx, depth, hole, h)
     omega = x[motor]
     stuck = on_bottom and x[motor + 2] >= 0.5
+    if lagged and not stuck:
+        met = motor_bit_speed(ctx, on_bottom, e, x[motor + _MOTOR_NEXT_SPEED] + speed_shift,
+                              x[motor + _MOTOR_NEXT_TORQUE], x[motor + _MOTOR_SPEED_SLOPE], params)
+        if met == met:
+            omega = met
     bit_linearisation(ctx, omega, on_bottom, stuck, e, x[motor + 1], x[motor + 3], x[motor + 4], params, out, at)
     new = depth + h * out[at + _LIN_VELOCITY]
     return new, max(hole, new), max(omega, 0.0) if stuck else omega, on_bottom
@@ -346,19 +423,25 @@ def rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, 
 
 
 @jit
-def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow, t, h, out):
+def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow, lagged, t, h, out):
     """A bit step from x (BIT_INPUTS), the rock from the scenario's table when `follow` (else
     x's intrinsic_energy): out (BIT_OUTPUTS) gets the corrector stage's linearisation, the
     predictor's laws and the bit depth moved to the mean of start and corrector. Both stages'
     torque laws are stamped with the step's start t and offered again at the rock of the step
-    that follows (bit_torque_next), for a motor that steps before the bit."""
+    that follows (bit_torque_next), for a motor that steps before the bit. `lagged`: the motor's
+    answers are of the step before (_bit_stage)."""
     depth0, hole0 = x[_BIT_DEPTH], x[_BIT_DEPTH + 1]
     fixed = x[_BIT_DEPTH + 2]
     e = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t, hole0)
     first = np.empty(_N_LIN)
-    depth1, hole1, omega1, on1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0)
-    depth2, _hole2, omega2, on2 = _bit_stage(x, 2, _BIT_MOTOR_AT + len(BIT_MOTOR), depth1, hole1, e, h,
-                                             params, out, 0)
+    depth1, hole1, omega1, on1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0, lagged,
+                                            0.0)
+    # the corrector's motor law starts from the predictor's speed: moved by where the bit's
+    # predictor met it, ∂Ω²/∂Ω¹ = (J_r/Δt)/(J_r/Δt + 1/m) = −(J_r/Δt) dΩ²/dB_c
+    corrector = _BIT_MOTOR_AT + len(BIT_MOTOR)
+    shift = (-params[P_JR] / h * x[corrector + _MOTOR_SPEED_SLOPE]
+             * (omega1 - x[_BIT_MOTOR_AT + _MOTOR_NEXT_SPEED])) if lagged else 0.0
+    depth2, _hole2, omega2, on2 = _bit_stage(x, 2, corrector, depth1, hole1, e, h, params, out, 0, lagged, shift)
     depth = heun_state(depth0, depth2)
     hole = max(hole0, depth)
     e_next = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + h, hole)

@@ -27,13 +27,14 @@ import numpy as np
 from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
-    PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
+    PDM_INPUTS, PDM_NEXT, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
     bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import heun
 from drillsim.solver import layout as L
+from drillsim.solver.boundary import rotor_speed_torque_slope
 from drillsim.solver.model import CourantError
 from drillsim.solver.ports import TopTorsionLaw, string_alone_ports
 from drillsim.solver.layout import S_BWG
@@ -78,6 +79,10 @@ PORTS = {
     "bit_on_bottom": dict(unit="1", description="1 when the bit is in contact", minimum=0.0, maximum=1.0),
     "bit_pipe_density": dict(unit="kg/m3", description="Mud density in the pipe's last cell", minimum=0.0),
     "bit_speed": dict(unit="rad/s", description="Rotor (bit) speed Ω"),
+    "bit_speed_next": dict(unit="rad/s", description="Rotor (bit) speed of the step that follows at the torque "
+                           "transmitted_torque_next: a point of the motor's law in the bit torque for that step"),
+    "bit_speed_torque_slope": dict(unit="1/(N.m.s)", description="dΩ/dB_c of the motor's law for the step that "
+                                   "follows (rotor, motor and fluid jump linearised, waves fixed; 0 while stuck)"),
     "bit_torque": dict(unit="N.m", description="TOB at the linearisation point (for the motor)"),
     "bit_torque_slope": dict(unit="N.m.s", description="dB_c/dΩ against the axial characteristic"),
     "bit_torque_speed": dict(unit="rad/s", description="Bit speed of the linearisation point"),
@@ -97,6 +102,7 @@ PORTS = {
     "motor_mass_flow_slope": dict(unit="kg.s/m2", description="dW / d(C_i − C_o) at the solution"),
     "motor_torque": dict(unit="N.m", description="Motor torque B_m"),
     "motor_time": dict(unit="s", description="Start of the step the motor's outputs were made in"),
+    "transmitted_torque_next": dict(unit="N.m", description="Bit torque of the point bit_speed_next"),
     "transmitted_torque": dict(unit="N.m", description="Torque the rotor passes to the bit B_m − J_r (Ω − Ωⁿ)/Δt "
                                "(B_c while it turns, the holding torque while it is stuck)"),
     "nozzle_flow": dict(unit="m3/s", description="Flow of the nozzle linearisation point"),
@@ -140,7 +146,7 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "stator_speed", "stator_speed_slope", "stator_speed_invariant",
              "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
              "bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density",
-             "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+             "bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope", "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
              "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
              "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
@@ -784,6 +790,7 @@ class PdmUnit(Unit):
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
         *_ports(("motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "output", heun.PREDICTOR),
+        *_ports(PDM_NEXT, "output", heun.PREDICTOR),
     )
     _CTX = PDM_CONTEXT
     STAMPS = ("motor_time",)
@@ -815,6 +822,14 @@ class PdmUnit(Unit):
             "motor_density": p["mass_flow_kg_s"] / (p["motor_flow_rel"] * m.params[L.P_QNOM]),
             "state.rotor_speed": p["bit_speed_rad_s"],
         })
+        nozzle = np.zeros(L.N_NOZZLE)   # the bit's nozzle law as a stage takes it
+        nozzle[L.NZ_LINEAR] = 1.0
+        nozzle[L.NZ_DP0], nozzle[L.NZ_SLOPE], nozzle[L.NZ_Q0] = (
+            bit["nozzle_pressure_drop"], bit["nozzle_slope"], bit["nozzle_flow"])
+        self.values.update({   # the steady state's law: the same in every step
+            "bit_speed_next": p["bit_speed_rad_s"], "transmitted_torque_next": p["tob_Nm"],
+            "bit_speed_torque_slope": rotor_speed_torque_slope(p["bit_speed_rad_s"], p["tob_Nm"], self.dt,
+                                                               ws.ctx_bottom, nozzle, m.params)})
         self._read, self._x, self._out = _flat(PDM_INPUTS, PDM_OUTPUTS)
 
     def step(self, t, h):
@@ -822,7 +837,8 @@ class PdmUnit(Unit):
         self.predict_lagged_inputs(t, h)
         x = self._x
         x[:] = self._read(self.values)
-        pdm_step(x, self.steady.model.params, t, h, self._out)
+        # the law of the step that follows, for a bit that steps beside the motor
+        pdm_step(x, self.steady.model.params, t, h, bool(self.parameters["predict_lagged_inputs"]), self._out)
         self.values.update(zip(PDM_OUTPUTS, self._out.tolist()))
         self.values["motor_time"] = t
 
@@ -842,6 +858,7 @@ class BitUnit(Unit):
         *_ports(("axial_invariant", "axial_impedance"), "input", heun.PREDICTED),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
                 heun.PREDICTOR),
+        *_ports(PDM_NEXT, "input", heun.PREDICTOR),
         _port("motor_time", "input"),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
@@ -874,6 +891,9 @@ class BitUnit(Unit):
             "axial_invariant": -p["wob_N"] - z * p["rop_m_per_s"], "axial_impedance": z,
             "bit_speed": p["bit_speed_rad_s"], "transmitted_torque": p["tob_Nm"], "stalled": 0.0,
             "motor_flow": q, "motor_density": rho,
+            # the motor's law is the motor's to give: none (slope 0) before a Pdm's reaches the bit
+            "bit_speed_next": p["bit_speed_rad_s"], "transmitted_torque_next": p["tob_Nm"],
+            "bit_speed_torque_slope": 0.0,
             "intrinsic_energy": p["intrinsic_energy_Pa"],
             "bit_depth": m.well.bit_depth, "hole_depth": m.well.bit_depth,
         })
@@ -892,19 +912,29 @@ class BitUnit(Unit):
         """The string's waves as every partner predicts them; and, with the parameter, the motor's
         answers when they are of the step before (stamped `motor_time` < t: a master that steps Bit
         beside Pdm, not after it), extrapolated from the last two received, x + h (x − x_prev) /
-        h_prev (the stuck flag as it is)."""
+        h_prev (the stuck flag as it is). When those two were made in two different steps of this
+        length (a master that steps Bit beside Pdm in every step, Jacobi — not the first guess of
+        an iterated exchange, the answers of the step before once more) the bit's stages also close
+        their torque law on the motor's law in the bit torque for this step (PDM_NEXT, made by the
+        motor at the end of the step before) instead of taking the extrapolated speed
+        (stages.motor_bit_speed): returns whether they do."""
         if not self.parameters["predict_lagged_inputs"]:
-            return
+            return False
         v = self.values
         h_before = v.get("history.step", 0.0)
         Unit.predict_lagged_inputs(self, t, h)
         received = [v[n] for n in self._MOTOR]
-        if h_before > 0.0 and v["motor_time"] + 0.5 * h <= t:
+        stamp = v["motor_time"]
+        lagged = False
+        if h_before > 0.0 and stamp + 0.5 * h <= t:
             scale = h / h_before
             for n in self._MOTOR:
                 v[n] = (v[n] - v["history." + n]) * scale + v[n]
+            lagged = stamp - v.get("history.motor_time", stamp) >= 0.5 * h_before and h == h_before
         for n, x in zip(self._MOTOR, received):
             v["history." + n] = x
+        v["history.motor_time"] = stamp
+        return lagged
 
     def _energy(self, t):
         m = self.steady.model
@@ -914,12 +944,12 @@ class BitUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
-        self.predict_lagged_inputs(t, h)
+        lagged = self.predict_lagged_inputs(t, h)
         m = self.steady.model
         x = self._x
         x[:] = self._read(self.values)
         bit_step(x, m.params, m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
-                 bool(self.parameters["follow_scenario_schedules"]), t, h, self._out)
+                 bool(self.parameters["follow_scenario_schedules"]), lagged, t, h, self._out)
         self.values.update(zip(BIT_OUTPUTS, self._out.tolist()))
 
 

@@ -722,6 +722,20 @@ def motor_admittances(omega, bm, ctx, nozzle, params):
 
 
 @jit
+def rotor_speed_torque_slope(omega, bm, dt, ctx, nozzle, params):
+    """How the rotor's backward-Euler step (eq. 20) moves with the bit torque at its solution
+    (Ω, B_m), waves fixed: the motor and the fluid jump linearised as the Newton step takes them,
+    dΩ + m dB_m = 0 (`_motor_fluid_step`), and J_r dΩ/Δt = dB_m − dB_c give
+    dΩ/dB_c = −m/(1 + m J_r/Δt) — the motor's law in the bit torque the bit closes on. 0 where
+    that linearisation does not hold (no flow through the motor)."""
+    w, rho, _q, _dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
+    _f, _f_w, _rho, _r, m, _noise, ok = _motor_fluid_step(omega, bm, w, rho, ctx, nozzle, params)
+    if not ok:
+        return 0.0
+    return -m / (1.0 + m * params[P_JR] / dt)
+
+
+@jit
 def bottom_faces(ctx, mass_flux, bit_velocity, stator_speed, face):
     """Faces at s = L for given flux through the motor W, bit velocity u and stator speed ω_s:
     R_i = C_i − z_i W, R_o = C_o + z_o W, T_e = C_a + Z u, B = C_t + Z_t ω_s."""
