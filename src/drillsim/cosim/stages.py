@@ -175,9 +175,14 @@ PDM_STAGE = ("bit_speed", "motor_torque", "transmitted_torque", "stator_speed", 
 PDM_PREDICTOR = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow",
                  "motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant")
-# the motor's law in the bit torque for the step that follows, each stage's: a point of it and
-# its slope dΩ/dB_c (what a bit stepped beside the motor, a step late, closes its own law on)
-PDM_NEXT = ("bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope")
+# the motor's laws for the step that follows, each stage's: its law in the bit torque, a point of
+# it and its slope dΩ/dB_c (what a bit stepped beside the motor, a step late, closes its own law
+# on), and its velocity laws for the string (what a string stepped beside it takes)
+PDM_NEXT_FOR_BIT = ("bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope")
+PDM_STRING_LAWS = ("motor_mass_flow", "motor_mass_flow_slope", "motor_mass_flow_invariant", "stator_speed",
+                   "stator_speed_slope", "stator_speed_invariant")
+PDM_NEXT_FOR_STRING = tuple(n + "_next" for n in PDM_STRING_LAWS)
+PDM_NEXT = PDM_NEXT_FOR_BIT + PDM_NEXT_FOR_STRING
 PDM_OUTPUTS = PDM_STAGE + predictor(PDM_PREDICTOR) + PDM_NEXT + predictor(PDM_NEXT) + ("state.rotor_speed",)
 
 _PDM_SLOTS = tuple(k for _n, k in PDM_CONTEXT)
@@ -228,14 +233,18 @@ def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
 
 _N_STAGE = len(PDM_STAGE)
 _PDM_NEXT_AT = _N_STAGE + len(PDM_PREDICTOR)
+_PDM_STRING_LAWS_OF_STAGE = _positions(PDM_STRING_LAWS, PDM_STAGE)
 
 
 @jit
 def _pdm_next(stage, out, at):
-    """A stage's point of the law in the bit torque and its slope, in PDM_NEXT order at out[at:]."""
+    """A stage's laws (its point of the law in the bit torque and its slope, its velocity laws),
+    in PDM_NEXT order at out[at:]."""
     out[at] = stage[0]
     out[at + 1] = stage[2]
     out[at + 2] = stage[_N_STAGE]
+    for j in range(len(_PDM_STRING_LAWS_OF_STAGE)):
+        out[at + len(PDM_NEXT_FOR_BIT) + j] = stage[_PDM_STRING_LAWS_OF_STAGE[j]]
 
 
 @jit
@@ -282,7 +291,7 @@ def pdm_step(x, params, t, h, look_ahead, out):
 BIT_WAVES = ("axial_invariant", "axial_impedance")
 # the motor's answers: the bit speed and the torque it transmits, the stuck flag, the flow, and
 # the motor's law in the bit torque for the step that follows (PDM_NEXT)
-BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density") + PDM_NEXT
+BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density") + PDM_NEXT_FOR_BIT
 BIT_STATE = ("bit_depth", "hole_depth")
 BIT_INPUTS = (BIT_WAVES + predicted(BIT_WAVES) + predictor(BIT_MOTOR) + BIT_MOTOR + BIT_STATE
               + ("intrinsic_energy",))
@@ -291,11 +300,12 @@ BIT_INPUTS = (BIT_WAVES + predicted(BIT_WAVES) + predictor(BIT_MOTOR) + BIT_MOTO
 BIT_LINEARISATION = ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
                      "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom",
                      "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity",
-                     "bit_velocity_slope", "bit_velocity_invariant", "rop", "depth_of_cut")
+                     "bit_velocity_slope", "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next",
+                     "bit_velocity_slope_next")
 BIT_PREDICTOR = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                  "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
                  "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop",
-                 "nozzle_slope", "nozzle_flow")
+                 "nozzle_slope", "nozzle_flow", "bit_velocity_next", "bit_velocity_slope_next")
 BIT_OUTPUTS = BIT_LINEARISATION + predictor(BIT_PREDICTOR) + BIT_STATE
 
 _N_LIN = len(BIT_LINEARISATION)
@@ -303,13 +313,15 @@ _BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
 # where each value stands in BIT_LINEARISATION (compile-time constants)
 (_LIN_TORQUE, _LIN_NEXT, _LIN_TIME, _LIN_SLOPE, _LIN_SPEED, _LIN_INVARIANT, _LIN_INVARIANT_SLOPE,
  _LIN_ON_BOTTOM, _LIN_NOZZLE_DP, _LIN_NOZZLE_SLOPE, _LIN_NOZZLE_FLOW, _LIN_WOB, _LIN_TOB, _LIN_VELOCITY,
- _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT) = _positions(
+ _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT, _LIN_VELOCITY_NEXT,
+ _LIN_VELOCITY_SLOPE_NEXT) = _positions(
     ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
      "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom", "nozzle_pressure_drop",
      "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity", "bit_velocity_slope",
-     "bit_velocity_invariant", "rop", "depth_of_cut"), BIT_LINEARISATION)
+     "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next", "bit_velocity_slope_next"),
+    BIT_LINEARISATION)
 _BIT_MOTOR_AT = 2 * len(BIT_WAVES)
-_MOTOR_NEXT_SPEED, _MOTOR_NEXT_TORQUE, _MOTOR_SPEED_SLOPE = _positions(PDM_NEXT, BIT_MOTOR)
+_MOTOR_NEXT_SPEED, _MOTOR_NEXT_TORQUE, _MOTOR_SPEED_SLOPE = _positions(PDM_NEXT_FOR_BIT, BIT_MOTOR)
 _BIT_DEPTH = _BIT_MOTOR_AT + 2 * len(BIT_MOTOR)
 
 
@@ -355,6 +367,8 @@ def bit_linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rh
     out[at + _LIN_VELOCITY_INVARIANT] = ctx[K_CA]
     out[at + _LIN_ROP] = u if on_bottom else 0.0
     out[at + _LIN_DEPTH_OF_CUT] = h
+    out[at + _LIN_VELOCITY_NEXT] = u
+    out[at + _LIN_VELOCITY_SLOPE_NEXT] = du
 
 
 @jit
@@ -396,7 +410,7 @@ def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at, lagged, spee
     motor's answers at x[motor:]: its linearisation at out[at:]. Returns the new depth and hole,
     and the bit speed and contact its torque law was made for. `lagged`: the motor's answers are
     of the step before (a master that steps the bit beside the motor), extrapolated; the bit
-    speed is then where the bit's law meets the motor's law for this step (PDM_NEXT, its speed
+    speed is then where the bit's law meets the motor's law for this step (PDM_NEXT_FOR_BIT, its speed
     moved by speed_shift; motor_bit_speed), the extrapolated speed where they do not meet."""
     ctx = _axial_context(x, waves)
     on_bottom = bit_on_bottom(ctx, depth, hole, h)
@@ -409,7 +423,24 @@ def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at, lagged, spee
             omega = met
     bit_linearisation(ctx, omega, on_bottom, stuck, e, x[motor + 1], x[motor + 3], x[motor + 4], params, out, at)
     new = depth + h * out[at + _LIN_VELOCITY]
-    return new, max(hole, new), max(omega, 0.0) if stuck else omega, on_bottom
+    return new, max(hole, new), max(omega, 0.0) if stuck else omega, on_bottom, stuck
+
+
+@jit
+def _velocity_law_next(x, waves, motor, omega, on_bottom, stuck, e_next, lagged, speed_shift, params, lin):
+    """A stage's velocity law (u, du/dC_a) at the next step's rock e_next into lin (BIT_LINEARISATION):
+    at the stage's bit speed, or (`lagged`) where that rock's torque law meets the motor's law
+    (motor_bit_speed), as the speed of a bit stepped beside the motor moves with the rock."""
+    ctx = _axial_context(x, waves)
+    if lagged and on_bottom and not stuck:
+        met = motor_bit_speed(ctx, on_bottom, e_next, x[motor + _MOTOR_NEXT_SPEED] + speed_shift,
+                              x[motor + _MOTOR_NEXT_TORQUE], x[motor + _MOTOR_SPEED_SLOPE], params)
+        if met == met:
+            omega = met
+    law = np.empty(_N_LIN)
+    bit_linearisation(ctx, omega, on_bottom, stuck, e_next, x[motor + 1], x[motor + 3], x[motor + 4], params, law, 0)
+    lin[_LIN_VELOCITY_NEXT] = law[_LIN_VELOCITY]
+    lin[_LIN_VELOCITY_SLOPE_NEXT] = law[_LIN_VELOCITY_SLOPE]
 
 
 @jit
@@ -428,20 +459,22 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
     x's intrinsic_energy): out (BIT_OUTPUTS) gets the corrector stage's linearisation, the
     predictor's laws and the bit depth moved to the mean of start and corrector. Both stages'
     torque laws are stamped with the step's start t and offered again at the rock of the step
-    that follows (bit_torque_next), for a motor that steps before the bit. `lagged`: the motor's
-    answers are of the step before (_bit_stage)."""
+    that follows (bit_torque_next), for a motor that steps before the bit, and so are its velocity
+    laws (bit_velocity_next, bit_velocity_slope_next), for a string that steps beside the bit.
+    `lagged`: the motor's answers are of the step before (_bit_stage)."""
     depth0, hole0 = x[_BIT_DEPTH], x[_BIT_DEPTH + 1]
     fixed = x[_BIT_DEPTH + 2]
     e = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t, hole0)
     first = np.empty(_N_LIN)
-    depth1, hole1, omega1, on1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0, lagged,
-                                            0.0)
+    depth1, hole1, omega1, on1, stuck1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0,
+                                                    lagged, 0.0)
     # the corrector's motor law starts from the predictor's speed: moved by where the bit's
     # predictor met it, ∂Ω²/∂Ω¹ = (J_r/Δt)/(J_r/Δt + 1/m) = −(J_r/Δt) dΩ²/dB_c
     corrector = _BIT_MOTOR_AT + len(BIT_MOTOR)
     shift = (-params[P_JR] / h * x[corrector + _MOTOR_SPEED_SLOPE]
              * (omega1 - x[_BIT_MOTOR_AT + _MOTOR_NEXT_SPEED])) if lagged else 0.0
-    depth2, _hole2, omega2, on2 = _bit_stage(x, 2, corrector, depth1, hole1, e, h, params, out, 0, lagged, shift)
+    depth2, _hole2, omega2, on2, stuck2 = _bit_stage(x, 2, corrector, depth1, hole1, e, h, params, out, 0, lagged,
+                                                     shift)
     depth = heun_state(depth0, depth2)
     hole = max(hole0, depth)
     e_next = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + h, hole)
@@ -450,6 +483,8 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
     if e_next != e:
         first[_LIN_NEXT] = bit_response(omega1, False, on1, _axial_context(x, 0), e_next, params)[3]
         out[_LIN_NEXT] = bit_response(omega2, False, on2, _axial_context(x, 2), e_next, params)[3]
+        _velocity_law_next(x, 0, _BIT_MOTOR_AT, omega1, on1, stuck1, e_next, lagged, 0.0, params, first)
+        _velocity_law_next(x, 2, corrector, omega2, on2, stuck2, e_next, lagged, shift, params, out)
     for j in range(len(_BIT_PREDICTOR_OF_LIN)):
         out[_N_LIN + j] = first[_BIT_PREDICTOR_OF_LIN[j]]
     out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN)] = depth

@@ -27,7 +27,7 @@ import numpy as np
 from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
-    PDM_INPUTS, PDM_NEXT, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
+    PDM_INPUTS, PDM_NEXT, PDM_NEXT_FOR_BIT, PDM_NEXT_FOR_STRING, PDM_OUTPUTS, PDM_STRING_LAWS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
     bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
@@ -131,6 +131,17 @@ PORTS = {
 }
 
 
+# What a partner stepped beside the string (a master that lags its laws a step, Jacobi) hands it
+# for the step that follows: the motor its velocity laws made by taking that step's stages from
+# the state reached; the bit its velocity law at that step's rock (docs/cosimulation.md).
+NEXT_STEP_LAWS = {name: "the motor's law for the step that follows (its stages from the state reached)"
+                  for name in PDM_STRING_LAWS}
+NEXT_STEP_LAWS.update({name: "at the rock of the step that follows (the bit stepped beside the motor: at the "
+                       "speed where that rock's torque law meets the motor's law)"
+                       for name in ("bit_velocity", "bit_velocity_slope")})
+for _n, _what in NEXT_STEP_LAWS.items():
+    PORTS[_n + "_next"] = dict(PORTS[_n], description=PORTS[_n]["description"] + ", " + _what)
+
 # The stage-exact coupling (docs/cosimulation.md) carries each crossing value of a Heun step
 # twice: the string's waves also at its predicted state U¹ (suffix _predicted, what the partners'
 # corrector stage solves against), the partners' answers also from their predictor stage (suffix
@@ -146,7 +157,9 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "stator_speed", "stator_speed_slope", "stator_speed_invariant",
              "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
              "bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density",
-             "bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope", "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
+             "bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope",
+             *(n + "_next" for n in NEXT_STEP_LAWS),
+             "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
              "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
              "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
@@ -557,6 +570,8 @@ class StringHydraulicsUnit(_SolverUnit):
                  "motor_mass_flow_invariant", "bit_velocity_slope", "bit_velocity_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "input", heun.PREDICTOR),
         *_ports(("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant"), "input", heun.PREDICTOR),
+        *_ports(PDM_NEXT_FOR_STRING + ("bit_velocity_next", "bit_velocity_slope_next"), "input", heun.PREDICTOR),
+        _port("bit_torque_time", "input"),
         *_ports(("top_axial_invariant", "top_axial_impedance"), "output", heun.PREDICTED),
         *_ports(("top_torsional_invariant", "top_torsional_impedance"), "output", heun.PREDICTED),
         Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
@@ -602,6 +617,9 @@ class StringHydraulicsUnit(_SolverUnit):
         self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
         self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
         self.values["top_drive_speed_invariant"] = self.values["top_torsional_invariant"]
+        for n in PDM_STRING_LAWS + ("bit_velocity", "bit_velocity_slope"):   # the steady laws hold
+            self.values[n + "_next"] = self.values[n]
+        self.values["bit_torque_time"] = -self.dt
 
     def _publish(self, stepped=True):
         """The string's published values (stages.publish_string_ends); at the start only its end
@@ -623,24 +641,50 @@ class StringHydraulicsUnit(_SolverUnit):
                   ("top_drive_speed", lambda v: v["top_torsional_invariant"]),
                   ("bit_velocity", lambda v: v["axial_invariant"]))
 
+    # the partner laws a partner also offers for the step that follows (NEXT_STEP_LAWS): the
+    # motor's made by taking that step (taken as they are), the bit's at that step's rock (its
+    # value and slope; their change from the last such law extrapolated)
+    _TAKEN_NEXT = ("motor_mass_flow", "stator_speed")
+    _AT_NEXT_ROCK = ("bit_velocity", "bit_velocity_slope")
+
     def predict_lagged_inputs(self, t, h):
         """With the parameter predict_lagged_inputs: a partner's velocity law made in the step
-        before (its invariant is not the string's current wave) is extrapolated to this step from
-        the last two it received, L + h (L − L_prev) / h_prev, value, slope and invariant of both
-        stages alike."""
+        before (its invariant is not the string's current wave; the bit's: stamped bit_torque_time
+        < t) is extrapolated to this step from the last two it received, L + h (L − L_prev) /
+        h_prev, value, slope and invariant of both stages alike — but the motor's laws are taken
+        as the motor made them for this step (`_next`), and the bit's value and slope start from
+        its law at this step's rock, L_next + h (L − L_next,prev) / h_prev, so that neither the
+        motor's fast rotor state nor a rock change is extrapolated across."""
         if not self.parameters["predict_lagged_inputs"]:
             return
         v = self.values
         h_before = v.get("history.step", 0.0)
+        stages = ("", "_predictor")
         for law, wave in self._LAW_WAVES:
-            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in ("", "_predictor")]
+            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in stages]
             received = [v[n] for n in names]
-            if h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v):
+            if law == "bit_velocity":
+                lagged = h_before > 0.0 and v["bit_torque_time"] + 0.5 * h <= t
+            else:
+                lagged = h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v)
+            if lagged and law in self._TAKEN_NEXT:
+                for part in ("", "_slope", "_invariant"):
+                    for stage in stages:
+                        v[law + part + stage] = v[law + part + "_next" + stage]
+            elif lagged:
                 scale = h / h_before
                 for n in names:
-                    v[n] = (v[n] - v["history." + n]) * scale + v[n]
+                    base = n.replace(heun.PREDICTOR, "")
+                    if base in self._AT_NEXT_ROCK:
+                        nxt = base + "_next" + n[len(base):]
+                        v[n] = (v[n] - v["history." + nxt]) * scale + v[nxt]
+                    else:
+                        v[n] = (v[n] - v["history." + n]) * scale + v[n]
             for n, x in zip(names, received):
                 v["history." + n] = x
+        for base in self._AT_NEXT_ROCK:
+            for stage in stages:
+                v["history." + base + "_next" + stage] = v[base + "_next" + stage]
         v["history.step"] = h
 
     def step(self, t, h):
@@ -826,7 +870,9 @@ class PdmUnit(Unit):
         nozzle[L.NZ_LINEAR] = 1.0
         nozzle[L.NZ_DP0], nozzle[L.NZ_SLOPE], nozzle[L.NZ_Q0] = (
             bit["nozzle_pressure_drop"], bit["nozzle_slope"], bit["nozzle_flow"])
-        self.values.update({   # the steady state's law: the same in every step
+        for n in PDM_STRING_LAWS:   # the steady state's laws: the same in every step
+            self.values[n + "_next"] = self.values[n]
+        self.values.update({
             "bit_speed_next": p["bit_speed_rad_s"], "transmitted_torque_next": p["tob_Nm"],
             "bit_speed_torque_slope": rotor_speed_torque_slope(p["bit_speed_rad_s"], p["tob_Nm"], self.dt,
                                                                ws.ctx_bottom, nozzle, m.params)})
@@ -858,14 +904,15 @@ class BitUnit(Unit):
         *_ports(("axial_invariant", "axial_impedance"), "input", heun.PREDICTED),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
                 heun.PREDICTOR),
-        *_ports(PDM_NEXT, "input", heun.PREDICTOR),
+        *_ports(PDM_NEXT_FOR_BIT, "input", heun.PREDICTOR),
         _port("motor_time", "input"),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
         *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                  "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
-                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant"), "output", heun.PREDICTOR),
+                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "bit_velocity_next",
+                 "bit_velocity_slope_next"), "output", heun.PREDICTOR),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
@@ -915,7 +962,7 @@ class BitUnit(Unit):
         h_prev (the stuck flag as it is). When those two were made in two different steps of this
         length (a master that steps Bit beside Pdm in every step, Jacobi — not the first guess of
         an iterated exchange, the answers of the step before once more) the bit's stages also close
-        their torque law on the motor's law in the bit torque for this step (PDM_NEXT, made by the
+        their torque law on the motor's law in the bit torque for this step (PDM_NEXT_FOR_BIT, made by the
         motor at the end of the step before) instead of taking the extrapolated speed
         (stages.motor_bit_speed): returns whether they do."""
         if not self.parameters["predict_lagged_inputs"]:
