@@ -56,7 +56,10 @@ DRAWWORKS_WAVES = ("top_axial_invariant", "top_axial_impedance")
 DRAWWORKS_STATE = ("state.drum_velocity", "brake_torque", "block_position")
 DRAWWORKS_INPUTS = DRAWWORKS_WAVES + predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE
 DRAWWORKS_LAW = ("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant")
-DRAWWORKS_OUTPUTS = DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE
+# the drum's law for the step that follows (what a string stepped beside the drawworks takes)
+DRAWWORKS_NEXT = tuple(n + "_next" for n in DRAWWORKS_LAW)
+DRAWWORKS_OUTPUTS = (DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE + DRAWWORKS_NEXT
+                     + predictor(DRAWWORKS_NEXT))
 
 
 @jit
@@ -79,26 +82,45 @@ def _drawworks_stage(invariant, impedance, u_old, brake_old, block_old, target, 
 _DW_C, _DW_Z, _DW_C1, _DW_Z1, _DW_U, _DW_BRAKE, _DW_BLOCK = _positions(
     DRAWWORKS_WAVES + predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE, DRAWWORKS_INPUTS)
 (_DW_OUT_U, _DW_OUT_SLOPE, _DW_OUT_REF, _DW_OUT_U1, _DW_OUT_SLOPE1, _DW_OUT_REF1, _DW_OUT_HOOK,
- _DW_OUT_STATE_U, _DW_OUT_BRAKE, _DW_OUT_BLOCK) = _positions(
-    DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE, DRAWWORKS_OUTPUTS)
+ _DW_OUT_STATE_U, _DW_OUT_BRAKE, _DW_OUT_BLOCK, _DW_OUT_NEXT, _DW_OUT_NEXT1) = _positions(
+    DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE + DRAWWORKS_NEXT[:1]
+    + predictor(DRAWWORKS_NEXT)[:1], DRAWWORKS_OUTPUTS)
 
 
 @jit
-def drawworks_step(x, params, target, h, out):
+def _drawworks_heun(c, z, c1, z1, u0, brake0, block0, target, h, params, out, law, law1, state):
+    """The drum's two stages against the waves (c, z) and at the predicted state (c1, z1): the
+    corrector's law (u, du/dC, C) at out[law:], the predictor's at out[law1:], the state moved to
+    the mean of start and corrector at out[state:] (if state ≥ 0). Returns the hook load."""
+    u1, brake1, block1, slope1, _hook = _drawworks_stage(c, z, u0, brake0, block0, target, h, params)
+    u2, brake2, block2, slope2, hook = _drawworks_stage(c1, z1, u1, brake1, block1, target, h, params)
+    out[law], out[law + 1], out[law + 2] = u2, slope2, c1
+    out[law1], out[law1 + 1], out[law1 + 2] = u1, slope1, c
+    if state >= 0:
+        out[state] = heun_state(u0, u2)
+        out[state + 1] = heun_state(brake0, brake2)
+        out[state + 2] = heun_state(block0, block2)
+    return hook
+
+
+@jit
+def drawworks_step(x, params, target, target_next, h, look_ahead, out):
     """A drawworks step from x (DRAWWORKS_INPUTS) with control torque `target`: out
     (DRAWWORKS_OUTPUTS) gets the corrector's law, the predictor's, the hook load and the state
-    moved to the mean of start and corrector."""
-    u0, brake0, block0 = x[_DW_U], x[_DW_BRAKE], x[_DW_BLOCK]
-    u1, brake1, block1, slope1, _hook = _drawworks_stage(x[_DW_C], x[_DW_Z], u0, brake0, block0, target, h,
-                                                         params)
-    u2, brake2, block2, slope2, hook = _drawworks_stage(x[_DW_C1], x[_DW_Z1], u1, brake1, block1, target, h,
-                                                        params)
-    out[_DW_OUT_U], out[_DW_OUT_SLOPE], out[_DW_OUT_REF] = u2, slope2, x[_DW_C1]
-    out[_DW_OUT_U1], out[_DW_OUT_SLOPE1], out[_DW_OUT_REF1] = u1, slope1, x[_DW_C]
-    out[_DW_OUT_HOOK] = hook
-    out[_DW_OUT_STATE_U] = heun_state(u0, u2)
-    out[_DW_OUT_BRAKE] = heun_state(brake0, brake2)
-    out[_DW_OUT_BLOCK] = heun_state(block0, block2)
+    moved to the mean of start and corrector. `look_ahead`: the law of the step that follows
+    (DRAWWORKS_NEXT) is its two stages from the state reached with control torque target_next,
+    against the waves at the predicted state (its start, U¹ ≈ U(t + h)) and those extrapolated a
+    step further (2 U¹ − U(t): its end); else this step's own."""
+    out[_DW_OUT_HOOK] = _drawworks_heun(x[_DW_C], x[_DW_Z], x[_DW_C1], x[_DW_Z1], x[_DW_U], x[_DW_BRAKE],
+                                        x[_DW_BLOCK], target, h, params, out, _DW_OUT_U, _DW_OUT_U1, _DW_OUT_STATE_U)
+    if look_ahead:
+        _drawworks_heun(x[_DW_C1], x[_DW_Z1], 2.0 * x[_DW_C1] - x[_DW_C], 2.0 * x[_DW_Z1] - x[_DW_Z],
+                        out[_DW_OUT_STATE_U], out[_DW_OUT_BRAKE], out[_DW_OUT_BLOCK], target_next, h, params, out,
+                        _DW_OUT_NEXT, _DW_OUT_NEXT1, -1)
+        return
+    for j in range(len(DRAWWORKS_LAW)):
+        out[_DW_OUT_NEXT + j] = out[_DW_OUT_U + j]
+        out[_DW_OUT_NEXT1 + j] = out[_DW_OUT_U1 + j]
 
 
 # ----------------------------------------------------------------------------- top drive
@@ -164,7 +186,7 @@ PDM_WAVES = tuple(n for n, _k in PDM_CONTEXT)
 # the bit's linearised laws, in this order in each of the two blocks of the input
 PDM_BIT_LAW = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow", "bit_torque_after_next")
 PDM_INPUTS = (PDM_WAVES + predicted(PDM_WAVES) + predictor(PDM_BIT_LAW) + PDM_BIT_LAW
               + ("state.rotor_speed", "motor_torque"))
 # what a stage gives, and of it what the predictor stage publishes
@@ -191,10 +213,10 @@ _N_WAVES = len(PDM_WAVES)
 _N_LAW = len(PDM_BIT_LAW)
 # where each of the bit's laws stands in a block of PDM_BIT_LAW (compile-time constants)
 (_LAW_ON_BOTTOM, _LAW_TORQUE, _LAW_SLOPE, _LAW_SPEED, _LAW_INVARIANT, _LAW_INVARIANT_SLOPE, _LAW_NEXT,
- _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW) = _positions(
+ _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW, _LAW_AFTER_NEXT) = _positions(
     ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
      "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "nozzle_pressure_drop",
-     "nozzle_slope", "nozzle_flow"), PDM_BIT_LAW)
+     "nozzle_slope", "nozzle_flow", "bit_torque_after_next"), PDM_BIT_LAW)
 _PDM_ROTOR = 2 * (_N_WAVES + _N_LAW)
 
 
@@ -209,11 +231,14 @@ def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
     bitlaw = np.zeros(N_BITLAW)
     bitlaw[BL_LINEAR] = 1.0
     bitlaw[BL_ON_BOTTOM] = 1.0 if x[law + _LAW_ON_BOTTOM] >= 0.5 else 0.0
-    # the bit's law moved to this step's rock (if it was made in an earlier step) and to this
+    # the bit's law moved to this step's rock (if it was made in an earlier step: the step
+    # before, or two before for the look-ahead of a motor stepped beside the bit) and to this
     # stage's axial wave: exact at a converged exchange, and in a single Gauss–Seidel pass a
     # one-step lag of second order instead of first
     earlier = x[law + _LAW_TIME] + 0.5 * h <= t
     tob0 = x[law + _LAW_NEXT] if earlier else x[law + _LAW_TORQUE]
+    if x[law + _LAW_TIME] + 1.5 * h <= t:
+        tob0 = x[law + _LAW_AFTER_NEXT]
     bitlaw[BL_TOB0] = tob0 + x[law + _LAW_INVARIANT_SLOPE] * (ctx[K_CA] - x[law + _LAW_INVARIANT])
     bitlaw[BL_SLOPE] = x[law + _LAW_SLOPE]
     bitlaw[BL_OMEGA0] = x[law + _LAW_SPEED]
@@ -301,11 +326,11 @@ BIT_LINEARISATION = ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_to
                      "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom",
                      "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity",
                      "bit_velocity_slope", "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next",
-                     "bit_velocity_slope_next")
+                     "bit_velocity_slope_next", "bit_torque_after_next")
 BIT_PREDICTOR = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                  "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
                  "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop",
-                 "nozzle_slope", "nozzle_flow", "bit_velocity_next", "bit_velocity_slope_next")
+                 "nozzle_slope", "nozzle_flow", "bit_velocity_next", "bit_velocity_slope_next", "bit_torque_after_next")
 BIT_OUTPUTS = BIT_LINEARISATION + predictor(BIT_PREDICTOR) + BIT_STATE
 
 _N_LIN = len(BIT_LINEARISATION)
@@ -314,12 +339,12 @@ _BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
 (_LIN_TORQUE, _LIN_NEXT, _LIN_TIME, _LIN_SLOPE, _LIN_SPEED, _LIN_INVARIANT, _LIN_INVARIANT_SLOPE,
  _LIN_ON_BOTTOM, _LIN_NOZZLE_DP, _LIN_NOZZLE_SLOPE, _LIN_NOZZLE_FLOW, _LIN_WOB, _LIN_TOB, _LIN_VELOCITY,
  _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT, _LIN_VELOCITY_NEXT,
- _LIN_VELOCITY_SLOPE_NEXT) = _positions(
+ _LIN_VELOCITY_SLOPE_NEXT, _LIN_AFTER_NEXT) = _positions(
     ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
      "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom", "nozzle_pressure_drop",
      "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity", "bit_velocity_slope",
-     "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next", "bit_velocity_slope_next"),
-    BIT_LINEARISATION)
+     "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next", "bit_velocity_slope_next",
+     "bit_torque_after_next"), BIT_LINEARISATION)
 _BIT_MOTOR_AT = 2 * len(BIT_WAVES)
 _MOTOR_NEXT_SPEED, _MOTOR_NEXT_TORQUE, _MOTOR_SPEED_SLOPE = _positions(PDM_NEXT_FOR_BIT, BIT_MOTOR)
 _BIT_DEPTH = _BIT_MOTOR_AT + 2 * len(BIT_MOTOR)
@@ -351,6 +376,7 @@ def bit_linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rh
     dph, dph_dq = nozzle_law(q, rho, nz, params)
     out[at + _LIN_TORQUE] = law_tob
     out[at + _LIN_NEXT] = law_tob
+    out[at + _LIN_AFTER_NEXT] = law_tob
     out[at + _LIN_TIME] = 0.0
     out[at + _LIN_SLOPE] = dtob
     out[at + _LIN_SPEED] = omega
@@ -460,7 +486,9 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
     predictor's laws and the bit depth moved to the mean of start and corrector. Both stages'
     torque laws are stamped with the step's start t and offered again at the rock of the step
     that follows (bit_torque_next), for a motor that steps before the bit, and so are its velocity
-    laws (bit_velocity_next, bit_velocity_slope_next), for a string that steps beside the bit.
+    laws (bit_velocity_next, bit_velocity_slope_next), for a string that steps beside the bit;
+    the torque laws also at the rock of the step after that (bit_torque_after_next), for the
+    look-ahead of a motor that steps beside the bit.
     `lagged`: the motor's answers are of the step before (_bit_stage)."""
     depth0, hole0 = x[_BIT_DEPTH], x[_BIT_DEPTH + 1]
     fixed = x[_BIT_DEPTH + 2]
@@ -485,6 +513,13 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
         out[_LIN_NEXT] = bit_response(omega2, False, on2, _axial_context(x, 2), e_next, params)[3]
         _velocity_law_next(x, 0, _BIT_MOTOR_AT, omega1, on1, stuck1, e_next, lagged, 0.0, params, first)
         _velocity_law_next(x, 2, corrector, omega2, on2, stuck2, e_next, lagged, shift, params, out)
+    # and at the rock of the step after that, for the look-ahead of a motor stepped beside the bit
+    e_after = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + 2.0 * h, hole)
+    first[_LIN_AFTER_NEXT] = first[_LIN_NEXT]
+    out[_LIN_AFTER_NEXT] = out[_LIN_NEXT]
+    if e_after != e_next:
+        first[_LIN_AFTER_NEXT] = bit_response(omega1, False, on1, _axial_context(x, 0), e_after, params)[3]
+        out[_LIN_AFTER_NEXT] = bit_response(omega2, False, on2, _axial_context(x, 2), e_after, params)[3]
     for j in range(len(_BIT_PREDICTOR_OF_LIN)):
         out[_N_LIN + j] = first[_BIT_PREDICTOR_OF_LIN[j]]
     out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN)] = depth

@@ -26,8 +26,9 @@ import numpy as np
 
 from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
-    BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
-    PDM_INPUTS, PDM_NEXT, PDM_NEXT_FOR_BIT, PDM_NEXT_FOR_STRING, PDM_OUTPUTS, PDM_STRING_LAWS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
+    BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_LAW, DRAWWORKS_NEXT, DRAWWORKS_OUTPUTS,
+    PDM_CONTEXT, PDM_INPUTS, PDM_NEXT, PDM_NEXT_FOR_BIT, PDM_NEXT_FOR_STRING, PDM_OUTPUTS, PDM_STRING_LAWS,
+    STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
     bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
@@ -89,6 +90,8 @@ PORTS = {
     "bit_torque_invariant": dict(unit="N", description="Axial invariant of the linearisation point"),
     "bit_torque_next": dict(unit="N.m", description="bit_torque at the rock energy of the step that follows "
                             "(what a partner that steps before the bit next uses)"),
+    "bit_torque_after_next": dict(unit="N.m", description="bit_torque at the rock energy of the step after the one "
+                                  "that follows (what a motor's look-ahead for that step uses)"),
     "bit_torque_time": dict(unit="s", description="Start of the step the bit's laws were made in"),
     "bit_torque_invariant_slope": dict(unit="m", description="dB_c/dC_a at fixed Ω: the TOB's change with the axial invariant"),
     "bit_tvd": dict(unit="m", description="True vertical depth of the bit"),
@@ -136,6 +139,8 @@ PORTS = {
 # the state reached; the bit its velocity law at that step's rock (docs/cosimulation.md).
 NEXT_STEP_LAWS = {name: "the motor's law for the step that follows (its stages from the state reached)"
                   for name in PDM_STRING_LAWS}
+NEXT_STEP_LAWS.update({name: "the drum's law for the step that follows (its stages from the state reached)"
+                       for name in DRAWWORKS_LAW})
 NEXT_STEP_LAWS.update({name: "at the rock of the step that follows (the bit stepped beside the motor: at the "
                        "speed where that rock's torque law meets the motor's law)"
                        for name in ("bit_velocity", "bit_velocity_slope")})
@@ -160,8 +165,8 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope",
              *(n + "_next" for n in NEXT_STEP_LAWS),
              "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-             "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-             "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+             "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_after_next",
+             "bit_torque_time", "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
     PORTS[_n + heun.PREDICTED] = dict(PORTS[_n], description=PORTS[_n]["description"]
                                     + ", at the string's predicted state U¹ (Heun corrector stage)")
@@ -570,7 +575,8 @@ class StringHydraulicsUnit(_SolverUnit):
                  "motor_mass_flow_invariant", "bit_velocity_slope", "bit_velocity_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "input", heun.PREDICTOR),
         *_ports(("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant"), "input", heun.PREDICTOR),
-        *_ports(PDM_NEXT_FOR_STRING + ("bit_velocity_next", "bit_velocity_slope_next"), "input", heun.PREDICTOR),
+        *_ports(DRAWWORKS_NEXT + PDM_NEXT_FOR_STRING + ("bit_velocity_next", "bit_velocity_slope_next"), "input",
+                heun.PREDICTOR),
         _port("bit_torque_time", "input"),
         *_ports(("top_axial_invariant", "top_axial_impedance"), "output", heun.PREDICTED),
         *_ports(("top_torsional_invariant", "top_torsional_impedance"), "output", heun.PREDICTED),
@@ -617,7 +623,7 @@ class StringHydraulicsUnit(_SolverUnit):
         self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
         self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
         self.values["top_drive_speed_invariant"] = self.values["top_torsional_invariant"]
-        for n in PDM_STRING_LAWS + ("bit_velocity", "bit_velocity_slope"):   # the steady laws hold
+        for n in DRAWWORKS_LAW + PDM_STRING_LAWS + ("bit_velocity", "bit_velocity_slope"):   # the steady laws hold
             self.values[n + "_next"] = self.values[n]
         self.values["bit_torque_time"] = -self.dt
 
@@ -642,19 +648,21 @@ class StringHydraulicsUnit(_SolverUnit):
                   ("bit_velocity", lambda v: v["axial_invariant"]))
 
     # the partner laws a partner also offers for the step that follows (NEXT_STEP_LAWS): the
-    # motor's made by taking that step (taken as they are), the bit's at that step's rock (its
+    # drum's and the motor's made by taking that step (taken as they are), the bit's at that
+    # step's rock (its
     # value and slope; their change from the last such law extrapolated)
-    _TAKEN_NEXT = ("motor_mass_flow", "stator_speed")
+    _TAKEN_NEXT = ("surface_velocity", "motor_mass_flow", "stator_speed")
     _AT_NEXT_ROCK = ("bit_velocity", "bit_velocity_slope")
 
     def predict_lagged_inputs(self, t, h):
         """With the parameter predict_lagged_inputs: a partner's velocity law made in the step
         before (its invariant is not the string's current wave; the bit's: stamped bit_torque_time
         < t) is extrapolated to this step from the last two it received, L + h (L − L_prev) /
-        h_prev, value, slope and invariant of both stages alike — but the motor's laws are taken
-        as the motor made them for this step (`_next`), and the bit's value and slope start from
-        its law at this step's rock, L_next + h (L − L_next,prev) / h_prev, so that neither the
-        motor's fast rotor state nor a rock change is extrapolated across."""
+        h_prev, value, slope and invariant of both stages alike — but the drum's and the motor's
+        laws are taken as they made them for this step (`_next`), and the bit's value and slope
+        start from its law at this step's rock, L_next + h (L − L_next,prev) / h_prev, so that
+        neither a partner's state (the motor's fast rotor) nor a rock change is extrapolated
+        across. The top drive's law is extrapolated."""
         if not self.parameters["predict_lagged_inputs"]:
             return
         v = self.values
@@ -721,6 +729,7 @@ class DrawworksUnit(Unit):
             "added to the scenario's surface.control_torque_offset (an autodriller's ΔB_wg), else the whole change"),
         *_ports(("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant"), "output",
                 heun.PREDICTOR),
+        *_ports(DRAWWORKS_NEXT, "output", heun.PREDICTOR),
         Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
         Var("brake_torque", "output", "N.m", "Brake torque B_w"),
         Var("block_position", "output", "m", "Travelling-block displacement since the start (down +)"),
@@ -739,17 +748,22 @@ class DrawworksUnit(Unit):
             "surface_velocity_slope": 0.0, "surface_velocity_invariant": p["hook_load_N"] + z * p["rop_m_per_s"],
             "state.drum_velocity": p["rop_m_per_s"],
         })
+        for n in DRAWWORKS_LAW:   # the steady law: the same in every step
+            self.values[n + "_next"] = self.values[n]
         self._read, self._x, self._out = _flat(DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS)
 
     def step(self, t, h):
         self.check_step(t, h)
         self.predict_lagged_inputs(t, h)
-        offset = self.values["control_torque_offset"]
+        offset = offset_next = self.values["control_torque_offset"]
         if self.parameters["follow_scenario_schedules"]:
             offset = _schedule_at(self.steady.model, S_BWG, t) + offset
+            offset_next = _schedule_at(self.steady.model, S_BWG, t + h) + offset_next
         x = self._x
         x[:] = self._read(self.values)
-        drawworks_step(x, self.steady.model.params, self.brake_base + offset, h, self._out)
+        # the law of the step that follows, for a string that steps beside the drawworks
+        drawworks_step(x, self.steady.model.params, self.brake_base + offset, self.brake_base + offset_next, h,
+                       bool(self.parameters["predict_lagged_inputs"]), self._out)
         self.values.update(zip(DRAWWORKS_OUTPUTS, self._out.tolist()))
 
 
@@ -824,8 +838,8 @@ class PdmUnit(Unit):
                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
                  "bit_tvd", "bit_pipe_density", "axial_invariant"), "input", heun.PREDICTED),
         *_ports(("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-                 "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-                 "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", heun.PREDICTOR),
+                 "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_after_next",
+                 "bit_torque_time", "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", heun.PREDICTOR),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
                 "output", heun.PREDICTOR),
         _port("motor_time", "output"),
@@ -910,7 +924,8 @@ class BitUnit(Unit):
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
         *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
-                 "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
+                 "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_after_next", "bit_torque_time",
+                 "bit_on_bottom",
                  "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "bit_velocity_next",
                  "bit_velocity_slope_next"), "output", heun.PREDICTOR),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
