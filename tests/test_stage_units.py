@@ -205,3 +205,79 @@ def test_the_string_publishes_every_output_once():
     for n in ends:  # at the steady state the predicted waves are the waves
         if n + "_predicted" in declared:
             assert unit.get(n + "_predicted") == unit.get(n)
+
+
+def _pdm_stage_at_bit_torque(unit, torque):
+    """The Pdm's corrector stage from its steady state with the bit holding `torque` (a flat
+    bit law): the rotor speed it reaches."""
+    from drillsim.solver.boundary import rotor_solve
+
+    v = unit.values
+    ctx = np.zeros(L.N_CONTEXT)
+    for name, k in stages.PDM_CONTEXT:
+        ctx[k] = v[name]
+    bitlaw = np.zeros(L.N_BITLAW)
+    bitlaw[L.BL_LINEAR], bitlaw[L.BL_ON_BOTTOM], bitlaw[L.BL_TOB0] = 1.0, 1.0, torque
+    nozzle = np.zeros(L.N_NOZZLE)
+    nozzle[L.NZ_LINEAR] = 1.0
+    nozzle[L.NZ_DP0], nozzle[L.NZ_SLOPE], nozzle[L.NZ_Q0] = (v["nozzle_pressure_drop"], v["nozzle_slope"],
+                                                             v["nozzle_flow"])
+    omega, _bm, stuck = rotor_solve(v["state.rotor_speed"], unit.dt, v["motor_torque"], ctx, bitlaw, nozzle,
+                                    unit.steady.model.params)
+    assert not stuck
+    return omega
+
+
+def test_motor_law_in_the_bit_torque_is_its_derivative():
+    """bit_speed_torque_slope = dΩ/dB_c of the rotor's backward-Euler step, motor and fluid jump
+    included, against a central difference of the rotor solve itself (relative 1e-6); the law
+    passes through the steady point (to the steady state's own solve, 1e-6)."""
+    unit = UNITS["Pdm"]()
+    unit.initialise()
+    torque = unit.get("transmitted_torque_next")
+    step = 1e-4 * torque
+    fd = (_pdm_stage_at_bit_torque(unit, torque + step) - _pdm_stage_at_bit_torque(unit, torque - step)) / (2 * step)
+    assert fd < 0.0  # a harder bit slows the rotor
+    assert abs(unit.get("bit_speed_torque_slope") - fd) <= 1e-6 * abs(fd)
+    assert _pdm_stage_at_bit_torque(unit, torque) == pytest.approx(unit.get("bit_speed_next"), rel=1e-6)
+
+
+def test_bit_meets_the_motor_law_where_both_laws_hold():
+    """stages.motor_bit_speed: at the speed it returns the bit's own torque law equals the motor's
+    linear law in the bit torque; at the rock of fig. 9 after its hardening the bit turns slower
+    and takes more torque; a motor law that does not move with the torque is no law (NaN)."""
+    unit = _bit()
+    params = unit.steady.model.params
+    e = unit.steady.point["intrinsic_energy_Pa"]
+    ctx = np.zeros(L.N_CONTEXT)
+    ctx[L.K_CA], ctx[L.K_ZA] = unit.get("axial_invariant"), unit.get("axial_impedance")
+    pdm = UNITS["Pdm"]()
+    speed, torque, slope = (pdm.get("bit_speed_next"), pdm.get("transmitted_torque_next"),
+                            pdm.get("bit_speed_torque_slope"))
+    steady = stages.motor_bit_speed(ctx, True, e, speed, torque, slope, params)
+    assert steady == pytest.approx(speed, rel=1e-9)
+    harder = stages.motor_bit_speed(ctx, True, 1.5 * e, speed, torque, slope, params)
+    tob = bit_response(harder, False, True, ctx, 1.5 * e, params)[3]
+    assert tob == pytest.approx(torque + (harder - speed) / slope, rel=1e-12)
+    assert harder < speed and tob > torque
+    assert math.isnan(stages.motor_bit_speed(ctx, True, e, speed, torque, 0.0, params))
+
+
+def test_pdm_looks_ahead_only_when_predicting():
+    """The Pdm's laws for the step that follows are that step's stages from the state reached
+    with predict_lagged_inputs (they differ from this step's after a change of the waves), and
+    this step's own without it (nothing computed)."""
+    def stepped(predict):
+        unit = UNITS["Pdm"]()
+        unit.set("predict_lagged_inputs", predict)
+        unit.initialise()
+        unit.set("torsional_invariant_predicted", unit.get("torsional_invariant_predicted") + 500.0)
+        unit.step(0.0, unit.dt)
+        return unit.values
+
+    own, ahead = stepped(False), stepped(True)
+    for sfx in ("", "_predictor"):
+        assert own["bit_speed_next" + sfx] == own["bit_speed" + sfx]
+        assert own["stator_speed_next" + sfx] == own["stator_speed" + sfx]
+        assert ahead["bit_speed_next" + sfx] != ahead["bit_speed" + sfx]
+    assert ahead["bit_speed"] == own["bit_speed"]  # the step itself is the same
