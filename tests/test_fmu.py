@@ -57,7 +57,10 @@ def test_model_variables_are_those_kept_on_record(models, name):
     scenario_number and predict_lagged_inputs, the motor's stamp motor_time, the Autodriller FMU and
     the monolithic system's autodriller parameters added, then the TopDrive FMU, the string's top
     torsional waves, its top_drive_partner parameter and top_drive_speed velocity-law inputs, and the
-    monolithic system's top-drive parameters and top_drive_speed / top_drive_motor_torque outputs): a change
+    monolithic system's top-drive parameters and top_drive_speed / top_drive_motor_torque outputs, then the
+    partners' laws for the step that follows (the `_next` outputs of Drawworks, Pdm and Bit, the motor's
+    law in the bit torque, the bit's torque at the rock after next, and the string's and the bit's inputs
+    of them)): a change
     of an FMU's interface shows here and must be made on purpose, in that file too."""
     import json
     kept = json.loads((Path(__file__).parent / "data" / "model_variables.json").read_text())[name]

@@ -207,9 +207,11 @@ def test_fmus_predicting_their_lagged_inputs_equal_the_coordinators_extrapolatio
 def test_plain_masters_with_predicting_fmus(subsystem_models):
     """fig9 over 2 s at the solver step, masters that only wire outputs to inputs (no
     extrapolation, no rollback), median nRMS of the eight key outputs against the monolithic
-    run: with predict_lagged_inputs Gauss-Seidel is within 0.01 (0.057 without), and Jacobi, whose
-    partners' laws and motor answers then come a step late and are extrapolated by the string and
-    the bit, within 0.02 (0.18 without)."""
+    run: with predict_lagged_inputs Gauss-Seidel is within 0.01 (0.0055; 0.057 without), and so is
+    Jacobi (0.0094; 0.18 without), whose partners' laws and motor answers then come a step late: the
+    partners hand over their laws for the step that follows, the bit closes its torque law on the
+    motor's law in the bit torque, the string takes the drum's and motor's next laws and the bit's at
+    the next rock."""
     from drillsim.compare import monolithic_rows
 
     ssd = write_ssd(subsystem_models / "fig9_plain.ssd", scenario="fig9", fmu_folder=".")
@@ -224,7 +226,7 @@ def test_plain_masters_with_predicting_fmus(subsystem_models):
             median[algorithm, predict] = float(np.median([d[k]["nrms"] for k in KEY_OUTPUTS]))
     print(median)
     assert median["gauss-seidel", True] <= 0.01 < median["gauss-seidel", False]
-    assert median["jacobi", True] <= 0.02 < 0.1 < median["jacobi", False]
+    assert median["jacobi", True] <= 0.01 < 0.1 < median["jacobi", False]
 
 
 def test_input_derivatives_extrapolate_the_predicted_twin(subsystem_models):
