@@ -135,8 +135,9 @@ PORTS = {
 
 
 # What a partner stepped beside the string (a master that lags its laws a step, Jacobi) hands it
-# for the step that follows: the motor its velocity laws made by taking that step's stages from
-# the state reached; the bit its velocity law at that step's rock (docs/cosimulation.md).
+# for the step that follows: the drum and the motor their velocity laws made by taking that
+# step's stages from the state reached; the bit its velocity law at that step's rock
+# (docs/cosimulation.md).
 NEXT_STEP_LAWS = {name: "the motor's law for the step that follows (its stages from the state reached)"
                   for name in PDM_STRING_LAWS}
 NEXT_STEP_LAWS.update({name: "the drum's law for the step that follows (its stages from the state reached)"
@@ -647,10 +648,9 @@ class StringHydraulicsUnit(_SolverUnit):
                   ("top_drive_speed", lambda v: v["top_torsional_invariant"]),
                   ("bit_velocity", lambda v: v["axial_invariant"]))
 
-    # the partner laws a partner also offers for the step that follows (NEXT_STEP_LAWS): the
-    # drum's and the motor's made by taking that step (taken as they are), the bit's at that
-    # step's rock (its
-    # value and slope; their change from the last such law extrapolated)
+    # the laws a partner also offers for the step that follows (NEXT_STEP_LAWS): the drum's and
+    # the motor's made by taking that step (taken as they are), the bit's at that step's rock
+    # (its value and slope; their change from the last such law extrapolated)
     _TAKEN_NEXT = ("surface_velocity", "motor_mass_flow", "stator_speed")
     _AT_NEXT_ROCK = ("bit_velocity", "bit_velocity_slope")
 
@@ -667,9 +667,9 @@ class StringHydraulicsUnit(_SolverUnit):
             return
         v = self.values
         h_before = v.get("history.step", 0.0)
-        stages = ("", "_predictor")
+        twins = ("", heun.PREDICTOR)
         for law, wave in self._LAW_WAVES:
-            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in stages]
+            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in twins]
             received = [v[n] for n in names]
             if law == "bit_velocity":
                 lagged = h_before > 0.0 and v["bit_torque_time"] + 0.5 * h <= t
@@ -677,7 +677,7 @@ class StringHydraulicsUnit(_SolverUnit):
                 lagged = h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v)
             if lagged and law in self._TAKEN_NEXT:
                 for part in ("", "_slope", "_invariant"):
-                    for stage in stages:
+                    for stage in twins:
                         v[law + part + stage] = v[law + part + "_next" + stage]
             elif lagged:
                 scale = h / h_before
@@ -691,7 +691,7 @@ class StringHydraulicsUnit(_SolverUnit):
             for n, x in zip(names, received):
                 v["history." + n] = x
         for base in self._AT_NEXT_ROCK:
-            for stage in stages:
+            for stage in twins:
                 v["history." + base + "_next" + stage] = v[base + "_next" + stage]
         v["history.step"] = h
 
@@ -976,10 +976,10 @@ class BitUnit(Unit):
         beside Pdm, not after it), extrapolated from the last two received, x + h (x − x_prev) /
         h_prev (the stuck flag as it is). When those two were made in two different steps of this
         length (a master that steps Bit beside Pdm in every step, Jacobi — not the first guess of
-        an iterated exchange, the answers of the step before once more) the bit's stages also close
-        their torque law on the motor's law in the bit torque for this step (PDM_NEXT_FOR_BIT, made by the
-        motor at the end of the step before) instead of taking the extrapolated speed
-        (stages.motor_bit_speed): returns whether they do."""
+        an iterated exchange, the answers of the step before once more) the bit's stages also
+        close their torque law on the motor's law in the bit torque for this step
+        (PDM_NEXT_FOR_BIT, made by the motor at the end of the step before) instead of taking the
+        extrapolated speed (stages.motor_bit_speed): returns whether they do."""
         if not self.parameters["predict_lagged_inputs"]:
             return False
         v = self.values
