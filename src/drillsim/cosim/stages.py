@@ -16,7 +16,8 @@ import numpy as np
 from drillsim.jit import jit
 from drillsim.physics.bit import cutting_coefficients
 from drillsim.solver.boundary import (
-    bit_on_bottom, bit_response, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
+    NEWTON_ITERATIONS, bit_on_bottom, bit_response, fluid_at_bit, motor_admittances, nozzle_law, rotor_solve,
+    rotor_speed_torque_slope,
 )
 from drillsim.solver.layout import (
     B_BLOCK, B_BRAKE, B_DRUM_U, B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE, IN_BWG, IN_OMG, N_BSTATE, N_INPUT, BL_LINEAR, BL_OMEGA0, BL_ON_BOTTOM, BL_SLOPE, BL_TOB0, D_BHP, D_HOOK, D_SPP, D_SURF_TORQUE, K_AREA_IN,
@@ -55,7 +56,10 @@ DRAWWORKS_WAVES = ("top_axial_invariant", "top_axial_impedance")
 DRAWWORKS_STATE = ("state.drum_velocity", "brake_torque", "block_position")
 DRAWWORKS_INPUTS = DRAWWORKS_WAVES + predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE
 DRAWWORKS_LAW = ("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant")
-DRAWWORKS_OUTPUTS = DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE
+# the drum's law for the step that follows (what a string stepped beside the drawworks takes)
+DRAWWORKS_NEXT = tuple(n + "_next" for n in DRAWWORKS_LAW)
+DRAWWORKS_OUTPUTS = (DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE + DRAWWORKS_NEXT
+                     + predictor(DRAWWORKS_NEXT))
 
 
 @jit
@@ -78,26 +82,45 @@ def _drawworks_stage(invariant, impedance, u_old, brake_old, block_old, target, 
 _DW_C, _DW_Z, _DW_C1, _DW_Z1, _DW_U, _DW_BRAKE, _DW_BLOCK = _positions(
     DRAWWORKS_WAVES + predicted(DRAWWORKS_WAVES) + DRAWWORKS_STATE, DRAWWORKS_INPUTS)
 (_DW_OUT_U, _DW_OUT_SLOPE, _DW_OUT_REF, _DW_OUT_U1, _DW_OUT_SLOPE1, _DW_OUT_REF1, _DW_OUT_HOOK,
- _DW_OUT_STATE_U, _DW_OUT_BRAKE, _DW_OUT_BLOCK) = _positions(
-    DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE, DRAWWORKS_OUTPUTS)
+ _DW_OUT_STATE_U, _DW_OUT_BRAKE, _DW_OUT_BLOCK, _DW_OUT_NEXT, _DW_OUT_NEXT1) = _positions(
+    DRAWWORKS_LAW + predictor(DRAWWORKS_LAW) + ("hook_load",) + DRAWWORKS_STATE + DRAWWORKS_NEXT[:1]
+    + predictor(DRAWWORKS_NEXT)[:1], DRAWWORKS_OUTPUTS)
 
 
 @jit
-def drawworks_step(x, params, target, h, out):
+def _drawworks_heun(c, z, c1, z1, u0, brake0, block0, target, h, params, out, law, law1, state):
+    """The drum's two stages against the waves (c, z) and at the predicted state (c1, z1): the
+    corrector's law (u, du/dC, C) at out[law:], the predictor's at out[law1:], the state moved to
+    the mean of start and corrector at out[state:] (if state ≥ 0). Returns the hook load."""
+    u1, brake1, block1, slope1, _hook = _drawworks_stage(c, z, u0, brake0, block0, target, h, params)
+    u2, brake2, block2, slope2, hook = _drawworks_stage(c1, z1, u1, brake1, block1, target, h, params)
+    out[law], out[law + 1], out[law + 2] = u2, slope2, c1
+    out[law1], out[law1 + 1], out[law1 + 2] = u1, slope1, c
+    if state >= 0:
+        out[state] = heun_state(u0, u2)
+        out[state + 1] = heun_state(brake0, brake2)
+        out[state + 2] = heun_state(block0, block2)
+    return hook
+
+
+@jit
+def drawworks_step(x, params, target, target_next, h, look_ahead, out):
     """A drawworks step from x (DRAWWORKS_INPUTS) with control torque `target`: out
     (DRAWWORKS_OUTPUTS) gets the corrector's law, the predictor's, the hook load and the state
-    moved to the mean of start and corrector."""
-    u0, brake0, block0 = x[_DW_U], x[_DW_BRAKE], x[_DW_BLOCK]
-    u1, brake1, block1, slope1, _hook = _drawworks_stage(x[_DW_C], x[_DW_Z], u0, brake0, block0, target, h,
-                                                         params)
-    u2, brake2, block2, slope2, hook = _drawworks_stage(x[_DW_C1], x[_DW_Z1], u1, brake1, block1, target, h,
-                                                        params)
-    out[_DW_OUT_U], out[_DW_OUT_SLOPE], out[_DW_OUT_REF] = u2, slope2, x[_DW_C1]
-    out[_DW_OUT_U1], out[_DW_OUT_SLOPE1], out[_DW_OUT_REF1] = u1, slope1, x[_DW_C]
-    out[_DW_OUT_HOOK] = hook
-    out[_DW_OUT_STATE_U] = heun_state(u0, u2)
-    out[_DW_OUT_BRAKE] = heun_state(brake0, brake2)
-    out[_DW_OUT_BLOCK] = heun_state(block0, block2)
+    moved to the mean of start and corrector. `look_ahead`: the law of the step that follows
+    (DRAWWORKS_NEXT) is its two stages from the state reached with control torque target_next,
+    against the waves at the predicted state (its start, U¹ ≈ U(t + h)) and those extrapolated a
+    step further (2 U¹ − U(t): its end); else this step's own."""
+    out[_DW_OUT_HOOK] = _drawworks_heun(x[_DW_C], x[_DW_Z], x[_DW_C1], x[_DW_Z1], x[_DW_U], x[_DW_BRAKE],
+                                        x[_DW_BLOCK], target, h, params, out, _DW_OUT_U, _DW_OUT_U1, _DW_OUT_STATE_U)
+    if look_ahead:
+        _drawworks_heun(x[_DW_C1], x[_DW_Z1], 2.0 * x[_DW_C1] - x[_DW_C], 2.0 * x[_DW_Z1] - x[_DW_Z],
+                        out[_DW_OUT_STATE_U], out[_DW_OUT_BRAKE], out[_DW_OUT_BLOCK], target_next, h, params, out,
+                        _DW_OUT_NEXT, _DW_OUT_NEXT1, -1)
+        return
+    for j in range(len(DRAWWORKS_LAW)):
+        out[_DW_OUT_NEXT + j] = out[_DW_OUT_U + j]
+        out[_DW_OUT_NEXT1 + j] = out[_DW_OUT_U1 + j]
 
 
 # ----------------------------------------------------------------------------- top drive
@@ -163,7 +186,7 @@ PDM_WAVES = tuple(n for n, _k in PDM_CONTEXT)
 # the bit's linearised laws, in this order in each of the two blocks of the input
 PDM_BIT_LAW = ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+               "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow", "bit_torque_after_next")
 PDM_INPUTS = (PDM_WAVES + predicted(PDM_WAVES) + predictor(PDM_BIT_LAW) + PDM_BIT_LAW
               + ("state.rotor_speed", "motor_torque"))
 # what a stage gives, and of it what the predictor stage publishes
@@ -174,7 +197,15 @@ PDM_STAGE = ("bit_speed", "motor_torque", "transmitted_torque", "stator_speed", 
 PDM_PREDICTOR = ("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow",
                  "motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant")
-PDM_OUTPUTS = PDM_STAGE + predictor(PDM_PREDICTOR) + ("state.rotor_speed",)
+# the motor's laws for the step that follows, each stage's: its law in the bit torque, a point of
+# it and its slope dΩ/dB_c (what a bit stepped beside the motor, a step late, closes its own law
+# on), and its velocity laws for the string (what a string stepped beside it takes)
+PDM_NEXT_FOR_BIT = ("bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope")
+PDM_STRING_LAWS = ("motor_mass_flow", "motor_mass_flow_slope", "motor_mass_flow_invariant", "stator_speed",
+                   "stator_speed_slope", "stator_speed_invariant")
+PDM_NEXT_FOR_STRING = tuple(n + "_next" for n in PDM_STRING_LAWS)
+PDM_NEXT = PDM_NEXT_FOR_BIT + PDM_NEXT_FOR_STRING
+PDM_OUTPUTS = PDM_STAGE + predictor(PDM_PREDICTOR) + PDM_NEXT + predictor(PDM_NEXT) + ("state.rotor_speed",)
 
 _PDM_SLOTS = tuple(k for _n, k in PDM_CONTEXT)
 _PDM_PREDICTOR_OF_STAGE = _positions(PDM_PREDICTOR, PDM_STAGE)
@@ -182,28 +213,32 @@ _N_WAVES = len(PDM_WAVES)
 _N_LAW = len(PDM_BIT_LAW)
 # where each of the bit's laws stands in a block of PDM_BIT_LAW (compile-time constants)
 (_LAW_ON_BOTTOM, _LAW_TORQUE, _LAW_SLOPE, _LAW_SPEED, _LAW_INVARIANT, _LAW_INVARIANT_SLOPE, _LAW_NEXT,
- _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW) = _positions(
+ _LAW_TIME, _LAW_NOZZLE_DP, _LAW_NOZZLE_SLOPE, _LAW_NOZZLE_FLOW, _LAW_AFTER_NEXT) = _positions(
     ("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
      "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "nozzle_pressure_drop",
-     "nozzle_slope", "nozzle_flow"), PDM_BIT_LAW)
+     "nozzle_slope", "nozzle_flow", "bit_torque_after_next"), PDM_BIT_LAW)
 _PDM_ROTOR = 2 * (_N_WAVES + _N_LAW)
 
 
 @jit
 def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
     """One backward-Euler stage of the rotor against the waves at x[waves:] and the bit's laws
-    at x[law:]. Returns the stage's values in PDM_STAGE order."""
+    at x[law:]. Returns the stage's values in PDM_STAGE order and after them dΩ/dB_c, the
+    rotor's answer as a law in the bit torque (0 while stuck: Ω = 0 whatever the bit holds)."""
     ctx = np.zeros(N_CONTEXT)
     for j in range(_N_WAVES):
         ctx[_PDM_SLOTS[j]] = x[waves + j]
     bitlaw = np.zeros(N_BITLAW)
     bitlaw[BL_LINEAR] = 1.0
     bitlaw[BL_ON_BOTTOM] = 1.0 if x[law + _LAW_ON_BOTTOM] >= 0.5 else 0.0
-    # the bit's law moved to this step's rock (if it was made in an earlier step) and to this
+    # the bit's law moved to this step's rock (if it was made in an earlier step: the step
+    # before, or two before for the look-ahead of a motor stepped beside the bit) and to this
     # stage's axial wave: exact at a converged exchange, and in a single Gauss–Seidel pass a
     # one-step lag of second order instead of first
     earlier = x[law + _LAW_TIME] + 0.5 * h <= t
     tob0 = x[law + _LAW_NEXT] if earlier else x[law + _LAW_TORQUE]
+    if x[law + _LAW_TIME] + 1.5 * h <= t:
+        tob0 = x[law + _LAW_AFTER_NEXT]
     bitlaw[BL_TOB0] = tob0 + x[law + _LAW_INVARIANT_SLOPE] * (ctx[K_CA] - x[law + _LAW_INVARIANT])
     bitlaw[BL_SLOPE] = x[law + _LAW_SLOPE]
     bitlaw[BL_OMEGA0] = x[law + _LAW_SPEED]
@@ -215,31 +250,73 @@ def _pdm_stage(x, waves, law, omega_old, bm_guess, t, h, params):
     omega, bm, stuck = rotor_solve(omega_old, h, bm_guess, ctx, bitlaw, nozzle, params)
     w, rho, q, dpi, _dph = fluid_at_bit(bm, ctx, nozzle, params)
     dw, domega = motor_admittances(omega, bm, ctx, nozzle, params)
+    dspeed = 0.0 if stuck else rotor_speed_torque_slope(omega, bm, h, ctx, nozzle, params)
     return (omega, bm, bm - params[P_JR] * (omega - omega_old) / h, (-bm - ctx[K_CT]) / ctx[K_ZT], w,
             q, q / params[P_QNOM], dpi + params[P_KP] * bm, rho, 1.0 if stuck else 0.0,
-            dw, ctx[K_CI] - ctx[K_CO], domega, ctx[K_CT])
+            dw, ctx[K_CI] - ctx[K_CO], domega, ctx[K_CT], dspeed)
+
+
+_N_STAGE = len(PDM_STAGE)
+_PDM_NEXT_AT = _N_STAGE + len(PDM_PREDICTOR)
+_PDM_STRING_LAWS_OF_STAGE = _positions(PDM_STRING_LAWS, PDM_STAGE)
 
 
 @jit
-def pdm_step(x, params, t, h, out):
+def _pdm_next(stage, out, at):
+    """A stage's laws (its point of the law in the bit torque and its slope, its velocity laws),
+    in PDM_NEXT order at out[at:]."""
+    out[at] = stage[0]
+    out[at + 1] = stage[2]
+    out[at + 2] = stage[_N_STAGE]
+    for j in range(len(_PDM_STRING_LAWS_OF_STAGE)):
+        out[at + len(PDM_NEXT_FOR_BIT) + j] = stage[_PDM_STRING_LAWS_OF_STAGE[j]]
+
+
+@jit
+def pdm_step(x, params, t, h, look_ahead, out):
     """A motor step from x (PDM_INPUTS): out (PDM_OUTPUTS) gets the corrector stage's values,
     the predictor's laws and the rotor speed moved to the mean of start and corrector. The
-    predictor starts from the last corrector's motor torque."""
+    predictor starts from the last corrector's motor torque.
+
+    `look_ahead`: the law of the step that follows (PDM_NEXT) is its two stages taken from the
+    state reached, against the waves at the predicted state (its start, U¹ ≈ U(t + h)) and those
+    extrapolated a step further (2 U¹ − U(t): its end), with the bit's laws at hand — the points
+    lie on the laws of that step, which move with the bit's new laws only through the bit torque.
+    Else this step's own."""
     omega0 = x[_PDM_ROTOR]
     first = _pdm_stage(x, 0, 2 * _N_WAVES, omega0, x[_PDM_ROTOR + 1], t, h, params)
     second = _pdm_stage(x, _N_WAVES, 2 * _N_WAVES + _N_LAW, first[0], first[1], t, h, params)
-    n = len(second)
-    for j in range(n):
+    for j in range(_N_STAGE):
         out[j] = second[j]
     for j in range(len(_PDM_PREDICTOR_OF_STAGE)):
-        out[n + j] = first[_PDM_PREDICTOR_OF_STAGE[j]]
-    out[n + len(_PDM_PREDICTOR_OF_STAGE)] = heun_state(omega0, second[0])
+        out[_N_STAGE + j] = first[_PDM_PREDICTOR_OF_STAGE[j]]
+    omega = heun_state(omega0, second[0])
+    out[_PDM_NEXT_AT + 2 * len(PDM_NEXT)] = omega
+    if not look_ahead:
+        _pdm_next(second, out, _PDM_NEXT_AT)
+        _pdm_next(first, out, _PDM_NEXT_AT + len(PDM_NEXT))
+        return
+    ahead = x.copy()
+    for j in range(_N_WAVES):
+        ahead[j] = x[_N_WAVES + j]
+        ahead[_N_WAVES + j] = 2.0 * x[_N_WAVES + j] - x[j]
+    next_first = _pdm_stage(ahead, 0, 2 * _N_WAVES, omega, second[1], t + h, h, params)
+    next_second = _pdm_stage(ahead, _N_WAVES, 2 * _N_WAVES + _N_LAW, next_first[0], next_first[1], t + h, h,
+                             params)
+    total = next_first[0] + next_first[2] + next_first[_N_STAGE] + next_second[0] + next_second[2]
+    if math.isfinite(total + next_second[_N_STAGE]):
+        first, second = next_first, next_second
+    # else (no solution against the waves carried a step on): this step's own, the step not refused
+    _pdm_next(second, out, _PDM_NEXT_AT)
+    _pdm_next(first, out, _PDM_NEXT_AT + len(PDM_NEXT))
 
 
 # ----------------------------------------------------------------------------- bit
 
 BIT_WAVES = ("axial_invariant", "axial_impedance")
-BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density")
+# the motor's answers: the bit speed and the torque it transmits, the stuck flag, the flow, and
+# the motor's law in the bit torque for the step that follows (PDM_NEXT)
+BIT_MOTOR = ("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density") + PDM_NEXT_FOR_BIT
 BIT_STATE = ("bit_depth", "hole_depth")
 BIT_INPUTS = (BIT_WAVES + predicted(BIT_WAVES) + predictor(BIT_MOTOR) + BIT_MOTOR + BIT_STATE
               + ("intrinsic_energy",))
@@ -248,11 +325,12 @@ BIT_INPUTS = (BIT_WAVES + predicted(BIT_WAVES) + predictor(BIT_MOTOR) + BIT_MOTO
 BIT_LINEARISATION = ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
                      "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom",
                      "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity",
-                     "bit_velocity_slope", "bit_velocity_invariant", "rop", "depth_of_cut")
+                     "bit_velocity_slope", "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next",
+                     "bit_velocity_slope_next", "bit_torque_after_next")
 BIT_PREDICTOR = ("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
                  "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
                  "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "nozzle_pressure_drop",
-                 "nozzle_slope", "nozzle_flow")
+                 "nozzle_slope", "nozzle_flow", "bit_velocity_next", "bit_velocity_slope_next", "bit_torque_after_next")
 BIT_OUTPUTS = BIT_LINEARISATION + predictor(BIT_PREDICTOR) + BIT_STATE
 
 _N_LIN = len(BIT_LINEARISATION)
@@ -260,12 +338,15 @@ _BIT_PREDICTOR_OF_LIN = _positions(BIT_PREDICTOR, BIT_LINEARISATION)
 # where each value stands in BIT_LINEARISATION (compile-time constants)
 (_LIN_TORQUE, _LIN_NEXT, _LIN_TIME, _LIN_SLOPE, _LIN_SPEED, _LIN_INVARIANT, _LIN_INVARIANT_SLOPE,
  _LIN_ON_BOTTOM, _LIN_NOZZLE_DP, _LIN_NOZZLE_SLOPE, _LIN_NOZZLE_FLOW, _LIN_WOB, _LIN_TOB, _LIN_VELOCITY,
- _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT) = _positions(
+ _LIN_VELOCITY_SLOPE, _LIN_VELOCITY_INVARIANT, _LIN_ROP, _LIN_DEPTH_OF_CUT, _LIN_VELOCITY_NEXT,
+ _LIN_VELOCITY_SLOPE_NEXT, _LIN_AFTER_NEXT) = _positions(
     ("bit_torque", "bit_torque_next", "bit_torque_time", "bit_torque_slope", "bit_torque_speed",
      "bit_torque_invariant", "bit_torque_invariant_slope", "bit_on_bottom", "nozzle_pressure_drop",
      "nozzle_slope", "nozzle_flow", "wob", "tob", "bit_velocity", "bit_velocity_slope",
-     "bit_velocity_invariant", "rop", "depth_of_cut"), BIT_LINEARISATION)
+     "bit_velocity_invariant", "rop", "depth_of_cut", "bit_velocity_next", "bit_velocity_slope_next",
+     "bit_torque_after_next"), BIT_LINEARISATION)
 _BIT_MOTOR_AT = 2 * len(BIT_WAVES)
+_MOTOR_NEXT_SPEED, _MOTOR_NEXT_TORQUE, _MOTOR_SPEED_SLOPE = _positions(PDM_NEXT_FOR_BIT, BIT_MOTOR)
 _BIT_DEPTH = _BIT_MOTOR_AT + 2 * len(BIT_MOTOR)
 
 
@@ -295,6 +376,7 @@ def bit_linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rh
     dph, dph_dq = nozzle_law(q, rho, nz, params)
     out[at + _LIN_TORQUE] = law_tob
     out[at + _LIN_NEXT] = law_tob
+    out[at + _LIN_AFTER_NEXT] = law_tob
     out[at + _LIN_TIME] = 0.0
     out[at + _LIN_SLOPE] = dtob
     out[at + _LIN_SPEED] = omega
@@ -311,6 +393,8 @@ def bit_linearisation(ctx, omega, on_bottom, stuck, e, transmitted_torque, q, rh
     out[at + _LIN_VELOCITY_INVARIANT] = ctx[K_CA]
     out[at + _LIN_ROP] = u if on_bottom else 0.0
     out[at + _LIN_DEPTH_OF_CUT] = h
+    out[at + _LIN_VELOCITY_NEXT] = u
+    out[at + _LIN_VELOCITY_SLOPE_NEXT] = du
 
 
 @jit
@@ -322,17 +406,67 @@ def _axial_context(x, waves):
 
 
 @jit
-def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at):
+def motor_bit_speed(ctx, on_bottom, e, speed, torque, speed_slope, params):
+    """The bit speed where the bit's torque law B_c(Ω) (eq. 27 against the axial wave ctx, rock
+    e) meets the motor's law in the bit torque, Ω = Ω_m + (dΩ/dB_c)(B_c − B_m,t) through a point
+    of it (speed Ω_m, transmitted torque B_m,t): the two laws the monolithic bottom closure
+    solves together, by Newton on g(Ω) = B_c(Ω) − B_m,t − (Ω − Ω_m)/(dΩ/dB_c). g rises with Ω
+    (−1/(dΩ/dB_c) = J_r/Δt + 1/m exceeds |dB_c/dΩ|, the rotor solve's own condition). NaN where
+    the motor's law does not move with the torque (stuck, no flow), where Newton fails or would
+    need Ω ≤ 0 on bottom (a stall is the motor's to decide)."""
+    if not speed_slope < 0.0:
+        return math.nan
+    omega = speed
+    for _ in range(2 * NEWTON_ITERATIONS):
+        if on_bottom and not omega > 0.0:
+            return math.nan
+        _h, _u, _wob, tob, dtob = bit_response(omega, False, on_bottom, ctx, e, params)
+        step = (tob - torque - (omega - speed) / speed_slope) / (dtob - 1.0 / speed_slope)
+        if not math.isfinite(step):
+            return math.nan
+        omega -= step
+        if abs(step) <= 1e-13 * (abs(omega) + 1.0):
+            return omega if omega > 0.0 or not on_bottom else math.nan
+    return math.nan
+
+
+@jit
+def _bit_stage(x, waves, motor, depth, hole, e, h, params, out, at, lagged, speed_shift):
     """One stage of the bit from (depth, hole) against the axial wave at x[waves:] and the
     motor's answers at x[motor:]: its linearisation at out[at:]. Returns the new depth and hole,
-    and the bit speed and contact its torque law was made for."""
+    and the bit speed and contact its torque law was made for. `lagged`: the motor's answers are
+    of the step before (a master that steps the bit beside the motor), extrapolated; the bit
+    speed is then where the bit's law meets the motor's law for this step (PDM_NEXT_FOR_BIT, its speed
+    moved by speed_shift; motor_bit_speed), the extrapolated speed where they do not meet."""
     ctx = _axial_context(x, waves)
     on_bottom = bit_on_bottom(ctx, depth, hole, h)
     omega = x[motor]
     stuck = on_bottom and x[motor + 2] >= 0.5
+    if lagged and not stuck:
+        met = motor_bit_speed(ctx, on_bottom, e, x[motor + _MOTOR_NEXT_SPEED] + speed_shift,
+                              x[motor + _MOTOR_NEXT_TORQUE], x[motor + _MOTOR_SPEED_SLOPE], params)
+        if met == met:
+            omega = met
     bit_linearisation(ctx, omega, on_bottom, stuck, e, x[motor + 1], x[motor + 3], x[motor + 4], params, out, at)
     new = depth + h * out[at + _LIN_VELOCITY]
-    return new, max(hole, new), max(omega, 0.0) if stuck else omega, on_bottom
+    return new, max(hole, new), max(omega, 0.0) if stuck else omega, on_bottom, stuck
+
+
+@jit
+def _velocity_law_next(x, waves, motor, omega, on_bottom, stuck, e_next, lagged, speed_shift, params, lin):
+    """A stage's velocity law (u, du/dC_a) at the next step's rock e_next into lin (BIT_LINEARISATION):
+    at the stage's bit speed, or (`lagged`) where that rock's torque law meets the motor's law
+    (motor_bit_speed), as the speed of a bit stepped beside the motor moves with the rock."""
+    ctx = _axial_context(x, waves)
+    if lagged and on_bottom and not stuck:
+        met = motor_bit_speed(ctx, on_bottom, e_next, x[motor + _MOTOR_NEXT_SPEED] + speed_shift,
+                              x[motor + _MOTOR_NEXT_TORQUE], x[motor + _MOTOR_SPEED_SLOPE], params)
+        if met == met:
+            omega = met
+    law = np.empty(_N_LIN)
+    bit_linearisation(ctx, omega, on_bottom, stuck, e_next, x[motor + 1], x[motor + 3], x[motor + 4], params, law, 0)
+    lin[_LIN_VELOCITY_NEXT] = law[_LIN_VELOCITY]
+    lin[_LIN_VELOCITY_SLOPE_NEXT] = law[_LIN_VELOCITY_SLOPE]
 
 
 @jit
@@ -346,19 +480,29 @@ def rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, 
 
 
 @jit
-def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow, t, h, out):
+def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow, lagged, t, h, out):
     """A bit step from x (BIT_INPUTS), the rock from the scenario's table when `follow` (else
     x's intrinsic_energy): out (BIT_OUTPUTS) gets the corrector stage's linearisation, the
     predictor's laws and the bit depth moved to the mean of start and corrector. Both stages'
     torque laws are stamped with the step's start t and offered again at the rock of the step
-    that follows (bit_torque_next), for a motor that steps before the bit."""
+    that follows (bit_torque_next), for a motor that steps before the bit, and so are its velocity
+    laws (bit_velocity_next, bit_velocity_slope_next), for a string that steps beside the bit;
+    the torque laws also at the rock of the step after that (bit_torque_after_next), for the
+    look-ahead of a motor that steps beside the bit.
+    `lagged`: the motor's answers are of the step before (_bit_stage)."""
     depth0, hole0 = x[_BIT_DEPTH], x[_BIT_DEPTH + 1]
     fixed = x[_BIT_DEPTH + 2]
     e = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t, hole0)
     first = np.empty(_N_LIN)
-    depth1, hole1, omega1, on1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0)
-    depth2, _hole2, omega2, on2 = _bit_stage(x, 2, _BIT_MOTOR_AT + len(BIT_MOTOR), depth1, hole1, e, h,
-                                             params, out, 0)
+    depth1, hole1, omega1, on1, stuck1 = _bit_stage(x, 0, _BIT_MOTOR_AT, depth0, hole0, e, h, params, first, 0,
+                                                    lagged, 0.0)
+    # the corrector's motor law starts from the predictor's speed: moved by where the bit's
+    # predictor met it, ∂Ω²/∂Ω¹ = (J_r/Δt)/(J_r/Δt + 1/m) = −(J_r/Δt) dΩ²/dB_c
+    corrector = _BIT_MOTOR_AT + len(BIT_MOTOR)
+    shift = (-params[P_JR] / h * x[corrector + _MOTOR_SPEED_SLOPE]
+             * (omega1 - x[_BIT_MOTOR_AT + _MOTOR_NEXT_SPEED])) if lagged else 0.0
+    depth2, _hole2, omega2, on2, stuck2 = _bit_stage(x, 2, corrector, depth1, hole1, e, h, params, out, 0, lagged,
+                                                     shift)
     depth = heun_state(depth0, depth2)
     hole = max(hole0, depth)
     e_next = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + h, hole)
@@ -367,6 +511,15 @@ def bit_step(x, params, sched_keys, sched_values, sched_len, sched_kind, follow,
     if e_next != e:
         first[_LIN_NEXT] = bit_response(omega1, False, on1, _axial_context(x, 0), e_next, params)[3]
         out[_LIN_NEXT] = bit_response(omega2, False, on2, _axial_context(x, 2), e_next, params)[3]
+        _velocity_law_next(x, 0, _BIT_MOTOR_AT, omega1, on1, stuck1, e_next, lagged, 0.0, params, first)
+        _velocity_law_next(x, 2, corrector, omega2, on2, stuck2, e_next, lagged, shift, params, out)
+    # and at the rock of the step after that, for the look-ahead of a motor stepped beside the bit
+    e_after = rock_energy(sched_keys, sched_values, sched_len, sched_kind, follow, fixed, t + 2.0 * h, hole)
+    first[_LIN_AFTER_NEXT] = first[_LIN_NEXT]
+    out[_LIN_AFTER_NEXT] = out[_LIN_NEXT]
+    if e_after != e_next:
+        first[_LIN_AFTER_NEXT] = bit_response(omega1, False, on1, _axial_context(x, 0), e_after, params)[3]
+        out[_LIN_AFTER_NEXT] = bit_response(omega2, False, on2, _axial_context(x, 2), e_after, params)[3]
     for j in range(len(_BIT_PREDICTOR_OF_LIN)):
         out[_N_LIN + j] = first[_BIT_PREDICTOR_OF_LIN[j]]
     out[_N_LIN + len(_BIT_PREDICTOR_OF_LIN)] = depth

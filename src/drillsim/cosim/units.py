@@ -26,14 +26,16 @@ import numpy as np
 
 from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
-    BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS, PDM_CONTEXT,
-    PDM_INPUTS, PDM_OUTPUTS, STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
+    BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_LAW, DRAWWORKS_NEXT, DRAWWORKS_OUTPUTS,
+    PDM_CONTEXT, PDM_INPUTS, PDM_NEXT, PDM_NEXT_FOR_BIT, PDM_NEXT_FOR_STRING, PDM_OUTPUTS, PDM_STRING_LAWS,
+    STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
     bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import heun
 from drillsim.solver import layout as L
+from drillsim.solver.boundary import rotor_speed_torque_slope
 from drillsim.solver.model import CourantError
 from drillsim.solver.ports import TopTorsionLaw, string_alone_ports
 from drillsim.solver.layout import S_BWG
@@ -78,12 +80,18 @@ PORTS = {
     "bit_on_bottom": dict(unit="1", description="1 when the bit is in contact", minimum=0.0, maximum=1.0),
     "bit_pipe_density": dict(unit="kg/m3", description="Mud density in the pipe's last cell", minimum=0.0),
     "bit_speed": dict(unit="rad/s", description="Rotor (bit) speed Ω"),
+    "bit_speed_next": dict(unit="rad/s", description="Rotor (bit) speed of the step that follows at the torque "
+                           "transmitted_torque_next: a point of the motor's law in the bit torque for that step"),
+    "bit_speed_torque_slope": dict(unit="1/(N.m.s)", description="dΩ/dB_c of the motor's law for the step that "
+                                   "follows (rotor, motor and fluid jump linearised, waves fixed; 0 while stuck)"),
     "bit_torque": dict(unit="N.m", description="TOB at the linearisation point (for the motor)"),
     "bit_torque_slope": dict(unit="N.m.s", description="dB_c/dΩ against the axial characteristic"),
     "bit_torque_speed": dict(unit="rad/s", description="Bit speed of the linearisation point"),
     "bit_torque_invariant": dict(unit="N", description="Axial invariant of the linearisation point"),
     "bit_torque_next": dict(unit="N.m", description="bit_torque at the rock energy of the step that follows "
                             "(what a partner that steps before the bit next uses)"),
+    "bit_torque_after_next": dict(unit="N.m", description="bit_torque at the rock energy of the step after the one "
+                                  "that follows (what a motor's look-ahead for that step uses)"),
     "bit_torque_time": dict(unit="s", description="Start of the step the bit's laws were made in"),
     "bit_torque_invariant_slope": dict(unit="m", description="dB_c/dC_a at fixed Ω: the TOB's change with the axial invariant"),
     "bit_tvd": dict(unit="m", description="True vertical depth of the bit"),
@@ -97,6 +105,7 @@ PORTS = {
     "motor_mass_flow_slope": dict(unit="kg.s/m2", description="dW / d(C_i − C_o) at the solution"),
     "motor_torque": dict(unit="N.m", description="Motor torque B_m"),
     "motor_time": dict(unit="s", description="Start of the step the motor's outputs were made in"),
+    "transmitted_torque_next": dict(unit="N.m", description="Bit torque of the point bit_speed_next"),
     "transmitted_torque": dict(unit="N.m", description="Torque the rotor passes to the bit B_m − J_r (Ω − Ωⁿ)/Δt "
                                "(B_c while it turns, the holding torque while it is stuck)"),
     "nozzle_flow": dict(unit="m3/s", description="Flow of the nozzle linearisation point"),
@@ -125,6 +134,20 @@ PORTS = {
 }
 
 
+# What a partner stepped beside the string (a master that lags its laws a step, Jacobi) hands it
+# for the step that follows: the drum and the motor their velocity laws made by taking that
+# step's stages from the state reached; the bit its velocity law at that step's rock
+# (docs/cosimulation.md).
+NEXT_STEP_LAWS = {name: "the motor's law for the step that follows (its stages from the state reached)"
+                  for name in PDM_STRING_LAWS}
+NEXT_STEP_LAWS.update({name: "the drum's law for the step that follows (its stages from the state reached)"
+                       for name in DRAWWORKS_LAW})
+NEXT_STEP_LAWS.update({name: "at the rock of the step that follows (the bit stepped beside the motor: at the "
+                       "speed where that rock's torque law meets the motor's law)"
+                       for name in ("bit_velocity", "bit_velocity_slope")})
+for _n, _what in NEXT_STEP_LAWS.items():
+    PORTS[_n + "_next"] = dict(PORTS[_n], description=PORTS[_n]["description"] + ", " + _what)
+
 # The stage-exact coupling (docs/cosimulation.md) carries each crossing value of a Heun step
 # twice: the string's waves also at its predicted state U¹ (suffix _predicted, what the partners'
 # corrector stage solves against), the partners' answers also from their predictor stage (suffix
@@ -140,9 +163,11 @@ PREDICTOR = ("surface_velocity", "surface_velocity_slope", "surface_velocity_inv
              "stator_speed", "stator_speed_slope", "stator_speed_invariant",
              "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant",
              "bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density",
+             "bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope",
+             *(n + "_next" for n in NEXT_STEP_LAWS),
              "bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-             "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-             "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
+             "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_after_next",
+             "bit_torque_time", "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow")
 for _n in PREDICTED:
     PORTS[_n + heun.PREDICTED] = dict(PORTS[_n], description=PORTS[_n]["description"]
                                     + ", at the string's predicted state U¹ (Heun corrector stage)")
@@ -551,6 +576,9 @@ class StringHydraulicsUnit(_SolverUnit):
                  "motor_mass_flow_invariant", "bit_velocity_slope", "bit_velocity_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "input", heun.PREDICTOR),
         *_ports(("top_drive_speed", "top_drive_speed_slope", "top_drive_speed_invariant"), "input", heun.PREDICTOR),
+        *_ports(DRAWWORKS_NEXT + PDM_NEXT_FOR_STRING + ("bit_velocity_next", "bit_velocity_slope_next"), "input",
+                heun.PREDICTOR),
+        _port("bit_torque_time", "input"),
         *_ports(("top_axial_invariant", "top_axial_impedance"), "output", heun.PREDICTED),
         *_ports(("top_torsional_invariant", "top_torsional_impedance"), "output", heun.PREDICTED),
         Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
@@ -596,6 +624,9 @@ class StringHydraulicsUnit(_SolverUnit):
         self.values["bit_velocity_invariant"] = self.values["axial_invariant"]
         self.values["stator_speed_invariant"] = self.values["torsional_invariant"]
         self.values["top_drive_speed_invariant"] = self.values["top_torsional_invariant"]
+        for n in DRAWWORKS_LAW + PDM_STRING_LAWS + ("bit_velocity", "bit_velocity_slope"):   # the steady laws hold
+            self.values[n + "_next"] = self.values[n]
+        self.values["bit_torque_time"] = -self.dt
 
     def _publish(self, stepped=True):
         """The string's published values (stages.publish_string_ends); at the start only its end
@@ -617,24 +648,51 @@ class StringHydraulicsUnit(_SolverUnit):
                   ("top_drive_speed", lambda v: v["top_torsional_invariant"]),
                   ("bit_velocity", lambda v: v["axial_invariant"]))
 
+    # the laws a partner also offers for the step that follows (NEXT_STEP_LAWS): the drum's and
+    # the motor's made by taking that step (taken as they are), the bit's at that step's rock
+    # (its value and slope; their change from the last such law extrapolated)
+    _TAKEN_NEXT = ("surface_velocity", "motor_mass_flow", "stator_speed")
+    _AT_NEXT_ROCK = ("bit_velocity", "bit_velocity_slope")
+
     def predict_lagged_inputs(self, t, h):
         """With the parameter predict_lagged_inputs: a partner's velocity law made in the step
-        before (its invariant is not the string's current wave) is extrapolated to this step from
-        the last two it received, L + h (L − L_prev) / h_prev, value, slope and invariant of both
-        stages alike."""
+        before (its invariant is not the string's current wave; the bit's: stamped bit_torque_time
+        < t) is extrapolated to this step from the last two it received, L + h (L − L_prev) /
+        h_prev, value, slope and invariant of both stages alike — but the drum's and the motor's
+        laws are taken as they made them for this step (`_next`), and the bit's value and slope
+        start from its law at this step's rock, L_next + h (L − L_next,prev) / h_prev, so that
+        neither a partner's state (the motor's fast rotor) nor a rock change is extrapolated
+        across. The top drive's law is extrapolated."""
         if not self.parameters["predict_lagged_inputs"]:
             return
         v = self.values
         h_before = v.get("history.step", 0.0)
+        twins = ("", heun.PREDICTOR)
         for law, wave in self._LAW_WAVES:
-            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in ("", "_predictor")]
+            names = [law + part + stage for part in ("", "_slope", "_invariant") for stage in twins]
             received = [v[n] for n in names]
-            if h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v):
+            if law == "bit_velocity":
+                lagged = h_before > 0.0 and v["bit_torque_time"] + 0.5 * h <= t
+            else:
+                lagged = h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v)
+            if lagged and law in self._TAKEN_NEXT:
+                for part in ("", "_slope", "_invariant"):
+                    for stage in twins:
+                        v[law + part + stage] = v[law + part + "_next" + stage]
+            elif lagged:
                 scale = h / h_before
                 for n in names:
-                    v[n] = (v[n] - v["history." + n]) * scale + v[n]
+                    base = n.replace(heun.PREDICTOR, "")
+                    if base in self._AT_NEXT_ROCK:
+                        nxt = base + "_next" + n[len(base):]
+                        v[n] = (v[n] - v["history." + nxt]) * scale + v[nxt]
+                    else:
+                        v[n] = (v[n] - v["history." + n]) * scale + v[n]
             for n, x in zip(names, received):
                 v["history." + n] = x
+        for base in self._AT_NEXT_ROCK:
+            for stage in twins:
+                v["history." + base + "_next" + stage] = v[base + "_next" + stage]
         v["history.step"] = h
 
     def step(self, t, h):
@@ -671,6 +729,7 @@ class DrawworksUnit(Unit):
             "added to the scenario's surface.control_torque_offset (an autodriller's ΔB_wg), else the whole change"),
         *_ports(("surface_velocity", "surface_velocity_slope", "surface_velocity_invariant"), "output",
                 heun.PREDICTOR),
+        *_ports(DRAWWORKS_NEXT, "output", heun.PREDICTOR),
         Var("hook_load", "output", "N", "Hook load T_e(0) = C − Z u(0)"),
         Var("brake_torque", "output", "N.m", "Brake torque B_w"),
         Var("block_position", "output", "m", "Travelling-block displacement since the start (down +)"),
@@ -689,17 +748,22 @@ class DrawworksUnit(Unit):
             "surface_velocity_slope": 0.0, "surface_velocity_invariant": p["hook_load_N"] + z * p["rop_m_per_s"],
             "state.drum_velocity": p["rop_m_per_s"],
         })
+        for n in DRAWWORKS_LAW:   # the steady law: the same in every step
+            self.values[n + "_next"] = self.values[n]
         self._read, self._x, self._out = _flat(DRAWWORKS_INPUTS, DRAWWORKS_OUTPUTS)
 
     def step(self, t, h):
         self.check_step(t, h)
         self.predict_lagged_inputs(t, h)
-        offset = self.values["control_torque_offset"]
+        offset = offset_next = self.values["control_torque_offset"]
         if self.parameters["follow_scenario_schedules"]:
             offset = _schedule_at(self.steady.model, S_BWG, t) + offset
+            offset_next = _schedule_at(self.steady.model, S_BWG, t + h) + offset_next
         x = self._x
         x[:] = self._read(self.values)
-        drawworks_step(x, self.steady.model.params, self.brake_base + offset, h, self._out)
+        # the law of the step that follows, for a string that steps beside the drawworks
+        drawworks_step(x, self.steady.model.params, self.brake_base + offset, self.brake_base + offset_next, h,
+                       bool(self.parameters["predict_lagged_inputs"]), self._out)
         self.values.update(zip(DRAWWORKS_OUTPUTS, self._out.tolist()))
 
 
@@ -774,8 +838,8 @@ class PdmUnit(Unit):
                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
                  "bit_tvd", "bit_pipe_density", "axial_invariant"), "input", heun.PREDICTED),
         *_ports(("bit_on_bottom", "bit_torque", "bit_torque_slope", "bit_torque_speed",
-                 "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time",
-                 "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", heun.PREDICTOR),
+                 "bit_torque_invariant", "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_after_next",
+                 "bit_torque_time", "nozzle_pressure_drop", "nozzle_slope", "nozzle_flow"), "input", heun.PREDICTOR),
         *_ports(("bit_speed", "transmitted_torque", "stator_speed", "motor_mass_flow", "motor_flow"),
                 "output", heun.PREDICTOR),
         _port("motor_time", "output"),
@@ -784,6 +848,7 @@ class PdmUnit(Unit):
         Var("pdm_pressure_drop", "output", "Pa", "Motor pressure drop ΔP_d = ΔP_I + k_p B_m"),
         *_ports(("motor_density", "stalled", "motor_mass_flow_slope", "motor_mass_flow_invariant",
                  "stator_speed_slope", "stator_speed_invariant"), "output", heun.PREDICTOR),
+        *_ports(PDM_NEXT, "output", heun.PREDICTOR),
     )
     _CTX = PDM_CONTEXT
     STAMPS = ("motor_time",)
@@ -815,6 +880,16 @@ class PdmUnit(Unit):
             "motor_density": p["mass_flow_kg_s"] / (p["motor_flow_rel"] * m.params[L.P_QNOM]),
             "state.rotor_speed": p["bit_speed_rad_s"],
         })
+        nozzle = np.zeros(L.N_NOZZLE)   # the bit's nozzle law as a stage takes it
+        nozzle[L.NZ_LINEAR] = 1.0
+        nozzle[L.NZ_DP0], nozzle[L.NZ_SLOPE], nozzle[L.NZ_Q0] = (
+            bit["nozzle_pressure_drop"], bit["nozzle_slope"], bit["nozzle_flow"])
+        for n in PDM_STRING_LAWS:   # the steady state's laws: the same in every step
+            self.values[n + "_next"] = self.values[n]
+        self.values.update({
+            "bit_speed_next": p["bit_speed_rad_s"], "transmitted_torque_next": p["tob_Nm"],
+            "bit_speed_torque_slope": rotor_speed_torque_slope(p["bit_speed_rad_s"], p["tob_Nm"], self.dt,
+                                                               ws.ctx_bottom, nozzle, m.params)})
         self._read, self._x, self._out = _flat(PDM_INPUTS, PDM_OUTPUTS)
 
     def step(self, t, h):
@@ -822,7 +897,8 @@ class PdmUnit(Unit):
         self.predict_lagged_inputs(t, h)
         x = self._x
         x[:] = self._read(self.values)
-        pdm_step(x, self.steady.model.params, t, h, self._out)
+        # the law of the step that follows, for a bit that steps beside the motor
+        pdm_step(x, self.steady.model.params, t, h, bool(self.parameters["predict_lagged_inputs"]), self._out)
         self.values.update(zip(PDM_OUTPUTS, self._out.tolist()))
         self.values["motor_time"] = t
 
@@ -842,13 +918,16 @@ class BitUnit(Unit):
         *_ports(("axial_invariant", "axial_impedance"), "input", heun.PREDICTED),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
                 heun.PREDICTOR),
+        *_ports(PDM_NEXT_FOR_BIT, "input", heun.PREDICTOR),
         _port("motor_time", "input"),
         Var("intrinsic_energy", "input", "Pa", "Intrinsic specific energy of the rock e", minimum=0.0),
         Var("wob", "output", "N", "Weight on bit G_b"),
         Var("tob", "output", "N.m", "Torque on bit B_c"),
         *_ports(("bit_torque", "bit_torque_slope", "bit_torque_speed", "bit_torque_invariant",
-                 "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_time", "bit_on_bottom",
-                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant"), "output", heun.PREDICTOR),
+                 "bit_torque_invariant_slope", "bit_torque_next", "bit_torque_after_next", "bit_torque_time",
+                 "bit_on_bottom",
+                 "bit_velocity", "bit_velocity_slope", "bit_velocity_invariant", "bit_velocity_next",
+                 "bit_velocity_slope_next"), "output", heun.PREDICTOR),
         Var("rop", "output", "m/s", "Rate of penetration (0 off bottom)"),
         Var("depth_of_cut", "output", "m", "Depth of cut per revolution h"),
         Var("bit_depth", "output", "m", "Measured depth of the bit"),
@@ -874,6 +953,9 @@ class BitUnit(Unit):
             "axial_invariant": -p["wob_N"] - z * p["rop_m_per_s"], "axial_impedance": z,
             "bit_speed": p["bit_speed_rad_s"], "transmitted_torque": p["tob_Nm"], "stalled": 0.0,
             "motor_flow": q, "motor_density": rho,
+            # the motor's law is the motor's to give: none (slope 0) before a Pdm's reaches the bit
+            "bit_speed_next": p["bit_speed_rad_s"], "transmitted_torque_next": p["tob_Nm"],
+            "bit_speed_torque_slope": 0.0,
             "intrinsic_energy": p["intrinsic_energy_Pa"],
             "bit_depth": m.well.bit_depth, "hole_depth": m.well.bit_depth,
         })
@@ -892,19 +974,29 @@ class BitUnit(Unit):
         """The string's waves as every partner predicts them; and, with the parameter, the motor's
         answers when they are of the step before (stamped `motor_time` < t: a master that steps Bit
         beside Pdm, not after it), extrapolated from the last two received, x + h (x − x_prev) /
-        h_prev (the stuck flag as it is)."""
+        h_prev (the stuck flag as it is). When those two were made in two different steps of this
+        length (a master that steps Bit beside Pdm in every step, Jacobi — not the first guess of
+        an iterated exchange, the answers of the step before once more) the bit's stages also
+        close their torque law on the motor's law in the bit torque for this step
+        (PDM_NEXT_FOR_BIT, made by the motor at the end of the step before) instead of taking the
+        extrapolated speed (stages.motor_bit_speed): returns whether they do."""
         if not self.parameters["predict_lagged_inputs"]:
-            return
+            return False
         v = self.values
         h_before = v.get("history.step", 0.0)
         Unit.predict_lagged_inputs(self, t, h)
         received = [v[n] for n in self._MOTOR]
-        if h_before > 0.0 and v["motor_time"] + 0.5 * h <= t:
+        stamp = v["motor_time"]
+        lagged = False
+        if h_before > 0.0 and stamp + 0.5 * h <= t:
             scale = h / h_before
             for n in self._MOTOR:
                 v[n] = (v[n] - v["history." + n]) * scale + v[n]
+            lagged = stamp - v.get("history.motor_time", stamp) >= 0.5 * h_before and h == h_before
         for n, x in zip(self._MOTOR, received):
             v["history." + n] = x
+        v["history.motor_time"] = stamp
+        return lagged
 
     def _energy(self, t):
         m = self.steady.model
@@ -914,12 +1006,12 @@ class BitUnit(Unit):
 
     def step(self, t, h):
         self.check_step(t, h)
-        self.predict_lagged_inputs(t, h)
+        lagged = self.predict_lagged_inputs(t, h)
         m = self.steady.model
         x = self._x
         x[:] = self._read(self.values)
         bit_step(x, m.params, m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
-                 bool(self.parameters["follow_scenario_schedules"]), t, h, self._out)
+                 bool(self.parameters["follow_scenario_schedules"]), lagged, t, h, self._out)
         self.values.update(zip(BIT_OUTPUTS, self._out.tolist()))
 
 
