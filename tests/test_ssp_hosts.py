@@ -229,6 +229,43 @@ def test_plain_masters_with_predicting_fmus(subsystem_models):
     assert median["jacobi", True] <= 0.01 < 0.1 < median["jacobi", False]
 
 
+def _without_connections(ssd, path, keep):
+    """A copy of the SSD at path without the connections whose end connector `keep` refuses."""
+    tree = ET.parse(ssd)
+    for parent in tree.iter():
+        for c in [c for c in parent if c.tag.endswith("Connection") and not keep(c.get("endConnector"))]:
+            parent.remove(c)
+    tree.write(path)
+    return path
+
+
+@pytest.mark.parametrize("dropped", ["every law for the step that follows", "bit_torque_after_next"])
+def test_a_plain_jacobi_master_without_the_next_step_laws_falls_back_to_extrapolating(subsystem_models,
+                                                                                          dropped):
+    """A hand-made system that does not wire the partners' laws for the step that follows: the
+    FMUs that would take them keep their start values, which are never taken for a law — each
+    falls back to extrapolating what it received (the accuracy of before those laws, 0.018), not
+    to a silently wrong answer."""
+    from drillsim.compare import monolithic_rows
+
+    ssd = write_ssd(subsystem_models / "fig9_plain.ssd", scenario="fig9", fmu_folder=".")
+    if dropped == "every law for the step that follows":
+        # bit_torque_next is of another kind: the bit's law at the next rock, which every
+        # algorithm's Pdm takes (docs/cosimulation.md)
+        keep = lambda name: "_next" not in name or name.startswith("bit_torque_next")   # noqa: E731
+    else:
+        keep = lambda name: not name.startswith(dropped)   # noqa: E731
+    cut = _without_connections(ssd, subsystem_models / "fig9_plain_cut.ssd", keep)
+    mono = monolithic_rows(load_scenario("fig9"), 2.0)[0]
+    rows = []
+    cosimulate(str(cut), scenario="fig9", t_end=2.0, algorithm="jacobi", extrapolation="none",
+               parameters={"predict_lagged_inputs": True}, on_rows=rows.extend)
+    d = differences(mono, np.array(rows))
+    median = float(np.median([d[k]["nrms"] for k in KEY_OUTPUTS]))
+    print(dropped, median)
+    assert median <= 0.02
+
+
 def test_input_derivatives_extrapolate_the_predicted_twin(subsystem_models):
     """canInterpolateInputs: a first derivative set on the string's wave at the step's start
     (fmi2SetRealInputDerivatives) gives the step what setting that wave's `_predicted` twin to

@@ -201,6 +201,8 @@ class _SlaveMethods:
                     (lambda x, k=bounded[0]: (x[k],)) if bounded else (lambda x: ()))
             plan = (tuple(e[0] for e in entries), pick, tuple(entries[k][1] for k in bounded),
                     tuple(entries[k][2] for k in bounded))
+        if plan is not None:
+            self.unit.inputs_set.update(plan[0])   # once per set of inputs a host sets
         if len(self._plans) < 64:
             self._plans[key] = plan
         return plan
@@ -234,6 +236,7 @@ class _SlaveMethods:
                 self._set_values([vr], [value], Real)  # refused or not an input: the full rules
                 continue
             store[entry[0]] = value
+            unit.inputs_set.add(entry[0])
             if refused:
                 refused.pop(entry[0], None)
 

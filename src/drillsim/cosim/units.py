@@ -304,6 +304,9 @@ class Unit:
                            "predict_lagged_inputs": False, **self.OWN_PARAMETERS}
         self.overrides = {}
         self.parameters_set = False  # whether a host set any parameter (else the default scenario runs)
+        # the inputs a master has set (FMI fmi2SetReal, or set()): a partner's law for the step
+        # that follows is taken only where it is wired, an unset input keeping its start value
+        self.inputs_set = set()
         self.values = {}
         self.initialised = False
         self.terminated = False
@@ -379,6 +382,11 @@ class Unit:
         else:
             self._ensure_started()
             self.values[name] = value
+            self.inputs_set.add(name)
+
+    def wired(self, names):
+        """Whether a master has set every one of these inputs (a law it offers is wired)."""
+        return self.inputs_set.issuperset(names)
 
     def _scenario_value(self, dotted):
         node = self.scenario
@@ -654,6 +662,12 @@ class StringHydraulicsUnit(_SolverUnit):
     _TAKEN_NEXT = ("surface_velocity", "motor_mass_flow", "stator_speed")
     _AT_NEXT_ROCK = ("bit_velocity", "bit_velocity_slope")
 
+    @staticmethod
+    def _offered(law):
+        """The inputs that carry a partner's law (or value) `law` for the step that follows."""
+        parts = ("", "_slope", "_invariant") if law in StringHydraulicsUnit._TAKEN_NEXT else ("",)
+        return tuple(law + part + "_next" + stage for part in parts for stage in ("", heun.PREDICTOR))
+
     def predict_lagged_inputs(self, t, h):
         """With the parameter predict_lagged_inputs: a partner's velocity law made in the step
         before (its invariant is not the string's current wave; the bit's: stamped bit_torque_time
@@ -675,7 +689,7 @@ class StringHydraulicsUnit(_SolverUnit):
                 lagged = h_before > 0.0 and v["bit_torque_time"] + 0.5 * h <= t
             else:
                 lagged = h_before > 0.0 and v[law + "_invariant_predictor"] != wave(v)
-            if lagged and law in self._TAKEN_NEXT:
+            if lagged and law in self._TAKEN_NEXT and self.wired(self._offered(law)):
                 for part in ("", "_slope", "_invariant"):
                     for stage in twins:
                         v[law + part + stage] = v[law + part + "_next" + stage]
@@ -683,7 +697,7 @@ class StringHydraulicsUnit(_SolverUnit):
                 scale = h / h_before
                 for n in names:
                     base = n.replace(heun.PREDICTOR, "")
-                    if base in self._AT_NEXT_ROCK:
+                    if base in self._AT_NEXT_ROCK and self.wired(self._offered(base)):
                         nxt = base + "_next" + n[len(base):]
                         v[n] = (v[n] - v["history." + nxt]) * scale + v[nxt]
                     else:
@@ -892,11 +906,19 @@ class PdmUnit(Unit):
                                                                ws.ctx_bottom, nozzle, m.params)})
         self._read, self._x, self._out = _flat(PDM_INPUTS, PDM_OUTPUTS)
 
+    _AFTER_NEXT = ("bit_torque_after_next", "bit_torque_after_next" + heun.PREDICTOR)
+
     def step(self, t, h):
         self.check_step(t, h)
         self.predict_lagged_inputs(t, h)
+        v = self.values
+        if not self.wired(self._AFTER_NEXT):
+            # a system that does not wire the bit's torque two rocks ahead: its look-ahead takes
+            # the bit's torque at the next rock (a lag of one step only where the rock changes)
+            for stage in ("", heun.PREDICTOR):
+                v["bit_torque_after_next" + stage] = v["bit_torque_next" + stage]
         x = self._x
-        x[:] = self._read(self.values)
+        x[:] = self._read(v)
         # the law of the step that follows, for a bit that steps beside the motor
         pdm_step(x, self.steady.model.params, t, h, bool(self.parameters["predict_lagged_inputs"]), self._out)
         self.values.update(zip(PDM_OUTPUTS, self._out.tolist()))
@@ -969,6 +991,10 @@ class BitUnit(Unit):
 
     _MOTOR = tuple(n + stage for n in ("bit_speed", "transmitted_torque", "motor_flow", "motor_density")
                    for stage in ("", "_predictor"))
+    # the motor's law in the bit torque for the step that follows (PDM_NEXT_FOR_BIT): closed on
+    # only where a master wires it
+    _MOTOR_LAW = tuple(n + stage for n in ("bit_speed_next", "transmitted_torque_next", "bit_speed_torque_slope")
+                       for stage in ("", "_predictor"))
 
     def predict_lagged_inputs(self, t, h):
         """The string's waves as every partner predicts them; and, with the parameter, the motor's
@@ -992,7 +1018,8 @@ class BitUnit(Unit):
             scale = h / h_before
             for n in self._MOTOR:
                 v[n] = (v[n] - v["history." + n]) * scale + v[n]
-            lagged = stamp - v.get("history.motor_time", stamp) >= 0.5 * h_before and h == h_before
+            lagged = (stamp - v.get("history.motor_time", stamp) >= 0.5 * h_before and h == h_before
+                      and self.wired(self._MOTOR_LAW))
         for n, x in zip(self._MOTOR, received):
             v["history." + n] = x
         v["history.motor_time"] = stamp
