@@ -29,11 +29,10 @@ def _rows_by_run(path, keys):
 
 
 def test_ensembles_hold_a_multiple_of_the_simd_width_and_feed_every_worker_several():
-    assert ensemble_lanes(256, 2) == MAX_LANES       # 8 ensembles, 4 per worker
-    assert ensemble_lanes(512, 2) == MAX_LANES       # not more: the arrays leave the caches
-    assert ensemble_lanes(100, 2) == 16
+    assert ensemble_lanes(256, 2) == MAX_LANES       # not more: the arrays leave the caches
     assert ensemble_lanes(36, 2) == SIMD_WIDTH
     assert ensemble_lanes(3, 2) == SIMD_WIDTH
+    assert MAX_LANES % SIMD_WIDTH == 0
     for n, w in [(256, 2), (36, 2), (100, 3), (9, 1)]:
         assert ensemble_lanes(n, w) % SIMD_WIDTH == 0
 

@@ -44,9 +44,10 @@ def run_ensemble_task(scenarios, run_length, metrics_window, metrics, period_of)
 
 #: doubles in one SIMD register (AVX-512); an ensemble holds a multiple of it
 SIMD_WIDTH = 8
-#: the most runs one ensemble holds (docs/performance.md: the throughput is flat beyond; the
-#: arrays of more runs leave the caches)
-MAX_LANES = 32
+#: the most runs one ensemble holds: with a sweep's workers side by side, 8 runs a core gave the
+#: most (docs/performance.md, "Ensembles": 1.06× single runs, 32 runs 1.02×: the cell arrays of
+#: more runs leave the core's L2)
+MAX_LANES = 8
 
 
 #: ensembles per worker a sweep aims at: the last ones to finish leave the other workers idle
@@ -121,10 +122,13 @@ class _Dispatch:
         self._tag = uuid.uuid4().hex[:12]
         self._counter = itertools.count()
 
-    def submit(self, task):
-        """One task: a single run, or an ensemble of runs that share a grid."""
+    def submit(self, task, ensemble=None):
+        """One task: a single run, or an ensemble of runs that share a grid (ensemble: whether
+        to run it as one; default, when it holds more than one run)."""
         key = f"drillsim-sweep-{self.sweep.name}-{self._tag}-{next(self._counter)}"
-        if len(task) == 1:
+        if ensemble is None:
+            ensemble = len(task) > 1
+        if not ensemble:
             f = self.client.submit(run_task, task[0][1], *self.args, pure=False, key=key)
         else:
             f = self.client.submit(run_ensemble_task, [sc for _p, sc in task], *self.args, pure=False,
@@ -143,19 +147,20 @@ class _Dispatch:
                 self.lost += len(task)
                 self.lost_error = self.lost_error or one_line(err)
                 continue
-            answers = [answer] if len(task) == 1 else answer
+            answers = answer if isinstance(answer, list) else [answer]
             for (params, _sc), (metrics, error, wall) in zip(task, answers):
                 self.record(params, metrics, error, wall)
                 self.executed += 1
 
     def run(self, tasks):
-        # the first task alone (an ensemble of at most SIMD_WIDTH runs): it compiles (or loads)
-        # the kernels into the numba cache once, and the other workers then load them instead of
-        # all writing it at once
+        # one run alone first (as an ensemble of one where ensembles follow): it compiles (or
+        # loads) the kernels into the numba cache once, and the other workers then load them
+        # instead of all writing it at once
         first, rest = tasks[0], tasks[1:]
-        if len(first) > SIMD_WIDTH:
-            first, rest = first[:SIMD_WIDTH], [first[SIMD_WIDTH:]] + rest
-        self.collect([self.submit(first)])
+        ensemble = len(first) > 1
+        if ensemble:
+            first, rest = first[:1], [first[1:]] + rest
+        self.collect([self.submit(first, ensemble)])
         self.collect([self.submit(task) for task in rest])
 
     def cancel(self):
