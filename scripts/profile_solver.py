@@ -82,7 +82,7 @@ def _face_pressures(aux, q_left, q_right, faces, params):
 
 @_jit
 def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right):
-    K._slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, 0, L.N_RECON)
+    K._slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, 0, L.N_RECON, 1)  # one run
 
 
 def _best(fun, args, calls, repeat):

@@ -263,12 +263,12 @@ def test_cli_runs_a_system_file_and_refuses_a_broken_one(foreign_system, fmus, t
 
 
 def test_connections_are_matched_by_port_name():
-    """The four-FMU system's 87 connections come from the units' declarations alone: every
+    """The four-FMU system's 118 connections come from the units' declarations alone: every
     input a partner outputs under the same name, each a Heun-stage value or its twin, but the
     motor's stamp of the step its answers are of (motor_time)."""
     from drillsim.cosim.system import COMPONENTS, CONNECTIONS, connections_by_port_name
     from drillsim.cosim.subsystems import UNITS
-    assert len(CONNECTIONS) == 87 and len(set(CONNECTIONS)) == 87
+    assert len(CONNECTIONS) == 118 and len(set(CONNECTIONS)) == 118
     assert all(av == bv for _a, av, _b, bv in CONNECTIONS)
     twins = {(a, av) for a, av, _b, _bv in CONNECTIONS}
     assert ("pdm", "motor_time", "bit", "motor_time") in CONNECTIONS
