@@ -157,3 +157,15 @@ def test_runs_with_the_friction_table_are_their_single_runs_and_do_not_mix_with_
         np.testing.assert_array_equal(rows, Simulation(sc).advance(300))
     with pytest.raises(EnsembleMismatch, match="grid"):
         Ensemble([Simulation(table[0]), Simulation(load_scenario("fig9"))])
+
+
+def test_runs_with_their_own_cell_constants_share_an_ensemble():
+    """The yield stress and the friction factors are per cell (each run's own columns): runs that
+    differ in them are their single runs side by side."""
+    scenarios = [load_scenario("fig9"),
+                 load_scenario("fig9", overrides={"mud.yield_stress": 4.0}),
+                 load_scenario("fig9", overrides={"hole.sections[1].friction_factor": 0.3})]
+    ensemble = Ensemble([Simulation(sc) for sc in scenarios])
+    assert not np.array_equal(from_lanes(ensemble.cells, 3, 0), from_lanes(ensemble.cells, 3, 1))
+    for sc, rows in zip(scenarios, ensemble.advance(300)):
+        np.testing.assert_array_equal(rows, Simulation(sc).advance(300))

@@ -6,10 +6,12 @@ cell's neighbours are K columns away. The kernels (`solver.kernels`) take that s
 arrays' shapes (the faces have K more columns than the cells), so a single run is the K = 1 case
 of the same kernels: the same operations on the same numbers, run by run, to the last bit.
 
-What the runs share is what the kernels read: the cells and faces (string, hole, grid), the
-parameters of `CELL_PARAMS` (mud, gravity, the scheme) and the time step. Everything else is
-per run: the boundary state, the inputs and their schedules, the port laws and the parameters
-the closures read (motor, bit, drawworks, controllers). The end closures are scalar laws; they
+What the runs share is what the kernels read as scalars: the parameters of `CELL_PARAMS` (the
+mud's density, sound speed, consistency and flow index, gravity, the scheme, the friction law
+and its table), the number of cells and the time step. Everything else is per run: the cell and
+face constants (each run's own columns: the yield stress, the friction factors, the survey),
+the boundary state, the inputs and their schedules, the port laws and the parameters the
+closures read (motor, bit, drawworks, controllers). The end closures are scalar laws; they
 run one run at a time on each run's end columns (top: column k; bottom: N − K + k), through the
 same `ports.close_top` / `close_bottom` as a single run.
 
@@ -53,11 +55,14 @@ def from_lanes(a, lanes, k):
 
 
 def grid_key(model):
-    """What runs must share to be advanced together (bytes; equal keys: one ensemble)."""
+    """What runs must share to be advanced together (bytes; equal keys: one ensemble): the
+    number of cells, the kernels' scalar parameters (CELL_PARAMS and the friction table), the
+    time step and the output interval. The cell and face constants are each run's own columns,
+    so they may differ (the yield stress, the friction factors, the survey)."""
     p = model.params
-    return b"".join((np.asarray(model.cells).tobytes(), np.asarray(model.faces).tobytes(),
-                     p[list(CELL_PARAMS)].tobytes(), p[L.N_PARAM:].tobytes(),
-                     np.float64(model.dt).tobytes(), np.int64(model.out_every).tobytes()))
+    return b"".join((np.int64(model.cells.shape[1]).tobytes(), p[list(CELL_PARAMS)].tobytes(),
+                     p[L.N_PARAM:].tobytes(), np.float64(model.dt).tobytes(),
+                     np.int64(model.out_every).tobytes()))
 
 
 @jit_inline
@@ -162,8 +167,9 @@ class Ensemble:
         for i, sim in enumerate(sims[1:], start=1):
             if grid_key(sim.model) != key:
                 raise EnsembleMismatch(
-                    f"run {i} does not share run 0's grid (cells, faces, mud and scheme parameters, "
-                    "time step): it needs its own ensemble")
+                    f"run {i} does not share run 0's grid (number of cells, the mud's density, sound "
+                    "speed, consistency and flow index, the scheme, the friction law, the time step): "
+                    "it needs its own ensemble")
             if sim.step_index != first.step_index or sim.time_offset[0] != first.time_offset[0]:
                 raise EnsembleMismatch(f"run {i} is at t = {sim.time} s, run 0 at t = {first.time} s")
             if not sim.follow_schedules:
