@@ -2,7 +2,6 @@
 resumable, with the runs' failures recorded as rows; the `drillsim sweep` command."""
 
 import csv
-import logging
 import math
 
 import numpy as np
@@ -15,17 +14,6 @@ from drillsim.scenario import load_scenario
 from drillsim.steady import steady_state
 
 RPM = 30.0 / math.pi
-
-
-@pytest.fixture(scope="module")
-def scheduler():
-    """An existing Dask cluster (2 worker processes, one thread each): the --scheduler path."""
-    from distributed import LocalCluster
-
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
-    yield cluster.scheduler_address
-    cluster.close()
 
 
 def _sweep_file(tmp_path, body, name="s.toml"):

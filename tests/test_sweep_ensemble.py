@@ -2,7 +2,6 @@
 ensembles, the others single; the same sweep.csv as single runs."""
 
 import csv
-import logging
 
 import numpy as np
 import pytest
@@ -13,22 +12,12 @@ from drillsim.sweep.metrics import _plan, _window_metrics, NO_OUTPUT
 from drillsim.sweep.running import MAX_LANES, SIMD_WIDTH, ensemble_lanes, pack_jobs
 
 
-@pytest.fixture(scope="module")
-def scheduler():
-    from distributed import LocalCluster
-
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
-    yield cluster.scheduler_address
-    cluster.close()
-
-
 def _rows_by_run(path, keys):
     with open(path, newline="") as f:
         return {tuple(r[k] for k in keys): r for r in csv.DictReader(f)}
 
 
-def test_ensembles_hold_a_multiple_of_the_simd_width_and_feed_every_worker_several():
+def test_ensembles_hold_a_multiple_of_the_simd_width():
     assert ensemble_lanes(256, 2) == MAX_LANES       # not more: the arrays leave the caches
     assert ensemble_lanes(36, 2) == SIMD_WIDTH
     assert ensemble_lanes(3, 2) == SIMD_WIDTH

@@ -33,7 +33,7 @@ All kernels are numba-compiled, take plain floats and never raise; callers valid
 
 import math
 
-from drillsim.jit import jit
+from drillsim.jit import jit, jit_inline
 from drillsim.vector_math import exp_row, log_row
 
 
@@ -256,18 +256,13 @@ def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index
     return mag
 
 
-@jit
-def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consistency, flow_index,
-                a, b, re_c, work, w0, w1, w2, out_row):
-    """hb_loss for every cell of a row: work[out_row, j] = the loss at velocity vel[vr, j] and
-    density dens[dr, j] with the constants cells[yield_row, j] (the yield term),
-    cells[shear_row, j] (the shear factor) and cells[dhyd_row, j] (D_hyd); work's rows w0, w1, w2
-    are scratch. All arrays are 2-D C arrays of one row length.
-
-    The exponentials and logarithms go through vector_math's SIMD rows and the rest through loops
-    that LLVM vectorises (hb_loss has branches and one call per cell: neither vectorises), all in
-    this one function (a call that takes arrays costs atomic reference counts). To the last bit
-    hb_loss when exp and log are the C library's."""
+@jit_inline
+def _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, consistency, flow_index, work,
+                              w0, w1, tau_row):
+    """The first part of both row laws: τ_w = yield term + K (shear factor·|v|)^n into
+    work[tau_row], Re_G = 8 ρ v² / τ_w into work[w1] and ln Re_G into work[w0] (|v| = 1 where
+    v = 0: the callers zero those cells). Inlined: its arrays are the caller's (no reference
+    counts)."""
     n = work.shape[1]
     for j in range(n):
         v = abs(vel[vr, j])
@@ -281,10 +276,27 @@ def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consis
         v = v if v != 0.0 else 1.0
         tau_w = cells[yield_row, j] + consistency * work[w0, j]
         re = 8.0 * dens[dr, j] * v * v / tau_w
-        work[out_row, j] = tau_w
+        work[tau_row, j] = tau_w
         work[w1, j] = re
         work[w0, j] = re if re > 0.0 else 1.0
     log_row(work, w0)
+
+
+@jit
+def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consistency, flow_index,
+                a, b, re_c, work, w0, w1, w2, out_row):
+    """hb_loss for every cell of a row: work[out_row, j] = the loss at velocity vel[vr, j] and
+    density dens[dr, j] with the constants cells[yield_row, j] (the yield term),
+    cells[shear_row, j] (the shear factor) and cells[dhyd_row, j] (D_hyd); work's rows w0, w1, w2
+    are scratch. All arrays are 2-D C arrays of one row length.
+
+    The exponentials and logarithms go through vector_math's SIMD rows and the rest through loops
+    that LLVM vectorises (hb_loss has branches and one call per cell: neither vectorises), all in
+    this one function (a call that takes arrays costs atomic reference counts). To the last bit
+    hb_loss when exp and log are the C library's."""
+    n = work.shape[1]
+    _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, consistency, flow_index, work, w0,
+                              w1, out_row)
     for j in range(n):
         work[w0, j] = -b * work[w0, j]
     exp_row(work, w0)
@@ -484,22 +496,8 @@ def hb_loss_tabulated_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_r
     table at table[at:] for a, b, Re_c): three SIMD rows (τ_w's power as log and exp, ln Re_G)
     and the table instead of hb_loss_row's seven and the blend."""
     n = work.shape[1]
-    for j in range(n):
-        v = abs(vel[vr, j])
-        work[w0, j] = cells[shear_row, j] * (v if v != 0.0 else 1.0)
-    log_row(work, w0)
-    for j in range(n):
-        work[w0, j] = flow_index * work[w0, j]
-    exp_row(work, w0)
-    for j in range(n):
-        v = abs(vel[vr, j])
-        v = v if v != 0.0 else 1.0
-        tau_w = cells[yield_row, j] + consistency * work[w0, j]
-        re = 8.0 * dens[dr, j] * v * v / tau_w
-        work[w2, j] = tau_w
-        work[w1, j] = re
-        work[w0, j] = re if re > 0.0 else 1.0
-    log_row(work, w0)
+    _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, consistency, flow_index, work, w0,
+                              w1, w2)
     # three loops, not one: LLVM vectorises the first and the last, not a loop with the table's
     # gathers in it (measured 3.7 ns a cell in one loop, 2.3 in these three)
     top = table[at + 2]
