@@ -67,17 +67,16 @@ def _losses_table(U, rho, cells, params, aux):
 @_jit
 def _momentum_fluxes(U, rho, cells, params, q):
     # the rows hold ρ/ρ0 on entry (as _fluid_cell_quantities leaves them)
-    c = params[L.P_C]
     for j in range(U.shape[1]):
         q[L.Q_RI, j] = rho[0, j] / params[L.P_RHO0]
         q[L.Q_RO, j] = rho[1, j] / params[L.P_RHO0]
-    K._momentum_fluxes(q, L.Q_RI, U, L.V_I, cells, c * c, params[L.P_G])
-    K._momentum_fluxes(q, L.Q_RO, U, L.V_O, cells, c * c, params[L.P_G])
+    K._momentum_fluxes(q, L.Q_RI, U, L.V_I, cells, params[L.P_G])
+    K._momentum_fluxes(q, L.Q_RO, U, L.V_O, cells, params[L.P_G])
 
 
 @_jit
-def _face_pressures(aux, q_left, q_right, faces, params):
-    K._face_pressures_of_cells(q_left, 0, q_right, 0, aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, faces, params)
+def _face_pressures(aux, q_left, q_right, cells, faces, params):
+    K._face_pressures_of_cells(q_left, 0, q_right, 0, aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, cells, faces, params)
 
 
 @_jit
@@ -142,7 +141,7 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5, friction="exact"):
                                                             calls, repeat),
         "friction table, pipe + annulus (x 2)": _best(_losses_table, (U, rho, m.cells, table_params, aux),
                                                       calls, repeat),
-        "face pressures (exp rows x 4)": _best(_face_pressures, (aux, ws.q_left, ws.q_right, m.faces, m.params),
+        "face pressures (exp rows x 4)": _best(_face_pressures, (aux, ws.q_left, ws.q_right, m.cells, m.faces, m.params),
                                                calls, repeat),
         "string loads (T_e, contact force, friction)": _best(K._string_loads, (U, m.cells, m.params, aux, q, slope),
                                                              calls, repeat),

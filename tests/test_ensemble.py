@@ -2,7 +2,6 @@
 its single run's — the same kernels and laws on the same numbers."""
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -114,7 +113,7 @@ def test_runs_on_different_grids_are_refused_with_what_differs():
                   Simulation(load_scenario("fig9", overrides={"numerics.cell_length": 20.0}))])
     with pytest.raises(EnsembleMismatch, match="grid"):
         Ensemble([Simulation(load_scenario("fig9")),
-                  Simulation(load_scenario("fig9", overrides={"mud.density": 1250.0}))])
+                  Simulation(load_scenario("fig9", overrides={"mud.flow_index": 0.7}))])
 
 
 def test_lanes_put_the_run_index_innermost():
@@ -127,10 +126,25 @@ def test_lanes_put_the_run_index_innermost():
 
 
 def test_the_cell_kernels_read_no_parameter_the_runs_may_not_share():
-    source = (Path(__file__).parents[1] / "src/drillsim/solver/kernels.py").read_text()
-    read = {getattr(L, name) for name in re.findall(r"params\[(P_[A-Z0-9_]+)\]", source)}
+    """Every parameter the cell kernels (the reconstruction, the interior Riemann solutions, the
+    cell rates and what they call) read is one the runs of an ensemble share."""
+    import inspect
+
+    from drillsim.solver import kernels as K
+    cell_kernels = (K.reconstruct, K._densities_of_cells, K._fluid_cell_quantities, K._momentum_fluxes,
+                    K._pressures_from_exponents, K._face_pressures_of_cells, K._slopes_and_faces,
+                    K._string_loads, K.effective_tension, K.buoyed_weight, K.interior_fluxes,
+                    K.pressure_part, K.cell_rates)
+    read = set()
+    for f in cell_kernels:
+        read |= {getattr(L, name) for name in re.findall(r"params\[(P_[A-Z0-9_]+)\]",
+                                                          inspect.getsource(f.py_func))}
     assert read, "the pattern found no parameter read"
     assert read <= set(CELL_PARAMS), sorted(read - set(CELL_PARAMS))
+    # and the parameters the runs may each have are read from the cells
+    source = "".join(inspect.getsource(f.py_func) for f in cell_kernels)
+    for name in ("P_RHO0", "P_C", "P_P0"):
+        assert f"params[{name}]" not in source
 
 
 def test_runs_with_different_port_laws_and_controllers_share_an_ensemble():
@@ -160,12 +174,14 @@ def test_runs_with_the_friction_table_are_their_single_runs_and_do_not_mix_with_
 
 
 def test_runs_with_their_own_cell_constants_share_an_ensemble():
-    """The yield stress and the friction factors are per cell (each run's own columns): runs that
-    differ in them are their single runs side by side."""
+    """The mud's density and sound speed, its yield stress and the friction factors are per cell
+    (each run's own columns): runs that differ in them are their single runs side by side."""
     scenarios = [load_scenario("fig9"),
                  load_scenario("fig9", overrides={"mud.yield_stress": 4.0}),
-                 load_scenario("fig9", overrides={"hole.sections[1].friction_factor": 0.3})]
+                 load_scenario("fig9", overrides={"hole.sections[1].friction_factor": 0.3}),
+                 load_scenario("fig9", overrides={"mud.density": 1250.0}),
+                 load_scenario("fig9", overrides={"mud.sound_speed": 1300.0})]
     ensemble = Ensemble([Simulation(sc) for sc in scenarios])
-    assert not np.array_equal(from_lanes(ensemble.cells, 3, 0), from_lanes(ensemble.cells, 3, 1))
+    assert not np.array_equal(from_lanes(ensemble.cells, 5, 0), from_lanes(ensemble.cells, 5, 1))
     for sc, rows in zip(scenarios, ensemble.advance(300)):
         np.testing.assert_array_equal(rows, Simulation(sc).advance(300))

@@ -26,7 +26,8 @@ from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
     C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD,
     C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP,
-    C_KFR, C_M0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS, F_INV_ZA, F_INV_ZT, F_Y,
+    C_KFR, C_M0, C_MUD_C2, C_MUD_INV_C2, C_MUD_P0, C_MUD_RHO0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS,
+    F_INV_ZA, F_INV_ZT, F_Y,
     FRICTION_TABLE, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I, M_O, OMEGA, P_C, P_FRICTION,
     P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TABLE,
     P_VREG, Q_B, Q_RI, Q_RO, Q_T, Q_U, Q_W, Q_WI, Q_WO, THETA, U_AX, V_I, V_O,
@@ -112,10 +113,6 @@ def _densities_of_cells(U, rho, cells, params, aux, flag):
     not the per-cell loop that ends when its cell has converged): a cell that passes the test stops
     moving, so each keeps exactly densities_from_masses' iterate. aux[flag] is scratch."""
     n = U.shape[1]
-    c = params[P_C]
-    c2 = c * c
-    rho0 = params[P_RHO0]
-    p0 = params[P_P0]
     for j in range(n):
         aux[flag, j] = 1.0
     for _ in range(8):
@@ -125,7 +122,8 @@ def _densities_of_cells(U, rho, cells, params, aux, flag):
             d_in, d_out = _newton_correction(U[M_I, j], U[M_O, j], U[EPS, j], rho_in, rho_out,
                                              cells[C_AI0, j], cells[C_AIPI, j], cells[C_AIPO, j],
                                              cells[C_AIEPS, j], cells[C_AO0, j], cells[C_AOPI, j],
-                                             cells[C_AOPO, j], cells[C_AOEPS, j], c2, rho0, p0)
+                                             cells[C_AOPO, j], cells[C_AOEPS, j], cells[C_MUD_C2, j],
+                                             cells[C_MUD_RHO0, j], cells[C_MUD_P0, j])
             new_in = rho_in - d_in
             new_out = rho_out - d_out
             active = aux[flag, j] != 0.0
@@ -219,39 +217,37 @@ def face_exponent(r_face, w_face, inv_mass, depth, gravity, inv_c2):
 
 
 @jit
-def _pressures_from_exponents(a, r0, r1, r2, r3, params):
+def _pressures_from_exponents(a, r0, r1, r2, r3, cells):
     """a[r] ← P(ρ0 e^a[r]) in place for the four rows r0 … r3: face_exponent values to face
-    pressures (four rows a call: a call taking arrays costs atomic reference counts)."""
-    c = params[P_C]
-    c2 = c * c
-    rho0 = params[P_RHO0]
-    p0 = params[P_P0]
+    pressures (four rows a call: a call taking arrays costs atomic reference counts); the mud's
+    ρ0, c², P0 of each cell (C_MUD_*)."""
     for row in (r0, r1, r2, r3):
         exp_row(a, row)
         for j in range(a.shape[1]):
-            a[row, j] = c2 * (rho0 * a[row, j] - rho0) + p0
+            rho0 = cells[C_MUD_RHO0, j]
+            a[row, j] = cells[C_MUD_C2, j] * (rho0 * a[row, j] - rho0) + cells[C_MUD_P0, j]
 
 
 @jit
-def _momentum_fluxes(q, row, U, v_row, cells, c2, gravity):
+def _momentum_fluxes(q, row, U, v_row, cells, gravity):
     """q[row] ← R = ½v² + c² ln(ρ/ρ0) − g y (eq. 6) in place, q[row] holding ρ/ρ0."""
     log_row(q, row)
     for j in range(q.shape[1]):
         v = U[v_row, j]
-        q[row, j] = 0.5 * v * v + c2 * q[row, j] - gravity * cells[C_Y, j]
+        q[row, j] = 0.5 * v * v + cells[C_MUD_C2, j] * q[row, j] - gravity * cells[C_Y, j]
 
 
 @jit
-def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, faces, params):
+def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, cells, faces, params):
     """Each cell's pipe and annulus pressures at its left and right faces into the aux rows il,
     ir, ol, orr: from R and W at its left face (left[:, j + lo]) and at its right face
     (right[:, j + ro]) with the cell's own mass — the exponents (face_exponent), then their
     exponentials in SIMD lanes. The reconstruction passes its face values, interface_fluxes the
     interface solutions (ro: the lane count, the right face's offset in the face columns)."""
-    inv_c2 = 1.0 / (params[P_C] * params[P_C])
     gravity = params[P_G]
     lanes = faces.shape[1] - aux.shape[1]
     for j in range(aux.shape[1]):
+        inv_c2 = cells[C_MUD_INV_C2, j]
         inv_mi = aux[A_INV_MI, j]
         inv_mo = aux[A_INV_MO, j]
         y_l = faces[F_Y, j]
@@ -260,7 +256,7 @@ def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, faces, p
         aux[ir, j] = face_exponent(right[Q_RI, j + ro], right[Q_WI, j + ro], inv_mi, y_r, gravity, inv_c2)
         aux[ol, j] = face_exponent(left[Q_RO, j + lo], left[Q_WO, j + lo], inv_mo, y_l, gravity, inv_c2)
         aux[orr, j] = face_exponent(right[Q_RO, j + ro], right[Q_WO, j + ro], inv_mo, y_r, gravity, inv_c2)
-    _pressures_from_exponents(aux, il, ir, ol, orr, params)
+    _pressures_from_exponents(aux, il, ir, ol, orr, cells)
 
 
 @jit
@@ -325,12 +321,15 @@ def _fluid_cell_quantities(U, cells, params, aux, q):
     """After the density Newton (a loop that does not vectorise: it ends when the cell has
     converged): each cell's pressures, 1/m, impedances, W and ρ/ρ0 (for R's logarithms)."""
     n = U.shape[1]
-    rho0 = params[P_RHO0]
     for j in range(n):
         rho_in = aux[A_RHOI, j]
         rho_out = aux[A_RHOO, j]
-        aux[A_PI, j] = pressure_from_density(rho_in, params)
-        aux[A_PO, j] = pressure_from_density(rho_out, params)
+        # P = c² (ρ − ρ0) + P0 (pressure_from_density) with each cell's mud
+        c2 = cells[C_MUD_C2, j]
+        rho0 = cells[C_MUD_RHO0, j]
+        p0 = cells[C_MUD_P0, j]
+        aux[A_PI, j] = c2 * (rho_in - rho0) + p0
+        aux[A_PO, j] = c2 * (rho_out - rho0) + p0
         inv_mi = 1.0 / U[M_I, j]
         inv_mo = 1.0 / U[M_O, j]
         aux[A_INV_MI, j] = inv_mi
@@ -340,6 +339,7 @@ def _fluid_cell_quantities(U, cells, params, aux, q):
     for j in range(n):  # a loop of its own: one writing all these rows is not vectorised
         rho_in = aux[A_RHOI, j]
         rho_out = aux[A_RHOO, j]
+        rho0 = cells[C_MUD_RHO0, j]
         q[Q_RI, j] = rho_in / rho0
         q[Q_WI, j] = U[M_I, j] * U[V_I, j]
         q[Q_RO, j] = rho_out / rho0
@@ -391,7 +391,6 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     """
     n = U.shape[1]
     lanes = faces.shape[1] - n  # runs side by side (solver.ensemble); 1 for a single run
-    c = params[P_C]
     consistency = params[P_K]
     flow_index = params[P_N]
     hb_a = params[P_HB_A]
@@ -401,8 +400,8 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     _densities_of_cells(U, rho, cells, params, aux, A_WORK0)
     _fluid_cell_quantities(U, cells, params, aux, q)
     # the laws with exponentials and logarithms, a row of cells at a time (SIMD lanes)
-    _momentum_fluxes(q, Q_RI, U, V_I, cells, c * c, params[P_G])
-    _momentum_fluxes(q, Q_RO, U, V_O, cells, c * c, params[P_G])
+    _momentum_fluxes(q, Q_RI, U, V_I, cells, params[P_G])
+    _momentum_fluxes(q, Q_RO, U, V_O, cells, params[P_G])
     # the friction law of numerics.friction: the tabulated laminar ratio (its table in params
     # from P_TABLE) or the exact blend
     if params[P_FRICTION] == FRICTION_TABLE:
@@ -424,7 +423,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         slope[Q_WO, j] = 0.0
     _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_RI, Q_WO + 1, lanes)
     # string: pressure gradients from the fluid faces, then loads
-    _face_pressures_of_cells(q_left, 0, q_right, 0, aux, A_PIL, A_PIR, A_POL, A_POR, faces, params)
+    _face_pressures_of_cells(q_left, 0, q_right, 0, aux, A_PIL, A_PIR, A_POL, A_POR, cells, faces, params)
     _string_loads(U, cells, params, aux, q, slope)
     _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_T, Q_W + 1, lanes)
 
@@ -490,7 +489,7 @@ def interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux):
     # each cell's pressures at its two faces from the interface values (the end faces carry the
     # closures' values), with its own mass
     _face_pressures_of_cells(flux, 0, flux, lanes, aux, A_PIL_STAR, A_PIR_STAR, A_POL_STAR, A_POR_STAR,
-                             faces, params)
+                             cells, faces, params)
     for f in range(lanes, n):
         l = f - lanes
         r = f

@@ -116,6 +116,12 @@ def _cell_constants(sc, well, c_a, c_t):
                                elastic=bool(num["elastic_areas"]))
     for k, row in enumerate((L.C_AI0, L.C_AIPI, L.C_AIPO, L.C_AIEPS, L.C_AO0, L.C_AOPI, L.C_AOPO, L.C_AOEPS)):
         cells[row] = coeffs[k]
+    # as the kernels computed them from the scalars before: c·c and 1/(c·c), the same numbers
+    c = mud["sound_speed"]
+    cells[L.C_MUD_RHO0] = mud["density"]
+    cells[L.C_MUD_C2] = c * c
+    cells[L.C_MUD_INV_C2] = 1.0 / (c * c)
+    cells[L.C_MUD_P0] = mud["reference_pressure"]
     cells[L.C_CI] = effective_wave_speed(mud["sound_speed"], mud["density"], coeffs[0], coeffs[1])
     cells[L.C_CO] = effective_wave_speed(mud["sound_speed"], mud["density"], coeffs[4], coeffs[6])
     return cells
