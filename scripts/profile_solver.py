@@ -48,20 +48,19 @@ def _newton(U, rho, guess, cells, params, aux):
 
 @_jit
 def _losses(U, rho, cells, params, aux):
-    k, n, a, b, rec = params[L.P_K], params[L.P_N], params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC]
-    hb_loss_row(U, L.V_I, rho, 0, cells, L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD, k, n, a, b, rec,
+    mud = (L.C_HB_K, L.C_HB_N, L.C_HB_A, L.C_HB_B, L.C_HB_REC)
+    hb_loss_row(U, L.V_I, rho, 0, cells, L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD, *mud,
                 aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSI)
-    hb_loss_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, k, n, a, b, rec,
+    hb_loss_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, *mud,
                 aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSO)
 
 
 @_jit
 def _losses_table(U, rho, cells, params, aux):
-    k, n = params[L.P_K], params[L.P_N]
-    hb_loss_tabulated_row(U, L.V_I, rho, 0, cells, L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD, k, n,
-                          params, L.P_TABLE, aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSI)
-    hb_loss_tabulated_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, k, n,
-                          params, L.P_TABLE, aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSO)
+    hb_loss_tabulated_row(U, L.V_I, rho, 0, cells, L.C_HBI_YIELD, L.C_HBI_SHEAR, L.C_HBI_DHYD, L.C_HB_K,
+                          L.C_HB_N, params, L.P_TABLE, aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSI)
+    hb_loss_tabulated_row(U, L.V_O, rho, 1, cells, L.C_HBO_YIELD, L.C_HBO_SHEAR, L.C_HBO_DHYD, L.C_HB_K,
+                          L.C_HB_N, params, L.P_TABLE, aux, K.A_WORK0, K.A_WORK1, K.A_WORK2, K.A_LOSSO)
 
 
 @_jit

@@ -113,7 +113,7 @@ def test_runs_on_different_grids_are_refused_with_what_differs():
                   Simulation(load_scenario("fig9", overrides={"numerics.cell_length": 20.0}))])
     with pytest.raises(EnsembleMismatch, match="grid"):
         Ensemble([Simulation(load_scenario("fig9")),
-                  Simulation(load_scenario("fig9", overrides={"mud.flow_index": 0.7}))])
+                  Simulation(load_scenario("fig9", overrides={"numerics.limiter": "minmod"}))])
 
 
 def test_lanes_put_the_run_index_innermost():
@@ -143,7 +143,7 @@ def test_the_cell_kernels_read_no_parameter_the_runs_may_not_share():
     assert read <= set(CELL_PARAMS), sorted(read - set(CELL_PARAMS))
     # and the parameters the runs may each have are read from the cells
     source = "".join(inspect.getsource(f.py_func) for f in cell_kernels)
-    for name in ("P_RHO0", "P_C", "P_P0"):
+    for name in ("P_RHO0", "P_C", "P_P0", "P_K", "P_N", "P_HB_A", "P_HB_B", "P_HB_REC"):
         assert f"params[{name}]" not in source
 
 
@@ -174,14 +174,18 @@ def test_runs_with_the_friction_table_are_their_single_runs_and_do_not_mix_with_
 
 
 def test_runs_with_their_own_cell_constants_share_an_ensemble():
-    """The mud's density and sound speed, its yield stress and the friction factors are per cell
-    (each run's own columns): runs that differ in them are their single runs side by side."""
+    """The mud (density, sound speed, yield stress, consistency, flow index) and the friction
+    factors are per cell (each run's own columns): runs that differ in them are their single runs
+    side by side."""
     scenarios = [load_scenario("fig9"),
                  load_scenario("fig9", overrides={"mud.yield_stress": 4.0}),
                  load_scenario("fig9", overrides={"hole.sections[1].friction_factor": 0.3}),
                  load_scenario("fig9", overrides={"mud.density": 1250.0}),
-                 load_scenario("fig9", overrides={"mud.sound_speed": 1300.0})]
+                 load_scenario("fig9", overrides={"mud.sound_speed": 1300.0}),
+                 load_scenario("fig9", overrides={"mud.consistency": 0.5}),
+                 load_scenario("fig9", overrides={"mud.flow_index": 0.7})]
     ensemble = Ensemble([Simulation(sc) for sc in scenarios])
-    assert not np.array_equal(from_lanes(ensemble.cells, 5, 0), from_lanes(ensemble.cells, 5, 1))
+    lanes = len(scenarios)
+    assert not np.array_equal(from_lanes(ensemble.cells, lanes, 0), from_lanes(ensemble.cells, lanes, 1))
     for sc, rows in zip(scenarios, ensemble.advance(300)):
         np.testing.assert_array_equal(rows, Simulation(sc).advance(300))

@@ -46,10 +46,10 @@ def _table_row(v, rho, section, params):
     """The kernel path: hb_loss_tabulated_row over a row of cells of one section."""
     yt, sf, d = section
     n = v.size
-    cells = np.array([np.full(n, yt), np.full(n, sf), np.full(n, d)])
+    cells = np.array([np.full(n, x) for x in (yt, sf, d, params[L.P_K], params[L.P_N])])
     work = np.zeros((4, n))
-    R.hb_loss_tabulated_row(v.reshape(1, n), 0, rho.reshape(1, n), 0, cells, 0, 1, 2, params[L.P_K],
-                            params[L.P_N], params, L.P_TABLE, work, 1, 2, 3, 0)
+    R.hb_loss_tabulated_row(v.reshape(1, n), 0, rho.reshape(1, n), 0, cells, 0, 1, 2, 3, 4, params, L.P_TABLE,
+                            work, 1, 2, 3, 0)
     return work[0], work[1]  # the losses, and each cell's position t on the table's grid
 
 

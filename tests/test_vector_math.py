@@ -65,10 +65,10 @@ def test_exp_of_a_strided_array_is_still_right():
 def _loss_rows(velocity, density, yield_stress, consistency, flow_index, d_hyd, alpha):
     yt, sf, a, b, rec = R.hb_constants(yield_stress, flow_index, d_hyd, alpha)
     n = velocity.size
-    cells = np.array([np.full(n, yt), np.full(n, sf), np.full(n, d_hyd)])
+    cells = np.array([np.full(n, x) for x in (yt, sf, d_hyd, consistency, flow_index, a, b, rec)])
     work = np.zeros((4, n))
-    R.hb_loss_row(velocity.reshape(1, n), 0, density.reshape(1, n), 0, cells, 0, 1, 2, consistency,
-                  flow_index, a, b, rec, work, 1, 2, 3, 0)
+    R.hb_loss_row(velocity.reshape(1, n), 0, density.reshape(1, n), 0, cells, 0, 1, 2, 3, 4, 5, 6, 7,
+                  work, 1, 2, 3, 0)
     out, w2 = work[0], work[3]
     scalar = np.array([R.hb_loss(v, r, yt, sf, consistency, flow_index, d_hyd, a, b, rec)
                        for v, r in zip(velocity, density)])

@@ -143,10 +143,10 @@ def friction_table_error(names=None):
                 if (mud, yt, sf, d) in seen:
                     continue
                 seen.add((mud, yt, sf, d))
-                cells = np.array([np.full(n, yt), np.full(n, sf), np.full(n, d)])
+                cells = np.array([np.full(n, x) for x in (yt, sf, d, p[L.P_K], p[L.P_N])])
                 work = np.zeros((4, n))
-                R.hb_loss_tabulated_row(v.reshape(1, n), 0, rho.reshape(1, n), 0, cells, 0, 1, 2,
-                                        p[L.P_K], p[L.P_N], p, L.P_TABLE, work, 1, 2, 3, 0)
+                R.hb_loss_tabulated_row(v.reshape(1, n), 0, rho.reshape(1, n), 0, cells, 0, 1, 2, 3, 4, p,
+                                        L.P_TABLE, work, 1, 2, 3, 0)
                 exact = np.array([R.hb_loss(x, r, yt, sf, p[L.P_K], p[L.P_N], d, p[L.P_HB_A],
                                             p[L.P_HB_B], p[L.P_HB_REC]) for x, r in zip(v, rho)])
                 worst = max(worst, float(np.max(np.abs(work[0] - exact) / np.abs(exact))))

@@ -257,9 +257,9 @@ def hb_loss(velocity, density, yield_term, shear_factor, consistency, flow_index
 
 
 @jit_inline
-def _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, consistency, flow_index, work,
-                              w0, w1, tau_row):
-    """The first part of both row laws: τ_w = yield term + K (shear factor·|v|)^n into
+def _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, k_row, n_row, work, w0, w1,
+                              tau_row):
+    """The first part of both row laws (K, n from the rows k_row, n_row of cells): τ_w = yield term + K (shear factor·|v|)^n into
     work[tau_row], Re_G = 8 ρ v² / τ_w into work[w1] and ln Re_G into work[w0] (|v| = 1 where
     v = 0: the callers zero those cells). Inlined: its arrays are the caller's (no reference
     counts)."""
@@ -269,12 +269,12 @@ def _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, co
         work[w0, j] = cells[shear_row, j] * (v if v != 0.0 else 1.0)
     log_row(work, w0)
     for j in range(n):
-        work[w0, j] = flow_index * work[w0, j]
+        work[w0, j] = cells[n_row, j] * work[w0, j]
     exp_row(work, w0)
     for j in range(n):
         v = abs(vel[vr, j])
         v = v if v != 0.0 else 1.0
-        tau_w = cells[yield_row, j] + consistency * work[w0, j]
+        tau_w = cells[yield_row, j] + cells[k_row, j] * work[w0, j]
         re = 8.0 * dens[dr, j] * v * v / tau_w
         work[tau_row, j] = tau_w
         work[w1, j] = re
@@ -283,25 +283,26 @@ def _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, co
 
 
 @jit
-def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consistency, flow_index,
-                a, b, re_c, work, w0, w1, w2, out_row):
+def hb_loss_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, k_row, n_row, a_row, b_row, rec_row,
+                work, w0, w1, w2, out_row):
     """hb_loss for every cell of a row: work[out_row, j] = the loss at velocity vel[vr, j] and
     density dens[dr, j] with the constants cells[yield_row, j] (the yield term),
-    cells[shear_row, j] (the shear factor) and cells[dhyd_row, j] (D_hyd); work's rows w0, w1, w2
-    are scratch. All arrays are 2-D C arrays of one row length.
+    cells[shear_row, j] (the shear factor), cells[dhyd_row, j] (D_hyd) and the mud's K, n, a, b,
+    Re_c in the rows k_row … rec_row (each cell its own: runs side by side may each have their own
+    mud); work's rows w0, w1, w2 are scratch. All arrays are 2-D C arrays of one row length.
 
     The exponentials and logarithms go through vector_math's SIMD rows and the rest through loops
     that LLVM vectorises (hb_loss has branches and one call per cell: neither vectorises), all in
     this one function (a call that takes arrays costs atomic reference counts). To the last bit
     hb_loss when exp and log are the C library's."""
     n = work.shape[1]
-    _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, consistency, flow_index, work, w0,
-                              w1, out_row)
+    _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, k_row, n_row, work, w0, w1,
+                              out_row)
     for j in range(n):
-        work[w0, j] = -b * work[w0, j]
+        work[w0, j] = -cells[b_row, j] * work[w0, j]
     exp_row(work, w0)
     for j in range(n):
-        lo, z = _hb_blend_terms(work[w1, j], work[w0, j], a, re_c)
+        lo, z = _hb_blend_terms(work[w1, j], work[w0, j], cells[a_row, j], cells[rec_row, j])
         work[w2, j] = lo
         work[w0, j] = z
     log_row(work, w0)
@@ -490,14 +491,13 @@ def hb_loss_tabulated(velocity, density, yield_term, shear_factor, consistency, 
 
 
 @jit
-def hb_loss_tabulated_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, consistency,
-                          flow_index, table, at, work, w0, w1, w2, out_row):
+def hb_loss_tabulated_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_row, k_row, n_row, table, at,
+                          work, w0, w1, w2, out_row):
     """hb_loss_tabulated for every cell of a row, arranged like hb_loss_row (same arguments, the
     table at table[at:] for a, b, Re_c): three SIMD rows (τ_w's power as log and exp, ln Re_G)
     and the table instead of hb_loss_row's seven and the blend."""
     n = work.shape[1]
-    _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, consistency, flow_index, work, w0,
-                              w1, w2)
+    _stress_and_reynolds_rows(vel, vr, dens, dr, cells, yield_row, shear_row, k_row, n_row, work, w0, w1, w2)
     # three loops, not one: LLVM vectorises the first and the last, not a loop with the table's
     # gathers in it (measured 3.7 ns a cell in one loop, 2.3 in these three)
     top = table[at + 2]
@@ -519,5 +519,5 @@ def hb_loss_tabulated_row(vel, vr, dens, dr, cells, yield_row, shear_row, dhyd_r
     for j in range(n):
         velocity = vel[vr, j]
         if work[w0, j] >= top and velocity != 0.0:
-            mag = 4.0 * work[w2, j] * _laminar_ratio(work[w1, j], flow_index) / cells[dhyd_row, j]
+            mag = 4.0 * work[w2, j] * _laminar_ratio(work[w1, j], cells[n_row, j]) / cells[dhyd_row, j]
             work[out_row, j] = -mag if velocity < 0.0 else mag

@@ -6,11 +6,10 @@ cell's neighbours are K columns away. The kernels (`solver.kernels`) take that s
 arrays' shapes (the faces have K more columns than the cells), so a single run is the K = 1 case
 of the same kernels: the same operations on the same numbers, run by run, to the last bit.
 
-What the runs share is what the kernels read as scalars: the parameters of `CELL_PARAMS` (the
-mud's consistency and flow index, gravity, the scheme, the friction law and its table), the
-number of cells and the time step. Everything else is per run: the cell and face constants (each
-run's own columns: the mud's density and sound speed, its yield stress, the friction factors,
-the survey),
+What the runs share is what the kernels read as scalars: the parameters of `CELL_PARAMS`
+(gravity, the scheme, the friction law and its table), the number of cells and the time step.
+Everything else is per run: the cell and face constants (each run's own columns: the whole mud,
+its equation of state and rheology, the friction factors, the survey),
 the boundary state, the inputs and their schedules, the port laws and the parameters the
 closures read (motor, bit, drawworks, controllers). The end closures are scalar laws; they
 run one run at a time on each run's end columns (top: column k; bottom: N − K + k), through the
@@ -36,8 +35,7 @@ from drillsim.solver.stepper import (
 #: The parameters the cell kernels read (the rest only the closures): runs of one ensemble must
 #: agree on these, and on the cells, the faces and the time step (tests/test_ensemble.py checks
 #: that the kernels read no other).
-CELL_PARAMS = (L.P_K, L.P_N, L.P_G, L.P_NU, L.P_VREG, L.P_LIMITER, L.P_ORDER, L.P_HB_A, L.P_HB_B, L.P_HB_REC,
-               L.P_FRICTION)
+CELL_PARAMS = (L.P_G, L.P_NU, L.P_VREG, L.P_LIMITER, L.P_ORDER, L.P_FRICTION)
 
 
 class EnsembleMismatch(ValueError):
@@ -59,8 +57,7 @@ def grid_key(model):
     """What runs must share to be advanced together (bytes; equal keys: one ensemble): the
     number of cells, the kernels' scalar parameters (CELL_PARAMS and the friction table), the
     time step and the output interval. The cell and face constants are each run's own columns,
-    so they may differ (the mud's density and sound speed, its yield stress, the friction
-    factors, the survey)."""
+    so they may differ (the mud, the friction factors, the survey)."""
     p = model.params
     return b"".join((np.int64(model.cells.shape[1]).tobytes(), p[list(CELL_PARAMS)].tobytes(),
                      p[L.N_PARAM:].tobytes(), np.float64(model.dt).tobytes(),
@@ -169,8 +166,8 @@ class Ensemble:
         for i, sim in enumerate(sims[1:], start=1):
             if grid_key(sim.model) != key:
                 raise EnsembleMismatch(
-                    f"run {i} does not share run 0's grid (number of cells, the mud's consistency and "
-                    "flow index, the scheme, the friction law, the time step): it needs its own ensemble")
+                    f"run {i} does not share run 0's grid (number of cells, the scheme, the friction "
+                    "law and its table, the time step): it needs its own ensemble")
             if sim.step_index != first.step_index or sim.time_offset[0] != first.time_offset[0]:
                 raise EnsembleMismatch(f"run {i} is at t = {sim.time} s, run 0 at t = {first.time} s")
             if not sim.follow_schedules:

@@ -26,7 +26,7 @@ from drillsim.solver.layout import (
     C_AHOLE, C_AI0, C_AIEPS, C_AIPI, C_AIPO, C_AO0, C_AOEPS, C_AOPI, C_AOPO, C_API, C_APO,
     C_CI, C_CO, C_COSA, C_DAZI, C_DINC, C_DS, C_EA, C_GIP, C_HBI_DHYD, C_HBI_SHEAR, C_HBI_YIELD,
     C_HBO_DHYD, C_HBO_SHEAR, C_HBO_YIELD, C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP,
-    C_KFR, C_M0, C_MUD_C2, C_MUD_INV_C2, C_MUD_P0, C_MUD_RHO0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS,
+    C_HB_A, C_HB_B, C_HB_K, C_HB_N, C_HB_REC, C_KFR, C_M0, C_MUD_C2, C_MUD_INV_C2, C_MUD_P0, C_MUD_RHO0, C_OD, C_SINA, C_SPLIT, C_Y, C_ZA, C_ZT, EPS,
     F_INV_ZA, F_INV_ZT, F_Y,
     FRICTION_TABLE, LIMITER_MC, LIMITER_MINMOD, LIMITER_SUPERBEE, M_I, M_O, OMEGA, P_C, P_FRICTION,
     P_G, P_HB_A, P_HB_B, P_HB_REC, P_K, P_LIMITER, P_N, P_NU, P_ORDER, P_P0, P_RHO0, P_TABLE,
@@ -391,11 +391,6 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     """
     n = U.shape[1]
     lanes = faces.shape[1] - n  # runs side by side (solver.ensemble); 1 for a single run
-    consistency = params[P_K]
-    flow_index = params[P_N]
-    hb_a = params[P_HB_A]
-    hb_b = params[P_HB_B]
-    hb_rec = params[P_HB_REC]
     # fluid: densities (Newton), then pressures, W, impedances and ρ/ρ0 for R's logarithms
     _densities_of_cells(U, rho, cells, params, aux, A_WORK0)
     _fluid_cell_quantities(U, cells, params, aux, q)
@@ -405,15 +400,15 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     # the friction law of numerics.friction: the tabulated laminar ratio (its table in params
     # from P_TABLE) or the exact blend
     if params[P_FRICTION] == FRICTION_TABLE:
-        hb_loss_tabulated_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, consistency,
-                              flow_index, params, P_TABLE, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
-        hb_loss_tabulated_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, consistency,
-                              flow_index, params, P_TABLE, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
+        hb_loss_tabulated_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, C_HB_K, C_HB_N,
+                              params, P_TABLE, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
+        hb_loss_tabulated_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, C_HB_K, C_HB_N,
+                              params, P_TABLE, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
     else:
-        hb_loss_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, consistency, flow_index,
-                    hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
-        hb_loss_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, consistency, flow_index,
-                    hb_a, hb_b, hb_rec, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
+        hb_loss_row(U, V_I, rho, 0, cells, C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, C_HB_K, C_HB_N, C_HB_A,
+                    C_HB_B, C_HB_REC, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSI)
+        hb_loss_row(U, V_O, rho, 1, cells, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD, C_HB_K, C_HB_N, C_HB_A,
+                    C_HB_B, C_HB_REC, aux, A_WORK0, A_WORK1, A_WORK2, A_LOSSO)
     for j in range(n):
         aux[A_PHII, j] = -aux[A_LOSSI, j] / aux[A_RHOI, j]
         aux[A_PHIO, j] = -aux[A_LOSSO, j] / aux[A_RHOO, j]

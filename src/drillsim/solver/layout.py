@@ -30,12 +30,13 @@ N_AUX = N_AUX_CELL + 3
  C_AI0, C_AIPI, C_AIPO, C_AIEPS, C_AO0, C_AOPI, C_AOPO, C_AOEPS, C_CI, C_CO,
  C_HBI_YIELD, C_HBI_SHEAR, C_HBI_DHYD, C_HBO_YIELD, C_HBO_SHEAR, C_HBO_DHYD,
  C_SINA, C_INV_DS, C_INV_HL, C_INV_HR, C_INV_M0, C_INV_RIP,
- C_MUD_RHO0, C_MUD_C2, C_MUD_INV_C2, C_MUD_P0) = range(48)
-N_CELL = 48
+ C_MUD_RHO0, C_MUD_C2, C_MUD_INV_C2, C_MUD_P0, C_HB_K, C_HB_N, C_HB_A, C_HB_B, C_HB_REC) = range(53)
+N_CELL = 53
 # C_SINA = sin α; C_INV_* are reciprocals the cell loops multiply by instead of dividing:
 # 1/Δs, 1/h to the left and right neighbour's centre (0 in the end cells), 1/m0, 1/(ρ I_p)
 # C_MUD_*: the mud's equation of state as the cell kernels read it, ρ0, c², 1/c², P0 (eq. 3): a
-# row per cell, so that runs side by side (solver.ensemble) may each have their own mud
+# row per cell, so that runs side by side (solver.ensemble) may each have their own mud; C_HB_*:
+# its rheology as the friction rows read it, K, n and API RP 13D's a, b, Re_c (P_K, P_N, P_HB_*)
 
 # --- per-face constants (NFACE, n + 1)
 F_Y, F_INV_ZA, F_INV_ZT = range(3)

@@ -246,6 +246,9 @@ def _friction_constants(mud, well, cells, params):
         yt, sf, a, b, re_c = hb_constants(mud["yield_stress"], mud["flow_index"], d_out, 1.0)
         cells[L.C_HBO_YIELD, j], cells[L.C_HBO_SHEAR, j], cells[L.C_HBO_DHYD, j] = yt, sf, d_out
     params[L.P_HB_A], params[L.P_HB_B], params[L.P_HB_REC] = a, b, re_c
+    for row, value in ((L.C_HB_K, mud["consistency"]), (L.C_HB_N, mud["flow_index"]), (L.C_HB_A, a),
+                       (L.C_HB_B, b), (L.C_HB_REC, re_c)):
+        cells[row] = value
 
 
 def _friction_law(num, mud, params):
