@@ -75,7 +75,7 @@ def _momentum_fluxes(U, rho, cells, params, q):
 
 @_jit
 def _face_pressures(aux, q_left, q_right, cells, faces, params):
-    K._face_pressures_of_cells(q_left, 0, q_right, 0, aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, cells, faces, params)
+    K._face_pressures_of_cells(q_left, 0, q_right, 0, aux, K.A_PIL, K.A_PIR, K.A_POL, K.A_POR, cells, faces, params, 1)
 
 
 @_jit

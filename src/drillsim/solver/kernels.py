@@ -237,15 +237,14 @@ def _momentum_fluxes(q, row, U, v_row, cells, gravity):
         q[row, j] = 0.5 * v * v + cells[C_MUD_C2, j] * q[row, j] - gravity * cells[C_Y, j]
 
 
-@jit
-def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, cells, faces, params):
+@jit_inline
+def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, cells, faces, params, lanes):
     """Each cell's pipe and annulus pressures at its left and right faces into the aux rows il,
     ir, ol, orr: from R and W at its left face (left[:, j + lo]) and at its right face
     (right[:, j + ro]) with the cell's own mass — the exponents (face_exponent), then their
     exponentials in SIMD lanes. The reconstruction passes its face values, interface_fluxes the
     interface solutions (ro: the lane count, the right face's offset in the face columns)."""
     gravity = params[P_G]
-    lanes = faces.shape[1] - aux.shape[1]
     for j in range(aux.shape[1]):
         inv_c2 = cells[C_MUD_INV_C2, j]
         inv_mi = aux[A_INV_MI, j]
@@ -278,11 +277,12 @@ def limited_slope(a, b, limiter):
     return math.copysign(mag, a) if p > 0.0 else (0.0 if p <= 0.0 else p)
 
 
-@jit
+@jit_inline
 def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, stop, lanes):
     """For the rows first … stop − 1 of q: σ, the limited slope of the deviation from
     equilibrium (0 in the end cells and at first order), and the face values q ∓ ½Δs (S + σ).
-    One call for a block of rows: each call taking arrays costs atomic reference counts."""
+    One call for a block of rows: each call taking arrays costs atomic reference counts. Inlined,
+    so that a lane count its caller knows as a constant is one to the loops (LANE_COUNTS)."""
     n = q.shape[1]
     second_order = params[P_ORDER] >= 2.0
     lim = int(params[P_LIMITER])
@@ -388,9 +388,27 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     reconstructed values q (8, n), their equilibrium slopes and the face values q_left/q_right.
 
     rho (2, n) holds the densities; it is the Newton guess on entry and the solution on exit.
+    The lanes (runs side by side, solver.ensemble; 1 for a single run) are the faces' columns
+    beyond the cells'.
     """
+    lanes = faces.shape[1] - U.shape[1]
+    if lanes == 1:
+        _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, 1)
+    elif lanes == 8:
+        _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, 8)
+    else:
+        _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, lanes)
+
+
+#: The lane counts the kernels are compiled for with the count a constant (the neighbours' stride
+#: known to LLVM: a runtime stride made the single run's cell loops 1.7× slower); others run with
+#: it as a variable
+LANE_COUNTS = (1, 8)
+
+
+@jit_inline
+def _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, lanes):
     n = U.shape[1]
-    lanes = faces.shape[1] - n  # runs side by side (solver.ensemble); 1 for a single run
     # fluid: densities (Newton), then pressures, W, impedances and ρ/ρ0 for R's logarithms
     _densities_of_cells(U, rho, cells, params, aux, A_WORK0)
     _fluid_cell_quantities(U, cells, params, aux, q)
@@ -418,7 +436,7 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         slope[Q_WO, j] = 0.0
     _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_RI, Q_WO + 1, lanes)
     # string: pressure gradients from the fluid faces, then loads
-    _face_pressures_of_cells(q_left, 0, q_right, 0, aux, A_PIL, A_PIR, A_POL, A_POR, cells, faces, params)
+    _face_pressures_of_cells(q_left, 0, q_right, 0, aux, A_PIL, A_PIR, A_POL, A_POR, cells, faces, params, lanes)
     _string_loads(U, cells, params, aux, q, slope)
     _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, Q_T, Q_W + 1, lanes)
 
@@ -468,8 +486,18 @@ def interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, fa
 def interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux):
     """interface_fluxes inside the string, the end faces' values already in flux (the first and
     last `lanes` columns: one per run of an ensemble, solver.ensemble)."""
+    lanes = flux.shape[1] - q_left.shape[1]
+    if lanes == 1:
+        _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, 1)
+    elif lanes == 8:
+        _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, 8)
+    else:
+        _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, lanes)
+
+
+@jit_inline
+def _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, lanes):
     n = q_left.shape[1]
-    lanes = flux.shape[1] - n
     for f in range(lanes, n):
         l = f - lanes
         r = f
@@ -484,7 +512,7 @@ def interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux):
     # each cell's pressures at its two faces from the interface values (the end faces carry the
     # closures' values), with its own mass
     _face_pressures_of_cells(flux, 0, flux, lanes, aux, A_PIL_STAR, A_PIR_STAR, A_POL_STAR, A_POR_STAR,
-                             cells, faces, params)
+                             cells, faces, params, lanes)
     for f in range(lanes, n):
         l = f - lanes
         r = f
@@ -508,8 +536,18 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
     gradient is taken from the fluid's interface solution (each side's velocity head with its
     own cell's mass, as interface_fluxes left it in aux), replacing the reconstructed one inside
     the load; at a steady state the two coincide."""
+    lanes = flux.shape[1] - dudt.shape[1]
+    if lanes == 1:
+        _cell_rates(U, flux, slope, aux, cells, params, dudt, 1)
+    elif lanes == 8:
+        _cell_rates(U, flux, slope, aux, cells, params, dudt, 8)
+    else:
+        _cell_rates(U, flux, slope, aux, cells, params, dudt, lanes)
+
+
+@jit_inline
+def _cell_rates(U, flux, slope, aux, cells, params, dudt, lanes):
     n = dudt.shape[1]
-    lanes = flux.shape[1] - n
     # two loops: one writing all eight rows is not vectorised
     for j in range(n):
         inv_ds = cells[C_INV_DS, j]
