@@ -24,7 +24,10 @@ from drillsim.sweep.spec import CSV_NAME, SweepError, load_sweep
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="Workers of the LocalCluster, one thread each. Default: the cores of this machine.")
 @click.option("--no-plot", is_flag=True, help="Skip the plots.")
-def sweep_command(sweep, out_dir, scheduler, workers, no_plot):
+@click.option("--ensembles", is_flag=True,
+              help="Advance the runs that share a grid together, 8 to a task (the same rows; "
+                   "docs/sweeps.md: slower than single runs on the machines measured).")
+def sweep_command(sweep, out_dir, scheduler, workers, no_plot, ensembles):
     """Run the parameter sweep SWEEP (a shipped name or a TOML file) on Dask.
 
     A rerun into the same --out folder runs only the grid points not yet in sweep.csv."""
@@ -51,7 +54,7 @@ def sweep_command(sweep, out_dir, scheduler, workers, no_plot):
     csv_path = os.path.join(out_dir, CSV_NAME)
     try:
         res = run_sweep(sw, out_dir, scheduler=scheduler, workers=workers, plots=False,
-                        on_result=on_result, on_start=on_start)
+                        on_result=on_result, on_start=on_start, ensembles=ensembles)
     except SweepError as err:
         if bar is not None:
             bar.close()
