@@ -394,16 +394,15 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
     lanes = faces.shape[1] - U.shape[1]
     if lanes == 1:
         _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, 1)
-    elif lanes == 8:
-        _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, 8)
     else:
         _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, lanes)
 
 
 #: The lane counts the kernels are compiled for with the count a constant (the neighbours' stride
-#: known to LLVM: a runtime stride made the single run's cell loops 1.7× slower); others run with
-#: it as a variable
-LANE_COUNTS = (1, 8)
+#: known to LLVM: a runtime stride made the single run's cell loops 1.7× slower); an ensemble runs
+#: with it a variable (a constant 2, 4 or 8 measured no faster there, and each costs the cold JIT
+#: another copy of the bodies)
+LANE_COUNTS = (1,)
 
 
 @jit_inline
@@ -489,8 +488,6 @@ def interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux):
     lanes = flux.shape[1] - q_left.shape[1]
     if lanes == 1:
         _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, 1)
-    elif lanes == 8:
-        _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, 8)
     else:
         _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, lanes)
 
@@ -539,8 +536,6 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
     lanes = flux.shape[1] - dudt.shape[1]
     if lanes == 1:
         _cell_rates(U, flux, slope, aux, cells, params, dudt, 1)
-    elif lanes == 8:
-        _cell_rates(U, flux, slope, aux, cells, params, dudt, 8)
     else:
         _cell_rates(U, flux, slope, aux, cells, params, dudt, lanes)
 
