@@ -25,16 +25,16 @@ import numpy as np
 from drillsim.jit import jit, jit_inline
 from drillsim.solver import layout as L
 from drillsim.solver.boundary import bottom_context, top_context
-from drillsim.solver.kernels import N_AUX, cell_rates, interior_fluxes, reconstruct
-from drillsim.solver.layout import N_BVEL_LAW, N_FACEVAL, N_RECON, Q_WI, Q_WO
+from drillsim.solver.kernels import cell_rates, interior_fluxes, reconstruct
+from drillsim.solver.layout import N_BVEL_LAW, N_FACEVAL, Q_WI, Q_WO
 from drillsim.solver.ports import close_bottom, close_top, sampled_laws
 from drillsim.solver.stepper import (
-    boundary_update, corrector_fields, evaluate_inputs, finite_step, predictor_fields, write_row,
+    Workspace, boundary_update, corrector_fields, evaluate_inputs, finite_step, predictor_fields, write_row,
 )
 
 #: The parameters the cell kernels read (the rest only the closures): runs of one ensemble must
-#: agree on these, and on the cells, the faces and the time step (tests/test_ensemble.py checks
-#: that the kernels read no other).
+#: agree on these, on the friction table, the number of cells and the time step (grid_key;
+#: tests/test_ensemble.py checks that the kernels read no other).
 CELL_PARAMS = (L.P_G, L.P_NU, L.P_VREG, L.P_LIMITER, L.P_ORDER, L.P_FRICTION)
 
 
@@ -193,16 +193,9 @@ class Ensemble:
         self.alive = np.ones(lanes, dtype=np.bool_)
         self.failed_at = [None] * lanes    # the start of the advance in which a run became non-finite
         self._pack()
-        width = n * lanes
-        self.aux = np.zeros((N_AUX, width))
-        self.q = np.zeros((N_RECON, width))
-        self.slope = np.zeros((N_RECON, width))
-        self.sigma = np.zeros((N_RECON, width))
-        self.q_left = np.zeros((N_RECON, width))
-        self.q_right = np.zeros((N_RECON, width))
-        self.flux = np.zeros((N_RECON, width + lanes))
-        self.dudt = np.zeros((L.N_FIELDS, width))
-        self.u1 = np.zeros((L.N_FIELDS, width))
+        ws = Workspace(n, lanes)   # the cell arrays of all the runs; the per-run ones below
+        self.aux, self.q, self.slope, self.sigma = ws.aux, ws.q, ws.slope, ws.sigma
+        self.q_left, self.q_right, self.flux, self.dudt, self.u1 = ws.q_left, ws.q_right, ws.flux, ws.dudt, ws.u1
         self.face_top = np.zeros((lanes, N_FACEVAL))
         self.face_bottom = np.zeros((lanes, N_FACEVAL))
         self.b1 = np.zeros((lanes, L.N_BSTATE))

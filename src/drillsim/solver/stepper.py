@@ -25,17 +25,19 @@ from drillsim.solver.ports import close_bottom, close_top, sampled_laws
 
 
 class Workspace:
-    """Scratch arrays of one stepper, allocated once (the inner loop allocates nothing)."""
+    """Scratch arrays of one stepper, allocated once (the inner loop allocates nothing). With
+    `lanes` runs side by side (solver.ensemble) the cell arrays hold n_cells · lanes columns and
+    the faces lanes more; the ensemble keeps its per-run small arrays itself."""
 
-    def __init__(self, n_cells):
-        n = n_cells
+    def __init__(self, n_cells, lanes=1):
+        n = n_cells * lanes
         self.aux = np.zeros((N_AUX, n))
         self.q = np.zeros((N_RECON, n))
         self.slope = np.zeros((N_RECON, n))
         self.sigma = np.zeros((N_RECON, n))
         self.q_left = np.zeros((N_RECON, n))
         self.q_right = np.zeros((N_RECON, n))
-        self.flux = np.zeros((N_RECON, n + 1))
+        self.flux = np.zeros((N_RECON, n + lanes))
         self.dudt = np.zeros((8, n))
         self.u1 = np.zeros((8, n))
         self.face_top = np.zeros(N_RECON)
