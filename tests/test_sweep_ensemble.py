@@ -9,7 +9,7 @@ import pytest
 from drillsim import sweep as S
 from drillsim.monolithic import Simulation
 from drillsim.sweep.metrics import _plan, _window_metrics, NO_OUTPUT
-from drillsim.sweep.running import MAX_LANES, SIMD_WIDTH, ensemble_lanes, pack_jobs
+from drillsim.sweep.running import MAX_LANES, SIMD_WIDTH, pack_jobs
 
 
 def _rows_by_run(path, keys):
@@ -18,24 +18,22 @@ def _rows_by_run(path, keys):
 
 
 def test_ensembles_hold_a_multiple_of_the_simd_width():
-    assert ensemble_lanes(256, 2) == MAX_LANES       # not more: the arrays leave the caches
-    assert ensemble_lanes(36, 2) == SIMD_WIDTH
-    assert ensemble_lanes(3, 2) == SIMD_WIDTH
     assert MAX_LANES % SIMD_WIDTH == 0
-    for n, w in [(256, 2), (36, 2), (100, 3), (9, 1)]:
-        assert ensemble_lanes(n, w) % SIMD_WIDTH == 0
+    sw = S.load_sweep("wob-rpm")
+    jobs = [(p, sw.scenario(p)) for p in sw.runs()[:20]]
+    assert [len(t) for t in pack_jobs(jobs)] == [MAX_LANES, MAX_LANES, 20 - 2 * MAX_LANES]
 
 
 def test_runs_that_share_a_grid_are_packed_and_a_geometry_sweep_runs_singly():
     sw = S.load_sweep("wob-rpm")
     jobs = [(p, sw.scenario(p)) for p in sw.runs()]
-    tasks = pack_jobs(jobs, workers=2)
+    tasks = pack_jobs(jobs)
     assert [len(t) for t in tasks] == [8, 8, 8, 8, 4]
     assert [p for t in tasks for p, _sc in t] == [p for p, _sc in jobs]   # grid order kept
     geometry = [({"numerics.cell_length": ds}, sw.scenario({"numerics.cell_length": ds}))
                 for ds in (8.0, 10.0, 12.0)]
-    assert [len(t) for t in pack_jobs(geometry, workers=2)] == [1, 1, 1]
-    assert [len(t) for t in pack_jobs(jobs, workers=2, ensembles=False)] == [1] * len(jobs)
+    assert [len(t) for t in pack_jobs(geometry)] == [1, 1, 1]
+    assert [len(t) for t in pack_jobs(jobs, ensembles=False)] == [1] * len(jobs)
 
 
 def _round_off_spread(sc, run_length, metrics_window, metrics, period_of):

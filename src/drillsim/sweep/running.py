@@ -44,28 +44,15 @@ def run_ensemble_task(scenarios, run_length, metrics_window, metrics, period_of)
 
 #: doubles in one SIMD register (AVX-512); an ensemble holds a multiple of it
 SIMD_WIDTH = 8
-#: the most runs one ensemble holds: with a sweep's workers side by side, 8 runs a core gave the
-#: most (docs/performance.md, "Ensembles": 1.06× single runs, 32 runs 1.02×: the cell arrays of
-#: more runs leave the core's L2)
-MAX_LANES = 8
+#: the runs one ensemble holds (the last of a group the rest): an ensemble's run costs about the
+#: same for K = 2 … 32 (docs/performance.md, "Ensembles"), and the smallest multiple of the
+#: SIMD width gives the most tasks to spread over the workers
+MAX_LANES = SIMD_WIDTH
 
 
-#: ensembles per worker a sweep aims at: the last ones to finish leave the other workers idle
-#: for less of the sweep than one large ensemble each would
-TASKS_PER_WORKER = 4
-
-
-def ensemble_lanes(n_runs, workers):
-    """Runs per ensemble for n_runs sharing a grid on `workers`: a multiple of SIMD_WIDTH, at most
-    MAX_LANES, small enough that every worker gets TASKS_PER_WORKER ensembles (a run's cost hardly
-    depends on the ensemble's size: docs/performance.md, "Ensembles")."""
-    per_task = math.ceil(n_runs / (TASKS_PER_WORKER * max(1, workers)))
-    return max(SIMD_WIDTH, min(MAX_LANES, SIMD_WIDTH * math.ceil(per_task / SIMD_WIDTH)))
-
-
-def pack_jobs(jobs, workers, ensembles=True):
+def pack_jobs(jobs, ensembles=True):
     """The jobs [(params, scenario)] as tasks [[(params, scenario), ...]]: the runs that share a
-    grid (solver.ensemble.grid_key) in ensembles of ensemble_lanes runs, the others one per task
+    grid (solver.ensemble.grid_key) in ensembles of MAX_LANES runs, the others one per task
     (a sweep over the geometry runs them singly). Grid order is kept inside each group."""
     if not ensembles:
         return [[job] for job in jobs]
@@ -81,8 +68,7 @@ def pack_jobs(jobs, workers, ensembles=True):
         groups.setdefault(key, []).append(job)
     tasks = []
     for group in groups.values():
-        lanes = ensemble_lanes(len(group), workers)
-        tasks += [group[i:i + lanes] for i in range(0, len(group), lanes)]
+        tasks += [group[i:i + MAX_LANES] for i in range(0, len(group), MAX_LANES)]
     return tasks
 
 
@@ -234,7 +220,7 @@ def run_sweep(sweep: Sweep | str, out_dir, *, scheduler: str | None = None, work
             cluster = Cluster(scheduler, workers)
             workers_seen = cluster.n_workers
             dispatch = _Dispatch(sweep, cluster.client, record)
-            dispatch.run(pack_jobs(jobs, max(1, workers_seen), ensembles))
+            dispatch.run(pack_jobs(jobs, ensembles))
     except BaseException:
         if dispatch is not None:
             dispatch.cancel()
