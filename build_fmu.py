@@ -39,7 +39,7 @@ sys.path.insert(0, str(HERE / "src"))
 sys.path.insert(0, str(HERE / "fmu_src"))
 
 from drillsim.cosim.subsystems import (  # noqa: E402  (the one list of the subsystems)
-    FMU_NAMES, SYSTEMS, UNITS as UNIT_CLASSES, fmu_script, subsystem, system_components,
+    FMU_NAMES, SYSTEMS, UNITS as UNIT_CLASSES, element_subsystem, fmu_script, subsystem, system_components,
 )
 
 # unit name → (base-unit exponents, display units {name: factor})
@@ -241,9 +241,21 @@ def _rewrite_fmu(fmu_path, unit_class, front=None):
 def build(name, out_dir, front=True):
     """Build one FMU; returns its path. `front`: put the FMI front before pythonfmu's binary on
     Linux (True), or pack pythonfmu's binary alone (False)."""
+    return build_subsystem(subsystem(name), out_dir, front)
+
+
+def build_element(element, out_dir, front=True):
+    """Build the FMU of the drilling system with a port element (drillsim.port_elements) from its
+    declaration: the module that declares it is packed beside the script. Returns its path."""
+    module = sys.modules[element.reference()[0]]
+    return build_subsystem(element_subsystem(element), out_dir, front, extra_files=(Path(module.__file__),))
+
+
+def build_subsystem(sub, out_dir, front=True, extra_files=()):
+    """Build the FMU of a subsystem declaration (cosim.subsystems.Subsystem), with `extra_files`
+    packed beside its script; returns its path."""
     from pythonfmu import FmuBuilder
 
-    sub = subsystem(name)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="drillsim_fmu_") as tmp:
@@ -251,11 +263,12 @@ def build(name, out_dir, front=True):
         pkg = Path(tmp) / "drillsim"
         shutil.copytree(HERE / "src" / "drillsim", pkg,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
-        script = Path(tmp) / f"{name}.py"   # the slave, written from the subsystem's declaration
+        script = Path(tmp) / f"{sub.model}.py"   # the slave, written from the subsystem's declaration
         script.write_text(fmu_script(sub))
         path = FmuBuilder.build_FMU(script, dest=out_dir,
                                     project_files=[HERE / "fmu_src" / "drillsim_fmu_loader.py",
-                                                   HERE / "fmu_src" / "drillsim_python_record.py", pkg],
+                                                   HERE / "fmu_src" / "drillsim_python_record.py", pkg,
+                                                   *extra_files],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                                     canHandleVariableCommunicationStepSize=True)
         front_so = compile_front(Path(tmp) / "front.so") if front and sys.platform.startswith("linux") else None

@@ -119,7 +119,8 @@ def profile(scenario="fig9", t=48.0, calls=2000, repeat=5, friction="exact"):
         # from the same state every time: the step is in place
         U[:] = sim.U
         bstate[:] = sim.bstate
-        step(U, rho, bstate, ws.inputs, m.dt, sim.ports, ws.bvel, m.cells, m.faces, m.params,
+        step(U, rho, bstate, ws.inputs, m.dt, sim.ports, ws.bvel, sim.element, sim.element_params, m.cells,
+             m.faces, m.params,
              *ws.arrays()[:9], ws.face_top, ws.face_bottom, ws.b1, ws.b2, ws.diag, ws.totals,
              ws.ctx_top, ws.ctx_bottom, ws.bitlaw, ws.nozzle)
 

@@ -11,8 +11,9 @@ import numpy as np
 
 from drillsim.results import row_from_output, RESULT_COLUMNS
 from drillsim.solver import layout as L
-from drillsim.solver.ports import sampled_laws, scenario_ports
-from drillsim.solver.stepper import Workspace, advance
+from drillsim.solver.elements import NO_ELEMENT_PARAMS, element_torque, no_element
+from drillsim.solver.ports import PortSlot, TopTorsionLaw, sampled_laws, scenario_ports
+from drillsim.solver.stepper import Workspace, advance, end_contexts
 from drillsim.steady import SteadyState, steady_state
 
 N_OUT = L.N_ROW
@@ -33,9 +34,11 @@ class SolverDiverged(RuntimeError):
 
 
 class Simulation:
-    """A solver state started from the steady state of a scenario, advanced step by step."""
+    """A solver state started from the steady state of a scenario, advanced step by step.
+    `element`: a port element at the string's top rotation (drillsim.elements: a declaration's
+    `bind(...)`), or None."""
 
-    def __init__(self, sc, *, dt=None, steady: SteadyState | None = None):
+    def __init__(self, sc, *, dt=None, steady: SteadyState | None = None, element=None):
         self.steady = steady if steady is not None else steady_state(sc, dt=dt)
         self.model = self.steady.model
         self.U = self.steady.U.copy()
@@ -47,8 +50,15 @@ class Simulation:
         self.step_index = 0
         self.time_offset = np.zeros(1)  # the time of the shorter steps taken (advance_short)
         self.ports = scenario_ports(sc)   # the port laws closing the string's ends (solver.ports)
+        self.element, self.element_params = no_element, NO_ELEMENT_PARAMS
         self.follow_schedules = True
+        steady_element_torque = self._place_element(element) if element is not None else 0.0
         self.last_row = self._initial_row()
+        if element is not None:
+            _t, d, _b = L.split_row(self.last_row)
+            d[L.D_TOP_ELEMENT_TORQUE] = steady_element_torque
+            if self.ports[PortSlot.TOP_TORSION] == TopTorsionLaw.ROTARY_TABLE:
+                d[L.D_TD_TORQUE] += steady_element_torque
         self._first_samples()
 
     @property
@@ -84,6 +94,24 @@ class Simulation:
         b[:] = self.bstate
         return out
 
+    def _place_element(self, element):
+        """Put a bound port element at the top rotation and balance it in the starting state: at
+        the steady top speed its torque T_x joins the string's, so a top drive's integral term and
+        motor torque start at T_s + T_x (a prescribed speed needs nothing). Returns T_x."""
+        law, params = element.law, np.ascontiguousarray(element.params, dtype=np.float64)
+        m = self.model
+        ctx_top, ctx_bottom = self.ws.ctx_top, self.ws.ctx_bottom
+        end_contexts(self.U, self.rho, m.cells, m.faces, m.params, ctx_top, ctx_bottom)
+        omega = float(self.steady.point["rotary_speed_rad_s"])
+        torque = element_torque(law, ctx_top[L.K_CT], ctx_top[L.K_ZT], m.dt, params, omega)
+        if not np.isfinite(torque):
+            raise ValueError(f"port element {element.name}: its torque at the steady top speed is {torque}")
+        if self.ports[PortSlot.TOP_TORSION] == TopTorsionLaw.DRIVE:
+            self.bstate[L.B_TD_INTEGRAL] += torque
+            self.bstate[L.B_TD_TORQUE] += torque
+        self.element, self.element_params = law, params
+        return torque
+
     def _first_samples(self):
         """The sampled laws' samples at t = 0, from the steady state's outputs (the later ones the
         stepper takes before each step, from the outputs of the step before). A row holds the
@@ -107,8 +135,8 @@ class Simulation:
         out = np.zeros((max(n_rows, 1), N_OUT))
         ws = self.ws
         rows = advance(self.U, self.rho, self.bstate, self.time_offset[0], self.step_index, n_steps, m.dt, every,
-                       self.ports, ws.bvel, self.follow_schedules, m.cells, m.faces, m.params,
-                       m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
+                       self.ports, ws.bvel, self.element, self.element_params, self.follow_schedules, m.cells,
+                       m.faces, m.params, m.sched_keys, m.sched_values, m.sched_len, m.sched_kind,
                        self.steady.control_base, ws.inputs, *ws.arrays(), out)
         if rows < 0:
             raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
@@ -133,9 +161,10 @@ class Simulation:
             raise ValueError(f"short step {h!r} s: must be > 0 and shorter than the solver step {m.dt!r} s")
         out = np.zeros((1, N_OUT))
         ws = self.ws
-        rows = advance(self.U, self.rho, self.bstate, self.time, 0, 1, h, 2, self.ports, ws.bvel,
-                       self.follow_schedules, m.cells, m.faces, m.params, m.sched_keys, m.sched_values,
-                       m.sched_len, m.sched_kind, self.steady.control_base, ws.inputs, *ws.arrays(), out)
+        rows = advance(self.U, self.rho, self.bstate, self.time, 0, 1, h, 2, self.ports, ws.bvel, self.element,
+                       self.element_params, self.follow_schedules, m.cells, m.faces, m.params, m.sched_keys,
+                       m.sched_values, m.sched_len, m.sched_kind, self.steady.control_base, ws.inputs,
+                       *ws.arrays(), out)
         if rows < 0:
             raise SolverDiverged(f"non-finite state near t = {self.time:.6g} s")
         self.time_offset[0] += h

@@ -29,6 +29,7 @@ from drillsim.physics.nozzle import nozzle_pressure_drop
 from drillsim.physics.pdm import idle_pressure_drop, motor_torque, pumping_slope, relative_speed
 from drillsim.solver import kernels as K
 from drillsim.solver import layout as L
+from drillsim.solver.elements import NO_ELEMENT_PARAMS, no_element
 from drillsim.solver.model import Model, build_model
 from drillsim.solver.ports import scenario_ports
 from drillsim.solver.layout import N_INPUT
@@ -439,8 +440,8 @@ def _scheme_residual(model, U, rho, bstate, inputs, ws, ports):
     """One evaluation of the scheme at the state: its scaled largest rate (the steady
     residual) and the diagnostics of the closures."""
     b_new = np.zeros(L.N_BSTATE)
-    evaluate_stage(U, rho, bstate, inputs, model.dt, ports, ws.bvel, 0, model.cells, model.faces,
-                   model.params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
+    evaluate_stage(U, rho, bstate, inputs, model.dt, ports, ws.bvel, 0, no_element, NO_ELEMENT_PARAMS,
+                   model.cells, model.faces, model.params, ws.aux, ws.q, ws.slope, ws.sigma, ws.q_left, ws.q_right, ws.flux, ws.dudt,
                    ws.face_top, ws.face_bottom, b_new, ws.diag, ws.ctx_top, ws.ctx_bottom,
                    ws.bitlaw, ws.nozzle)
     scale = np.array([1.0, 1.0 / np.abs(U[L.M_I]).max(), 1.0, 1.0 / np.abs(U[L.M_O]).max(), 1.0,

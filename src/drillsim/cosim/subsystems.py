@@ -77,10 +77,39 @@ def subsystem(model):
     raise KeyError(f"no subsystem {model!r}: the subsystems are {', '.join(FMU_NAMES)}")
 
 
+def element_subsystem(element):
+    """The subsystem of the drilling system with a port element (drillsim.port_elements): its FMU
+    is built from the element's declaration alone (build_fmu.build_element)."""
+    from drillsim.cosim.element_units import element_system_unit
+    return Subsystem(element.model, element_system_unit(element), None,
+                     f"The whole drilling system, monolithic, with {element.summary[0].lower()}{element.summary[1:]}",
+                     systems=())
+
+
 def fmu_script(sub):
     """The pythonfmu script of a subsystem's FMU: its slave class is the unit behind
-    drillsim.cosim.slave.unit_slave, after the loader has made the packed solver importable."""
+    drillsim.cosim.slave.unit_slave, after the loader has made the packed solver importable. A
+    port element's unit is made in the FMU from its declaration (packed beside the script)."""
     unit = sub.unit.__name__
+    element = getattr(sub.unit, "ELEMENT", None)
+    if element is not None:
+        module, name = element.reference()
+        return (f'"""{sub.model} FMU — {sub.summary}. No physics here: {module}.{name} and '
+                'drillsim.cosim.element_units."""\n'
+                "\n"
+                "from pythonfmu import Fmi2Slave\n"
+                "\n"
+                "import drillsim_fmu_loader  # the packed solver, from a stable path\n"
+                "drillsim_fmu_loader.keep_alive(globals())\n"
+                "\n"
+                "from drillsim.cosim.element_units import element_system_unit  # noqa: E402\n"
+                "from drillsim.cosim.slave import unit_slave  # noqa: E402\n"
+                f"from {module} import {name}  # noqa: E402\n"
+                "\n"
+                "\n"
+                f"@unit_slave(element_system_unit({name}))\n"
+                f"class {sub.model}(Fmi2Slave):\n"
+                "    pass\n")
     return (f'"""{sub.model} FMU — {sub.summary}. No physics here: {sub.unit.__module__}.{unit}."""\n'
             "\n"
             "from pythonfmu import Fmi2Slave\n"

@@ -1082,6 +1082,11 @@ class DrillingSystemUnit(_SolverUnit):
 
     def _start(self):
         self.sim = Simulation(self.scenario, steady=self.steady)
+        self._start_inputs()
+        self._publish(self.sim.last_row)
+
+    def _start_inputs(self):
+        """The inputs' start values: the steady state's."""
         inp = self.steady.inputs
         self.values.update({
             "pump_rate": float(inp[L.IN_QG]), "back_pressure": float(inp[L.IN_PG]),
@@ -1089,7 +1094,6 @@ class DrillingSystemUnit(_SolverUnit):
             "control_torque_offset": float(inp[L.IN_BWG] - self.steady.control_base),
             "intrinsic_energy": float(inp[L.IN_E]),
         })
-        self._publish(self.sim.last_row)
 
     def _publish(self, row):
         _t, d, b = L.split_row(row)

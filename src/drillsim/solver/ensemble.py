@@ -64,10 +64,10 @@ def grid_key(model):
                      np.int64(model.out_every).tobytes()))
 
 
-@jit_inline
-def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, params, run_params, alive, aux, q,
-           slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag, ctx_top,
-           ctx_bottom, bitlaw, nozzle, net):
+@jit   # not inlined: numba's inliner refuses a first-class function (the element) inside it
+def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, element, element_params, cells, faces, params,
+           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new,
+           diag, ctx_top, ctx_bottom, bitlaw, nozzle, net):
     """stepper.evaluate_stage for K runs side by side: the reconstruction over all columns, each
     run's two closures on its end columns, the interior Riemann solutions and the cell rates.
     net[k]: run k's net mass flux into the well."""
@@ -82,7 +82,7 @@ def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, params, r
             top_context(U, q_left, aux, cells, faces, ctx_top[k], k)
             bottom_context(U, q_right, aux, cells, faces, ctx_bottom[k], k)
             close_top(ports[k], ctx_top[k], run_params[k], inputs[k], bstate[k], dt, bstate_new[k],
-                      face_top[k], diag[k], bvel[k], law)
+                      face_top[k], diag[k], bvel[k], law, element, element_params)
             close_bottom(ports[k], ctx_bottom[k], run_params[k], inputs[k], bstate[k], dt, bstate_new[k],
                          face_bottom[k], diag[k], bitlaw[k], nozzle[k], bvel[k], law)
         for f in range(N_FACEVAL):
@@ -95,17 +95,17 @@ def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, params, r
 
 
 @jit
-def step_lanes(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, run_params, alive, aux, q,
-               slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
+def step_lanes(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params,
+               run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
                ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2):
     """stepper.step for K runs side by side: one Heun step, in place on U and bstate, of the same
     pieces (the stages' fields and each run's boundary update are stepper's)."""
-    _stage(U, rho, bstate, inputs, dt, ports, bvel, 0, cells, faces, params, run_params, alive, aux, q,
-           slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag, ctx_top, ctx_bottom,
+    _stage(U, rho, bstate, inputs, dt, ports, bvel, 0, element, element_params, cells, faces, params,
+           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag, ctx_top, ctx_bottom,
            bitlaw, nozzle, net1)
     predictor_fields(U, dudt, dt, u1)
-    _stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, cells, faces, params, run_params, alive, aux,
-           q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag, ctx_top,
+    _stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, element, element_params, cells, faces, params,
+           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag, ctx_top,
            ctx_bottom, bitlaw, nozzle, net2)
     corrector_fields(U, u1, dudt, dt)
     for k in range(bstate.shape[0]):
@@ -113,8 +113,8 @@ def step_lanes(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, ru
 
 
 @jit
-def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel, cells, faces, params,
-                  run_params, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs, alive,
+def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel, element, element_params,
+                  cells, faces, params, run_params, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs, alive,
                   rows, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2,
                   diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2, out):
     """stepper.advance for K runs side by side, the inputs following each run's schedules: after
@@ -129,7 +129,7 @@ def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports,
                                 control_base[k], inputs[k])
                 sampled_laws(t, dt, bstate[k], diag[k], run_params[k], sched_keys[k], sched_values[k],
                              sched_len[k])
-        step_lanes(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, run_params, alive, aux, q,
+        step_lanes(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params, run_params, alive, aux, q,
                    slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
                    ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2)
         due = (step_index + s + 1) % out_every == 0
@@ -172,6 +172,9 @@ class Ensemble:
                 raise EnsembleMismatch(f"run {i} is at t = {sim.time} s, run 0 at t = {first.time} s")
             if not sim.follow_schedules:
                 raise EnsembleMismatch(f"run {i} holds its inputs: an ensemble follows the schedules")
+            if sim.element is not first.element or not np.array_equal(sim.element_params, first.element_params):
+                raise EnsembleMismatch(f"run {i} has another top port element than run 0 (or other parameters): "
+                                       "the runs of an ensemble share theirs")
         if not first.follow_schedules:
             raise EnsembleMismatch("run 0 holds its inputs: an ensemble follows the schedules")
         self.sims = sims
@@ -190,6 +193,7 @@ class Ensemble:
         self.sched_kind = np.ascontiguousarray(np.stack([s.model.sched_kind for s in sims]))
         self.control_base = np.array([float(s.steady.control_base) for s in sims])
         self.ports = np.ascontiguousarray(np.stack([s.ports for s in sims]))
+        self.element, self.element_params = first.element, first.element_params
         self.alive = np.ones(lanes, dtype=np.bool_)
         self.failed_at = [None] * lanes    # the start of the advance in which a run became non-finite
         self._pack()
@@ -246,7 +250,8 @@ class Ensemble:
         rows = np.zeros(self.lanes, dtype=np.int64)
         was_alive = self.alive.copy()
         advance_lanes(self.U, self.rho, self.bstate, first.time_offset[0], step0, n_steps, self.dt, every,
-                      self.ports, self.bvel, self.cells, self.faces, self.params, self.run_params,
+                      self.ports, self.bvel, self.element, self.element_params, self.cells, self.faces,
+                      self.params, self.run_params,
                       self.sched_keys, self.sched_values, self.sched_len, self.sched_kind, self.control_base,
                       self.inputs, self.alive, rows, self.aux, self.q, self.slope, self.sigma, self.q_left,
                       self.q_right, self.flux, self.dudt, self.u1, self.face_top, self.face_bottom, self.b1,

@@ -95,17 +95,20 @@ N_BSTATE = 16
 # --- diagnostics of the boundary closures (what the outputs are made of)
 (D_WOB, D_TOB, D_DOC, D_ROP, D_QREL, D_PDM_DP, D_NOZZLE_DP, D_STATOR, D_HOOK, D_SPP, D_BHP,
  D_SURF_TORQUE, D_ON_BOTTOM, D_SRP, D_BIT_SPEED, D_MOTOR_TORQUE, D_FLOW_OUT,
- D_TOP_SPEED, D_TD_TORQUE) = range(19)
-N_DIAG = 19
-# D_TOP_SPEED: ω(0); D_TD_TORQUE: the top drive's motor torque T_m (a prescribed speed: T_s)
+ D_TOP_SPEED, D_TD_TORQUE, D_TOP_ELEMENT_TORQUE) = range(20)
+N_DIAG = 20
+# D_TOP_SPEED: ω(0); D_TD_TORQUE: the top drive's motor torque T_m (a prescribed speed: T_s plus
+# the element's torque); D_TOP_ELEMENT_TORQUE: the top port element's torque T_x (solver.elements)
 
 # --- boundary face values: the fluxes a closure returns (pipe R, W; annulus R, W; T, u; B, ω)
 N_FACEVAL = 8
 
 # --- characteristic context of a boundary (what a string end exposes to its partners)
 (K_CI, K_CO, K_ZI, K_ZO, K_CA, K_ZA, K_CT, K_ZT, K_AREA_IN, K_AREA_OUT, K_DEPTH, K_RHO_IN,
- K_RHO_OUT) = range(13)
-N_CONTEXT = 13
+ K_RHO_OUT, K_CT_LAW, K_ZT_LAW) = range(15)
+N_CONTEXT = 15
+# K_CT_LAW, K_ZT_LAW: the top torsional characteristic (C', Z') the port's law sees through the
+# port's element (solver.elements; without one, C_t and Z_t)
 
 # --- the bit's torque law as the motor sees it: exact (from the axial characteristic) or linear
 BL_LINEAR, BL_ON_BOTTOM, BL_E, BL_TOB0, BL_SLOPE, BL_OMEGA0 = range(6)

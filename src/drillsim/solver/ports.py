@@ -41,7 +41,7 @@ from drillsim.solver.layout import (
     B_AD_BLOCK, B_AD_INTEGRAL, B_AD_OUTPUT, B_AD_SAMPLES, B_AD_TIME, B_BLOCK, B_BRAKE, B_DRUM_U,
     B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
     BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_OMEGA, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
-    D_HOOK, D_SPP, D_SRP, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_ZA, K_ZT, P_BA, P_JW,
+    D_HOOK, D_SPP, D_SRP, D_TOP_ELEMENT_TORQUE, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_CT_LAW, K_ZA, K_ZT, K_ZT_LAW, P_BA, P_JW,
     P_RW, P_TD_IMPEDANCE, P_TD_J, P_TD_KI, P_TD_KP, P_TD_TAU_F, P_TD_TAU_M, P_TD_TMAX,
     P_TD_ZREF, P_TW, P_AD_KI, P_AD_KP, P_AD_LIMIT, P_AD_MODE, P_AD_PERIOD, P_AD_RATE, P_AD_REFERENCE,
     S_AD_SET,
@@ -193,12 +193,16 @@ def sampled_laws(t, dt, bstate, diag, params, sched_keys, sched_values, sched_le
 # ----------------------------------------------------------------------------- dispatch
 
 @jit
-def close_top(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, bvel, law):
+def close_top(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, bvel, law, element,
+              element_params):
     """The face at s = 0: the pump and choke, then the torsional and the axial port's registered
-    laws against their invariants. `law`: the stage's set of velocity laws in bvel."""
+    laws against their invariants. `law`: the stage's set of velocity laws in bvel. The torsional
+    law sees the string through the port's `element` (solver.elements, with its parameter array):
+    against (C', Z'), the face from the string's own (C, Z)."""
     top_fluid(ctx, inputs[IN_QG], inputs[IN_PG], params, face, diag)
+    element(ctx[K_CT], ctx[K_ZT], dt, element_params.ctypes, ctx[K_CT_LAW:].ctypes)
     if ports_[PortSlot.TOP_TORSION] == TopTorsionLaw.DRIVE:
-        omega, _slope = top_drive_law(ctx[K_CT], ctx[K_ZT], bstate, bstate_new, inputs, params, dt)
+        omega, _slope = top_drive_law(ctx[K_CT_LAW], ctx[K_ZT_LAW], bstate, bstate_new, inputs, params, dt)
         top_torsion_from_velocity(ctx, omega, face, diag)
         diag[D_TD_TORQUE] = bstate_new[B_TD_TORQUE]
     elif ports_[PortSlot.TOP_TORSION] == TopTorsionLaw.VELOCITY_LAW:
@@ -210,6 +214,10 @@ def close_top(ports_, ctx, params, inputs, bstate, dt, bstate_new, face, diag, b
         omega, _slope = rotary_table_law(inputs)
         top_torsion_from_velocity(ctx, omega, face, diag)
         diag[D_TD_TORQUE] = diag[D_SURF_TORQUE]
+    element_torque = (ctx[K_CT] - ctx[K_CT_LAW]) + (ctx[K_ZT_LAW] - ctx[K_ZT]) * omega
+    diag[D_TOP_ELEMENT_TORQUE] = element_torque
+    if ports_[PortSlot.TOP_TORSION] == TopTorsionLaw.ROTARY_TABLE:
+        diag[D_TD_TORQUE] += element_torque   # the table drives the string and the element
     diag[D_TOP_SPEED] = omega
     if ports_[PortSlot.TOP_AXIAL] == TopAxialLaw.DRUM:
         u, _slope = drum_law(ctx[K_CA], ctx[K_ZA], bstate, bstate_new, inputs, params, dt)

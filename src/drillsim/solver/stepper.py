@@ -61,9 +61,9 @@ class Workspace:
 
 
 @jit_inline
-def evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, params, aux, q, slope,
-                   sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new, diag,
-                   ctx_top, ctx_bottom, bitlaw, nozzle):
+def evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, law, element, element_params, cells, faces,
+                   params, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom,
+                   bstate_new, diag, ctx_top, ctx_bottom, bitlaw, nozzle):
     """L(U): reconstruct, close both ends with the port laws registered in `ports` (advancing
     the boundary ODEs into bstate_new), solve the interior Riemann problems and form dU/dt.
     Returns the net mass flux into the well. A partner's velocity law is the set of bvel
@@ -73,7 +73,8 @@ def evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, law, cells, faces, p
     reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right)
     top_context(U, q_left, aux, cells, faces, ctx_top)
     bottom_context(U, q_right, aux, cells, faces, ctx_bottom)
-    close_top(ports, ctx_top, params, inputs, bstate, dt, bstate_new, face_top, diag, bvel, law)
+    close_top(ports, ctx_top, params, inputs, bstate, dt, bstate_new, face_top, diag, bvel, law, element,
+              element_params)
     close_bottom(ports, ctx_bottom, params, inputs, bstate, dt, bstate_new, face_bottom, diag, bitlaw,
                  nozzle, bvel, law)
     interface_fluxes(U, q_left, q_right, aux, cells, faces, params, face_top, face_bottom, flux)
@@ -114,19 +115,19 @@ def boundary_update(bstate, b2, totals, dt, f1, f2):
 
 
 @jit
-def step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
-         q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals, ctx_top,
-         ctx_bottom, bitlaw, nozzle):
+def step(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params, aux, q,
+         slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
+         ctx_top, ctx_bottom, bitlaw, nozzle):
     """One Heun step, in place on U and bstate, of the string closed by the port laws registered
     in `ports` (ports.system_ports: the whole system; ports.string_alone_ports: the string with
-    its partners' velocity laws)."""
-    f1 = evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, 0, cells, faces, params, aux, q,
-                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
-                        ctx_top, ctx_bottom, bitlaw, nozzle)
+    its partners' velocity laws), the top torsion law through the port `element` (solver.elements)."""
+    f1 = evaluate_stage(U, rho, bstate, inputs, dt, ports, bvel, 0, element, element_params, cells, faces,
+                        params, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom,
+                        b1, diag, ctx_top, ctx_bottom, bitlaw, nozzle)
     predictor_fields(U, dudt, dt, u1)
-    f2 = evaluate_stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, cells, faces, params, aux, q,
-                        slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
-                        ctx_top, ctx_bottom, bitlaw, nozzle)
+    f2 = evaluate_stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, element, element_params, cells,
+                        faces, params, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top,
+                        face_bottom, b2, diag, ctx_top, ctx_bottom, bitlaw, nozzle)
     corrector_fields(U, u1, dudt, dt)
     boundary_update(bstate, b2, totals, dt, f1, f2)
 
@@ -143,8 +144,8 @@ def evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, 
 
 
 @jit
-def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel, follow_schedules,
-            cells, faces, params, sched_keys, sched_values, sched_len, sched_kind, control_base,
+def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel, element, element_params,
+            follow_schedules, cells, faces, params, sched_keys, sched_values, sched_len, sched_kind, control_base,
             inputs, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom,
             b1, b2, diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, out):
     """Advance n_steps from step number step_index (t = t0 + k dt from the counter, not a sum);
@@ -159,8 +160,8 @@ def advance(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel,
         if follow_schedules:
             evaluate_inputs(t, bstate, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs)
         sampled_laws(t, dt, bstate, diag, params, sched_keys, sched_values, sched_len)
-        step(U, rho, bstate, inputs, dt, ports, bvel, cells, faces, params, aux, q, slope, sigma,
-             q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
+        step(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params, aux, q,
+             slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
              ctx_top, ctx_bottom, bitlaw, nozzle)
         if not finite_step(diag, U, 0):
             return -1 - rows
