@@ -238,4 +238,5 @@ def test_end_contexts_are_the_whole_strings_at_its_ends_and_leave_it_untouched(n
     assert all(np.array_equal(a, b) for a, b in zip(before, (sim.U, sim.rho)))
     boundary_contexts(sim.U, sim.rho.copy(), m.cells, m.faces, m.params, ws.aux, ws.q, ws.slope, ws.sigma,
                       ws.q_left, ws.q_right, ws.ctx_top, ws.ctx_bottom)
-    assert np.array_equal(top, ws.ctx_top) and np.array_equal(bottom, ws.ctx_bottom)
+    end = L.N_END_CONTEXT   # the slots after are the top closure's (the element's view)
+    assert np.array_equal(top[:end], ws.ctx_top[:end]) and np.array_equal(bottom[:end], ws.ctx_bottom[:end])

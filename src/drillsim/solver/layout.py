@@ -107,6 +107,7 @@ N_FACEVAL = 8
 (K_CI, K_CO, K_ZI, K_ZO, K_CA, K_ZA, K_CT, K_ZT, K_AREA_IN, K_AREA_OUT, K_DEPTH, K_RHO_IN,
  K_RHO_OUT, K_CT_LAW, K_ZT_LAW) = range(15)
 N_CONTEXT = 15
+N_END_CONTEXT = K_CT_LAW   # the slots a string end fills (top_context, bottom_context); the rest its closure's
 # K_CT_LAW, K_ZT_LAW: the top torsional characteristic (C', Z') the port's law sees through the
 # port's element (solver.elements; without one, C_t and Z_t)
 
