@@ -34,13 +34,13 @@ import numpy as np
 from drillsim.cosim import ALGORITHMS, EXTRAPOLATIONS
 from drillsim.cosim.fmi import CosimError, Instance  # noqa: F401  (the FMI layer, re-exported)
 from drillsim.cosim.master import Master
-from drillsim.results import RESULT_COLUMNS, RPM
+from drillsim.cosim.subsystems import REQUIRED_ROLES, ROLES, result_sources
+from drillsim.results import RESULT_COLUMNS
 from drillsim.solver.heun import PREDICTED, PREDICTOR
 
 
-# a drilling subsystem's role, by the FMU's model identifier
-ROLES = {"StringHydraulics": "string", "Drawworks": "drawworks", "Pdm": "pdm", "Bit": "bit", "TopDrive": "top_drive"}
-REQUIRED_ROLES = ("string", "drawworks", "pdm", "bit")   # the drilling system; the others are optional
+# the drilling policy's roles (ROLES, REQUIRED_ROLES) and the results columns' sources are the
+# subsystems' declarations (drillsim.cosim.subsystems, each unit's RESULTS)
 # Gauss–Seidel: the partners at the top (each solved against the string's top waves alone), the
 # motor and bit, then the string; a role the system lacks is left out
 ORDER = ("drawworks", "top_drive", "pdm", "bit", "string")
@@ -50,48 +50,9 @@ EXTRAPOLATED_SOURCE = "string"
 # a sampled controller, by model identifier → its sample-period parameter (Coordinator._step_foreign)
 SAMPLED = {"Autodriller": "autodriller.sample_period"}
 
-# results column → (role, variable, scale to drilling units)
-RESULT_SOURCES = {
-    "rop_m_per_h": ("bit", "rop", 3600.0),
-    "srp_m_per_h": ("drawworks", "surface_velocity", 3600.0),
-    "hook_load_kN": ("drawworks", "hook_load", 1e-3),
-    "wob_kN": ("bit", "wob", 1e-3),
-    "bit_rpm": ("pdm", "bit_speed", RPM),
-    "stator_rpm": ("pdm", "stator_speed", RPM),
-    "tob_kNm": ("bit", "tob", 1e-3),
-    "motor_flow_rel": ("pdm", "motor_flow_rel", 1.0),
-    "pdm_dp_MPa": ("pdm", "pdm_pressure_drop", 1e-6),
-    "standpipe_pressure_MPa": ("string", "standpipe_pressure", 1e-6),
-    "bottomhole_pressure_MPa": ("string", "bottomhole_pressure", 1e-6),
-    "surface_torque_kNm": ("string", "surface_torque", 1e-3),
-    "bit_depth_m": ("bit", "bit_depth", 1.0),
-    # without a TopDrive the co-simulated string's top is the prescribed speed: the drive's torque
-    # is the surface torque (with one: TOP_DRIVE_RESULTS)
-    "top_drive_motor_torque_kNm": ("string", "surface_torque", 1e-3),
-}
-# results columns read from an input of a drilling FMU (no output carries them): the top speed is
-# the string's rotary_speed (with follow_scenario_schedules, the value it holds, not the schedule's)
-# the autodriller's ΔB_wg is what the drawworks' control_torque_offset receives (with the scenario's
-# schedules followed, the offset added to the schedule's)
-RESULT_INPUTS = {
-    "top_drive_rpm": ("string", "rotary_speed", RPM),
-    "autodriller_offset_kNm": ("drawworks", "control_torque_offset", 1e-3),
-}
-# with a TopDrive in the system its outputs carry the top-drive columns (the corrector stage's,
-# as the monolithic diagnostics)
-TOP_DRIVE_RESULTS = {
-    "top_drive_rpm": ("top_drive", "top_drive_speed", RPM),
-    "top_drive_motor_torque_kNm": ("top_drive", "top_drive_motor_torque", 1e-3),
-}
-
-
-def result_sources(roles):
-    """(RESULT_SOURCES, RESULT_INPUTS) for a system with these roles: the top drive's columns from
-    the TopDrive when there is one."""
-    if "top_drive" not in roles:
-        return RESULT_SOURCES, RESULT_INPUTS
-    inputs = {c: v for c, v in RESULT_INPUTS.items() if c not in TOP_DRIVE_RESULTS}
-    return {**RESULT_SOURCES, **TOP_DRIVE_RESULTS}, inputs
+#: results column → (role, variable, scale to drilling units) of the four-FMU system: its outputs'
+#: and (no output carries them) its inputs' (subsystems.result_sources)
+RESULT_SOURCES, RESULT_INPUTS = result_sources(REQUIRED_ROLES)
 
 
 def drilling_roles(instances):

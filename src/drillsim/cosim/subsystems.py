@@ -28,12 +28,17 @@ class Subsystem:
     instance: str | None   # its instance name in the co-simulated systems; None: in none
     summary: str           # what the FMU is, in one line
     systems: tuple = SYSTEMS   # the SSP systems it is a component of (with an instance name)
+    role: str | None = None    # its role in the drilling policy (drillsim.cosim.coordinator); None: none
 
     def __post_init__(self):
         if not (isinstance(self.unit, type) and issubclass(self.unit, Unit)):
             raise TypeError(f"{self.model}: unit {self.unit!r} is not a drillsim.cosim.units.Unit")
         if not self.model.isidentifier():
             raise ValueError(f"{self.model!r}: a model identifier must be a Python identifier")
+        for name in self.unit.RESULTS:
+            causality = self.unit.variable(name).causality   # an unknown name: UnitError naming it
+            if causality not in ("output", "input"):
+                raise ValueError(f"{self.model}: results column source {name} is a {causality}, not an output or input")
         unknown = set(self.systems) - set(SYSTEMS)
         if unknown:
             raise ValueError(f"{self.model}: unknown system(s) {', '.join(sorted(unknown))}: the systems are "
@@ -43,20 +48,47 @@ class Subsystem:
 # in the co-simulated system's order (its SSD lists the components so)
 SUBSYSTEMS = (
     Subsystem("StringHydraulics", StringHydraulicsUnit, "string",
-              "Drill string and mud in pipe and annulus: the PDE part"),
-    Subsystem("Drawworks", DrawworksUnit, "drawworks", "Drawworks: drum and brake"),
-    Subsystem("Pdm", PdmUnit, "pdm", "Positive displacement motor: rotor, characteristic, pressure drop"),
-    Subsystem("Bit", BitUnit, "bit", "PDC bit: bit-rock interaction, hole depth, nozzle loss"),
+              "Drill string and mud in pipe and annulus: the PDE part", role="string"),
+    Subsystem("Drawworks", DrawworksUnit, "drawworks", "Drawworks: drum and brake", role="drawworks"),
+    Subsystem("Pdm", PdmUnit, "pdm", "Positive displacement motor: rotor, characteristic, pressure drop",
+              role="pdm"),
+    Subsystem("Bit", BitUnit, "bit", "PDC bit: bit-rock interaction, hole depth, nozzle loss", role="bit"),
     Subsystem("Autodriller", AutodrillerUnit, "autodriller",
               "Autodriller: a digital PI on the drawworks control torque", systems=("DrillingSystemControlled",)),
     Subsystem("TopDrive", TopDriveUnit, "top_drive",
               "Top drive: PI speed loop (plain or impedance-matched) at the string's top",
-              systems=("DrillingSystemControlled",)),
+              systems=("DrillingSystemControlled",), role="top_drive"),
     Subsystem("DrillingSystem", DrillingSystemUnit, None, "The whole drilling system, monolithic", systems=()),
 )
 
 UNITS = {s.model: s.unit for s in SUBSYSTEMS}
 FMU_NAMES = tuple(s.model for s in SUBSYSTEMS)
+
+#: A drilling subsystem's role in the drilling policy, by the FMU's model identifier.
+ROLES = {s.model: s.role for s in SUBSYSTEMS if s.role is not None}
+#: The roles of the drilling system (the components of "DrillingSystem"); the others are optional.
+REQUIRED_ROLES = tuple(s.role for s in SUBSYSTEMS if s.role is not None and "DrillingSystem" in s.systems)
+
+
+def result_sources(roles):
+    """(outputs, inputs): where each results column of a system with these roles is read, as
+    {column: (role, variable, scale to drilling units)}, from the units' RESULTS declarations.
+    A column several units declare is read from an optional role's output before a required
+    role's, and from any output before an input (no output carries it): with a TopDrive its
+    speed and motor torque, else the string's rotary_speed input and its surface torque."""
+    best = {}
+    for s in SUBSYSTEMS:
+        if s.role is None or s.role not in roles:
+            continue
+        for name, columns in s.unit.RESULTS.items():
+            is_input = s.unit.variable(name).causality == "input"
+            rank = (is_input, s.role in REQUIRED_ROLES)
+            for column, scale in columns:
+                if column not in best or rank < best[column][0]:
+                    best[column] = (rank, (s.role, name, scale))
+    outputs = {c: src for c, (rank, src) in best.items() if not rank[0]}
+    inputs = {c: src for c, (rank, src) in best.items() if rank[0]}
+    return outputs, inputs
 
 
 def system_components(system="DrillingSystem"):

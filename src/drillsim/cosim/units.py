@@ -32,6 +32,7 @@ from drillsim.cosim.stages import (
     bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
+from drillsim.results import RPM
 from drillsim.scenario import ScenarioError, load_scenario
 from drillsim.solver import heun
 from drillsim.solver import layout as L
@@ -298,6 +299,9 @@ class Unit:
     DESCRIPTION = ""
     STAMPS: tuple = ()   # outputs the unit writes itself, beside its compiled step's
     OWN_PARAMETERS: dict = {}   # parameters of this unit alone (not scenario keys), with their defaults
+    # the results columns its variables carry: {variable: ((column, scale to drilling units), ...)}
+    # (drillsim.cosim.subsystems.result_sources picks each column's source in a system)
+    RESULTS: dict = {}
 
     def __init__(self):
         self.parameters = {"scenario": _SCENARIO_DEFAULT, "follow_scenario_schedules": True,
@@ -571,6 +575,12 @@ class StringHydraulicsUnit(_SolverUnit):
     # string is the rotary table's whatever the scenario says (as before there was a TopDrive FMU),
     # and a system with a TopDrive binds it (drillsim.cosim.subsystems.SYSTEM_BINDINGS).
     OWN_PARAMETERS = {"top_drive_partner": False}
+    # without a top-drive partner the top speed is the prescribed rotary_speed and the drive's
+    # torque the surface torque
+    RESULTS = {"standpipe_pressure": (("standpipe_pressure_MPa", 1e-6),),
+               "bottomhole_pressure": (("bottomhole_pressure_MPa", 1e-6),),
+               "surface_torque": (("surface_torque_kNm", 1e-3), ("top_drive_motor_torque_kNm", 1e-3)),
+               "rotary_speed": (("top_drive_rpm", RPM),)}
     VARIABLES = (
         Var("top_drive_partner", "parameter", "",
             "Take the top speed ω(0) from a top-drive partner's velocity law (the top_drive_speed inputs: a "
@@ -736,6 +746,9 @@ class DrawworksUnit(Unit):
     at the step's start, a corrector stage from its result against the waves at the string's
     predicted state, and the mean of start and corrector as the new state."""
     DESCRIPTION = "Drawworks: drum inertia and brake time constant, solved against the string's top wave."
+    # the autodriller's ΔB_wg is what the drawworks receives (no output carries it)
+    RESULTS = {"surface_velocity": (("srp_m_per_h", 3600.0),), "hook_load": (("hook_load_kN", 1e-3),),
+               "control_torque_offset": (("autodriller_offset_kNm", 1e-3),)}
     VARIABLES = (
         *_ports(("top_axial_invariant", "top_axial_impedance"), "input", heun.PREDICTED),
         Var("control_torque_offset", "input", "N.m",
@@ -795,6 +808,9 @@ class TopDriveUnit(Unit):
     With top_drive.mode = prescribed the drive is the rotary table: ω(0) = ω_g, slope 0."""
     DESCRIPTION = ("Top drive: inertia J_td and PI speed loop (plain or impedance-matched), solved against "
                    "the string's top torsional wave.")
+    # the corrector stage's, as the monolithic diagnostics
+    RESULTS = {"top_drive_speed": (("top_drive_rpm", RPM),),
+               "top_drive_motor_torque": (("top_drive_motor_torque_kNm", 1e-3),)}
     VARIABLES = (
         *TOP_DRIVE_PARAMETERS,
         *_ports(("top_torsional_invariant", "top_torsional_impedance"), "input", heun.PREDICTED),
@@ -847,6 +863,8 @@ class PdmUnit(Unit):
     the waves at the string's predicted state and the bit's corrector-stage laws; the rotor speed
     moves to the mean of start and corrector, the outputs are the corrector stage's."""
     DESCRIPTION = "PDM: rotor (J_r), mechanical and hydro-mechanical characteristics, with the bit's laws linearised."
+    RESULTS = {"bit_speed": (("bit_rpm", RPM),), "stator_speed": (("stator_rpm", RPM),),
+               "motor_flow_rel": (("motor_flow_rel", 1.0),), "pdm_pressure_drop": (("pdm_dp_MPa", 1e-6),)}
     VARIABLES = (
         *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
                  "torsional_invariant", "torsional_impedance", "bit_bore_area", "bit_annulus_area",
@@ -936,6 +954,8 @@ class BitUnit(Unit):
     from its result against the wave at the string's predicted state and the motor's corrector
     stage; the bit depth moves to the mean of start and corrector."""
     DESCRIPTION = "PDC bit: cutting and wear-flat law, hole depth, nozzle loss."
+    RESULTS = {"rop": (("rop_m_per_h", 3600.0),), "wob": (("wob_kN", 1e-3),), "tob": (("tob_kNm", 1e-3),),
+               "bit_depth": (("bit_depth_m", 1.0),)}
     VARIABLES = (
         *_ports(("axial_invariant", "axial_impedance"), "input", heun.PREDICTED),
         *_ports(("bit_speed", "transmitted_torque", "stalled", "motor_flow", "motor_density"), "input",
