@@ -19,6 +19,8 @@ interface agree, every Riemann problem is trivial and the update vanishes to rou
 
 import math
 
+import numpy as np
+
 from drillsim.jit import jit, jit_inline
 from drillsim.physics.friction import axial_friction, contact_force_from_sine, friction_torque
 from drillsim.physics.rheology import hb_loss, hb_loss_row, hb_loss_tabulated, hb_loss_tabulated_row
@@ -245,7 +247,12 @@ def _face_pressures_of_cells(left, lo, right, ro, aux, il, ir, ol, orr, cells, f
     exponentials in SIMD lanes. The reconstruction passes its face values, interface_fluxes the
     interface solutions (ro: the lane count, the right face's offset in the face columns)."""
     gravity = params[P_G]
-    for j in range(aux.shape[1]):
+    # unsigned offsets and index: a signed index whose sign LLVM cannot prove gets numba's
+    # negative-index wraparound, a select per access that keeps the loop scalar
+    lanes = np.uint64(lanes)
+    lo = np.uint64(lo)
+    ro = np.uint64(ro)
+    for j in range(np.uint64(aux.shape[1])):
         inv_c2 = cells[C_MUD_INV_C2, j]
         inv_mi = aux[A_INV_MI, j]
         inv_mo = aux[A_INV_MO, j]
@@ -283,7 +290,9 @@ def _slopes_and_faces(q, slope, cells, params, sigma, q_left, q_right, first, st
     equilibrium (0 in the end cells and at first order), and the face values q ∓ ½Δs (S + σ).
     One call for a block of rows: each call taking arrays costs atomic reference counts. Inlined,
     so that a lane count its caller knows as a constant is one to the loops (LANE_COUNTS)."""
-    n = q.shape[1]
+    # unsigned cell indices (as in _face_pressures_of_cells): j − lanes needs no wraparound
+    n = np.uint64(q.shape[1])
+    lanes = np.uint64(lanes)
     second_order = params[P_ORDER] >= 2.0
     lim = int(params[P_LIMITER])
     for row in range(first, stop):
@@ -494,9 +503,10 @@ def interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux):
 
 @jit_inline
 def _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, lanes):
-    n = q_left.shape[1]
-    for f in range(lanes, n):
-        l = f - lanes
+    n = np.uint64(q_left.shape[1])   # unsigned face indices (as in _face_pressures_of_cells)
+    lanes_u = np.uint64(lanes)
+    for f in range(lanes_u, n):
+        l = f - lanes_u
         r = f
         ri, wi = fluid_riemann(q_right[Q_RI, l], q_right[Q_WI, l], aux[A_ZI, l],
                                q_left[Q_RI, r], q_left[Q_WI, r], aux[A_ZI, r])
@@ -510,8 +520,8 @@ def _interior_fluxes(U, q_left, q_right, aux, cells, faces, params, flux, lanes)
     # closures' values), with its own mass
     _face_pressures_of_cells(flux, 0, flux, lanes, aux, A_PIL_STAR, A_PIR_STAR, A_POL_STAR, A_POR_STAR,
                              cells, faces, params, lanes)
-    for f in range(lanes, n):
-        l = f - lanes
+    for f in range(lanes_u, n):
+        l = f - lanes_u
         r = f
         t_l = q_right[Q_T, l] + pressure_part(l, aux[A_PIR_STAR, l], aux[A_POR_STAR, l], cells, params) - (
             pressure_part(l, aux[A_PIR, l], aux[A_POR, l], cells, params))
@@ -542,7 +552,8 @@ def cell_rates(U, flux, slope, aux, cells, faces, params, dudt):
 
 @jit_inline
 def _cell_rates(U, flux, slope, aux, cells, params, dudt, lanes):
-    n = dudt.shape[1]
+    n = np.uint64(dudt.shape[1])   # unsigned indices (as in _face_pressures_of_cells)
+    lanes = np.uint64(lanes)
     # two loops: one writing all eight rows is not vectorised
     for j in range(n):
         inv_ds = cells[C_INV_DS, j]
