@@ -48,7 +48,8 @@ def profile(k, loops=200):
     U0, b0 = e.U.copy(), e.bstate.copy()
 
     def step():
-        step_lanes(e.U, e.rho, e.bstate, e.inputs, e.dt, e.ports, e.bvel, e.cells, e.faces, e.params,
+        step_lanes(e.U, e.rho, e.bstate, e.inputs, e.dt, e.ports, e.bvel, e.element, e.element_params, e.cells,
+                   e.faces, e.params,
                    e.run_params, e.alive, e.aux, e.q, e.slope, e.sigma, e.q_left, e.q_right, e.flux, e.dudt,
                    e.u1, e.face_top, e.face_bottom, e.b1, e.b2, e.diag, e.totals, e.ctx_top, e.ctx_bottom,
                    e.bitlaw, e.nozzle, e.net1, e.net2)

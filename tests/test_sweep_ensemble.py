@@ -52,8 +52,8 @@ def _round_off_spread(sc, run_length, metrics_window, metrics, period_of):
 @pytest.mark.slow
 def test_the_wob_rpm_sweep_through_ensembles_gives_the_single_runs_sweep_csv(tmp_path, scheduler):
     sw = S.load_sweep("wob-rpm")
-    packed = S.run_sweep(sw, tmp_path / "ensembles", scheduler=scheduler, plots=False, ensembles=True)
-    single = S.run_sweep(sw, tmp_path / "single", scheduler=scheduler, plots=False)
+    packed = S.run_sweep(sw, tmp_path / "ensembles", scheduler=scheduler, plots=False)   # the default
+    single = S.run_sweep(sw, tmp_path / "single", scheduler=scheduler, plots=False, ensembles=False)
     assert packed.planned == single.planned == 36 and packed.failed == single.failed == 0
     a = _rows_by_run(packed.csv_path, sw.keys)
     b = _rows_by_run(single.csv_path, sw.keys)
@@ -84,9 +84,9 @@ def test_the_wob_rpm_sweep_through_ensembles_gives_the_single_runs_sweep_csv(tmp
             assert abs(float(a[run][c]) - float(b[run][c])) <= spread[c]
 
 
-def test_the_cli_runs_ensembles_on_request_with_the_rows_of_single_runs(tmp_path, scheduler):
-    """`drillsim sweep --ensembles`: the same sweep.csv (but wall_s) as the default single runs,
-    over a short transient."""
+def test_the_cli_runs_ensembles_by_default_with_the_rows_of_single_runs(tmp_path, scheduler):
+    """`drillsim sweep` (ensembles): the same sweep.csv (but wall_s) as `--single-runs`, over a
+    short transient."""
     from click.testing import CliRunner
 
     path = tmp_path / "short.toml"
@@ -94,12 +94,12 @@ def test_the_cli_runs_ensembles_on_request_with_the_rows_of_single_runs(tmp_path
                     '[vary]\n"bit.wob_initial" = [30e3, 40e3, 50e3]\n')
     runner = CliRunner()
     rows = {}
-    for flag in ([], ["--ensembles"]):
-        out = tmp_path / ("e" if flag else "s")
+    for flag in (["--single-runs"], []):
+        out = tmp_path / ("s" if flag else "e")
         r = runner.invoke(S.sweep_command, [str(path), "--out", str(out), "--scheduler", scheduler, "--no-plot",
                                             *flag])
         assert r.exit_code == 0, r.output
-        rows[bool(flag)] = _rows_by_run(out / "sweep.csv", ["bit.wob_initial"])
+        rows[not flag] = _rows_by_run(out / "sweep.csv", ["bit.wob_initial"])   # True: ensembles
     assert rows[True].keys() == rows[False].keys() and len(rows[True]) == 3
     for run, row in rows[True].items():
         assert {k: v for k, v in row.items() if k != "wall_s"} == {

@@ -24,9 +24,9 @@ from drillsim.sweep.spec import CSV_NAME, SweepError, load_sweep
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="Workers of the LocalCluster, one thread each. Default: the cores of this machine.")
 @click.option("--no-plot", is_flag=True, help="Skip the plots.")
-@click.option("--ensembles", is_flag=True,
+@click.option("--ensembles/--single-runs", default=True, show_default=True,
               help="Advance the runs that share a grid together, 8 to a task (the same rows; "
-                   "docs/sweeps.md: slower than single runs on the machines measured).")
+                   "docs/sweeps.md), or each run alone.")
 def sweep_command(sweep, out_dir, scheduler, workers, no_plot, ensembles):
     """Run the parameter sweep SWEEP (a shipped name or a TOML file) on Dask.
 

@@ -184,15 +184,15 @@ def _jobs(sweep: Sweep, pending: list, record) -> tuple:
 def run_sweep(sweep: Sweep | str, out_dir, *, scheduler: str | None = None, workers: int | None = None,
               max_runs: int | None = None, plots: bool = True,
               on_result: Callable[[dict], None] | None = None,
-              on_start: Callable[[int, int], None] | None = None, ensembles: bool = False) -> SweepResult:
+              on_start: Callable[[int, int], None] | None = None, ensembles: bool = True) -> SweepResult:
     """Run every grid point of sweep not yet in out_dir/sweep.csv on Dask and append its row.
 
     scheduler: address of an existing Dask scheduler (tcp://HOST:PORT); default a LocalCluster
     of ``workers`` processes (default: the cores of this machine), one thread each.
     max_runs: run at most this many of the missing grid points (the rest on a later call).
-    ensembles: runs that share a grid advance together (solver.ensemble; the same rows as
-    single runs). Off by default: on the machines measured an ensemble's run costs more than a
-    single run (docs/performance.md, "Ensembles").
+    ensembles: runs that share a grid advance together, MAX_LANES to a task (solver.ensemble;
+    the same rows as single runs, 1.18× faster end to end on the 256-run wob-rpm sweep,
+    docs/performance.md "Ensembles"); False: each run alone.
     on_start(planned, already_done) is called once before the runs; on_result(row) after each
     row is written. Plots of the grid's rows go to out_dir (see plot_sweep) unless plots=False.
     Raises SweepError when the sweep cannot start; KeyboardInterrupt leaves the rows written.
