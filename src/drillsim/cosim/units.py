@@ -28,7 +28,8 @@ from drillsim.cosim import MAX_SOLVER_STEPS, step_refusal, step_split
 from drillsim.cosim.stages import (
     BIT_INPUTS, BIT_LINEARISATION, BIT_OUTPUTS, DRAWWORKS_INPUTS, DRAWWORKS_LAW, DRAWWORKS_NEXT, DRAWWORKS_OUTPUTS,
     PDM_CONTEXT, PDM_INPUTS, PDM_NEXT, PDM_NEXT_FOR_BIT, PDM_NEXT_FOR_STRING, PDM_OUTPUTS, PDM_STRING_LAWS,
-    STRING_ENDS, STRING_PUBLISHED, TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
+    STRING_ANNULUS_DENSITY, STRING_BOTTOM, STRING_ENDS, STRING_PUBLISHED, STRING_READINGS, STRING_TOP,
+    TOP_DRIVE_INPUTS, TOP_DRIVE_OUTPUTS, bit_linearisation,
     bit_step, drawworks_step, pdm_step, publish_string_ends, rock_energy, top_drive_step,
 )
 from drillsim.monolithic import Simulation
@@ -567,6 +568,16 @@ class _SolverUnit(Unit):
 
 # ----------------------------------------------------------------------------- string
 
+# the string's surface readings (stages.STRING_READINGS), with what each is
+_READING_VARS = {v.name: v for v in (
+    Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
+    Var("standpipe_pressure", "output", "Pa", "Pipe pressure at the surface P_i(0)"),
+    Var("surface_torque", "output", "N.m", "Torque at the rotary table −B(0)"),
+    Var("bottomhole_pressure", "output", "Pa", "Annulus pressure at the bit P_o(L)"),
+)}
+# the top's wave families as the string publishes them (stages.STRING_TOP): axial, torsional
+STRING_TOP_FAMILIES = tuple(tuple(name for name, _slot in STRING_TOP[i:i + 2]) for i in range(0, len(STRING_TOP), 2))
+
 class StringHydraulicsUnit(_SolverUnit):
     """Mud in pipe and annulus, axial and torsional string: the PDE part."""
     DESCRIPTION = ("Drill string and mud (pipe + annulus): compressible flow, axial and torsional "
@@ -597,17 +608,12 @@ class StringHydraulicsUnit(_SolverUnit):
         *_ports(DRAWWORKS_NEXT + PDM_NEXT_FOR_STRING + ("bit_velocity_next", "bit_velocity_slope_next"), "input",
                 heun.PREDICTOR),
         _port("bit_torque_time", "input"),
-        *_ports(("top_axial_invariant", "top_axial_impedance"), "output", heun.PREDICTED),
-        *_ports(("top_torsional_invariant", "top_torsional_impedance"), "output", heun.PREDICTED),
-        Var("hook_load", "output", "N", "Effective tension at the top T_e(0)"),
-        Var("standpipe_pressure", "output", "Pa", "Pipe pressure at the surface P_i(0)"),
-        Var("surface_torque", "output", "N.m", "Torque at the rotary table −B(0)"),
-        Var("bottomhole_pressure", "output", "Pa", "Annulus pressure at the bit P_o(L)"),
-        *_ports(("pipe_invariant", "annulus_invariant", "pipe_impedance", "annulus_impedance",
-                 "axial_invariant", "axial_impedance", "torsional_invariant", "torsional_impedance",
-                 "bit_bore_area", "bit_annulus_area", "bit_tvd", "bit_pipe_density"), "output",
-                heun.PREDICTED),
-        Var("bit_annulus_density", "output", "kg/m3", "Mud density in the annulus's last cell", minimum=0.0),
+        # what the string publishes, from the stages' tables of it (each wave family's invariant
+        # and impedance with its predicted twins, the surface readings, the bottom's waves)
+        *(v for family in STRING_TOP_FAMILIES for v in _ports(family, "output", heun.PREDICTED)),
+        *(_READING_VARS[name] for name, _slot in STRING_READINGS),
+        *_ports(tuple(name for name, _slot in STRING_BOTTOM), "output", heun.PREDICTED),
+        Var(STRING_ANNULUS_DENSITY[0], "output", "kg/m3", "Mud density in the annulus's last cell", minimum=0.0),
     )
     # the partners' velocity laws, by stage (predictor, corrector), into the solver's bvel slots
     _BVEL = tuple((law + slot + j, name + part + sfx)
