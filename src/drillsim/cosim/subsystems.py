@@ -122,27 +122,16 @@ def fmu_script(sub):
     """The pythonfmu script of a subsystem's FMU: its slave class is the unit behind
     drillsim.cosim.slave.unit_slave, after the loader has made the packed solver importable. A
     port element's unit is made in the FMU from its declaration (packed beside the script)."""
-    unit = sub.unit.__name__
     element = getattr(sub.unit, "ELEMENT", None)
-    if element is not None:
+    if element is None:
+        source, unit = f"{sub.unit.__module__}.{sub.unit.__name__}", sub.unit.__name__
+        imports = f"from {sub.unit.__module__} import {unit}  # noqa: E402\n"
+    else:
         module, name = element.reference()
-        return (f'"""{sub.model} FMU — {sub.summary}. No physics here: {module}.{name} and '
-                'drillsim.cosim.element_units."""\n'
-                "\n"
-                "from pythonfmu import Fmi2Slave\n"
-                "\n"
-                "import drillsim_fmu_loader  # the packed solver, from a stable path\n"
-                "drillsim_fmu_loader.keep_alive(globals())\n"
-                "\n"
-                "from drillsim.cosim.element_units import element_system_unit  # noqa: E402\n"
-                "from drillsim.cosim.slave import unit_slave  # noqa: E402\n"
-                f"from {module} import {name}  # noqa: E402\n"
-                "\n"
-                "\n"
-                f"@unit_slave(element_system_unit({name}))\n"
-                f"class {sub.model}(Fmi2Slave):\n"
-                "    pass\n")
-    return (f'"""{sub.model} FMU — {sub.summary}. No physics here: {sub.unit.__module__}.{unit}."""\n'
+        source, unit = f"{module}.{name} and drillsim.cosim.element_units", f"element_system_unit({name})"
+        imports = ("from drillsim.cosim.element_units import element_system_unit  # noqa: E402\n"
+                   f"from {module} import {name}  # noqa: E402\n")
+    return (f'"""{sub.model} FMU — {sub.summary}. No physics here: {source}."""\n'
             "\n"
             "from pythonfmu import Fmi2Slave\n"
             "\n"
@@ -150,7 +139,7 @@ def fmu_script(sub):
             "drillsim_fmu_loader.keep_alive(globals())\n"
             "\n"
             "from drillsim.cosim.slave import unit_slave  # noqa: E402\n"
-            f"from {sub.unit.__module__} import {unit}  # noqa: E402\n"
+            + imports +
             "\n"
             "\n"
             f"@unit_slave({unit})\n"
