@@ -107,6 +107,14 @@ def test_an_element_whose_steady_torque_is_not_finite_is_refused():
                    element=element)
 
 
+def test_a_declaration_runs_with_its_defaults_and_anything_else_is_refused():
+    sc = load_scenario("fig9")
+    rows = Simulation(sc, element=TOP_DRAG).advance(6)
+    assert np.all(_col(rows, L.D_TOP_ELEMENT_TORQUE) == 2000.0)   # the declared default drag
+    with pytest.raises(TypeError, match="not a port element"):
+        Simulation(sc, element=TOP_DRAG.law)
+
+
 def test_the_runs_of_an_ensemble_share_their_element():
     sc = load_scenario("fig9")
     with pytest.raises(EnsembleMismatch, match="another top port element"):

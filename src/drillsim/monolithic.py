@@ -35,8 +35,8 @@ class SolverDiverged(RuntimeError):
 
 class Simulation:
     """A solver state started from the steady state of a scenario, advanced step by step.
-    `element`: a port element at the string's top rotation (drillsim.elements: a declaration's
-    `bind(...)`), or None."""
+    `element`: a port element at the string's top rotation (drillsim.port_elements: a
+    declaration's `bind(...)`, or the declaration itself with its defaults), or None."""
 
     def __init__(self, sc, *, dt=None, steady: SteadyState | None = None, element=None):
         self.steady = steady if steady is not None else steady_state(sc, dt=dt)
@@ -98,6 +98,11 @@ class Simulation:
         """Put a bound port element at the top rotation and balance it in the starting state: at
         the steady top speed its torque T_x joins the string's, so a top drive's integral term and
         motor torque start at T_s + T_x (a prescribed speed needs nothing). Returns T_x."""
+        if not hasattr(element, "params") and hasattr(element, "bind"):
+            element = element.bind()   # a declaration: its defaults
+        if not (hasattr(element, "law") and hasattr(element, "params")):
+            raise TypeError(f"element {element!r}: not a port element (drillsim.port_elements.PortElement or "
+                            "its bind(...))")
         law, params = element.law, np.ascontiguousarray(element.params, dtype=np.float64)
         m = self.model
         ctx_top, ctx_bottom = self.ws.ctx_top, self.ws.ctx_bottom

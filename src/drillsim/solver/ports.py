@@ -22,6 +22,10 @@ The top fluid (pump Q_g and choke P_g, eqs. 31–32) has one law. A VELOCITY_LAW
 co-simulation's: a partner solved its own law against the string's waves and sent the velocity
 it found v at the invariant C_ref it solved for, with the slope s = dv/dC; the string
 re-evaluates v + s (C − C_ref) against its current waves in every stage (layout BV_*).
+
+Between the string's top rotation and its law may stand a port element (drillsim.solver.elements,
+a memoryless torque such as a drag): the law then runs against the characteristic (C', Z') the
+element leaves it, the face from the string's own.
 """
 
 from enum import IntEnum
@@ -41,7 +45,8 @@ from drillsim.solver.layout import (
     B_AD_BLOCK, B_AD_INTEGRAL, B_AD_OUTPUT, B_AD_SAMPLES, B_AD_TIME, B_BLOCK, B_BRAKE, B_DRUM_U,
     B_TD_FILTERED, B_TD_INTEGRAL, B_TD_SPEED, B_TD_TORQUE,
     BV_BOTTOM_OMEGA, BV_BOTTOM_U, BV_BOTTOM_W, BV_TOP_OMEGA, BV_TOP_U, D_BHP, D_SURF_TORQUE, D_TD_TORQUE,
-    D_HOOK, D_SPP, D_SRP, D_TOP_ELEMENT_TORQUE, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO, K_CT, K_CT_LAW, K_ZA, K_ZT, K_ZT_LAW, P_BA, P_JW,
+    D_HOOK, D_SPP, D_SRP, D_TOP_ELEMENT_TORQUE, D_TOP_SPEED, IN_BWG, IN_OMG, IN_PG, IN_QG, K_CA, K_CI, K_CO,
+    K_CT, K_CT_LAW, K_ZA, K_ZT, K_ZT_LAW, P_BA, P_JW,
     P_RW, P_TD_IMPEDANCE, P_TD_J, P_TD_KI, P_TD_KP, P_TD_TAU_F, P_TD_TAU_M, P_TD_TMAX,
     P_TD_ZREF, P_TW, P_AD_KI, P_AD_KP, P_AD_LIMIT, P_AD_MODE, P_AD_PERIOD, P_AD_RATE, P_AD_REFERENCE,
     S_AD_SET,
