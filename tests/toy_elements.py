@@ -2,8 +2,7 @@
 string's top rotation, constant plus viscous, T_x = T_d + c ω. The tests run it monolithic and as
 an FMU (test_port_element.py); nothing in drillsim names it."""
 
-from drillsim.cosim.units import Var
-from drillsim.port_elements import PortElement
+from drillsim.port_elements import PortElement, Var
 from drillsim.solver.elements import port_element
 
 

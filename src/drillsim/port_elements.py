@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba.core.ccallback import CFunc
 
-from drillsim.cosim.units import Var
+from drillsim.cosim.units import Var  # noqa: F401  (a declaration's parameters: re-exported)
 
 
 class ElementError(ValueError):
@@ -51,6 +51,11 @@ class PortElement:
             if v.causality != "parameter" or v.kind != "real":
                 raise ElementError(f"port element {self.name}: {v.name} must be a real parameter")
         self.bind()   # the defaults must be valid values
+
+    @property
+    def summary_phrase(self):
+        """The summary inside a sentence (its first letter lowered)."""
+        return self.summary[:1].lower() + self.summary[1:]
 
     @property
     def model(self):

@@ -19,24 +19,22 @@ def element_system_unit(element):
     parameters = tuple(Var(f"{element.name}.{v.name}", "parameter", v.unit, v.description,
                            minimum=v.minimum, maximum=v.maximum) for v in element.parameters)
 
-    def _start(self):
+    def _simulation(self):
         values = {v.name: self.parameters[f"{element.name}.{v.name}"] for v in element.parameters}
-        self.sim = Simulation(self.scenario, steady=self.steady, element=element.bind(**values))
-        DrillingSystemUnit._start_inputs(self)
-        self._publish(self.sim.last_row)
+        return Simulation(self.scenario, steady=self.steady, element=element.bind(**values))
 
     def _publish(self, row):
         DrillingSystemUnit._publish(self, row)
         self.values[ELEMENT_TORQUE] = float(L.split_row(row)[1][L.D_TOP_ELEMENT_TORQUE])
 
     return type(f"{element.name}SystemUnit", (DrillingSystemUnit,), {
-        "__doc__": f"The whole monolithic system with {element.summary[0].lower()}{element.summary[1:]}.",
+        "__doc__": f"The whole monolithic system with {element.summary_phrase}.",
         "DESCRIPTION": DrillingSystemUnit.DESCRIPTION.rstrip(".") + f"; at the top rotation: {element.summary}.",
         "ELEMENT": element,
         "OWN_PARAMETERS": {**DrillingSystemUnit.OWN_PARAMETERS,
                            **{p.name: d for p, d in zip(parameters, element.defaults)}},
         "VARIABLES": (*parameters, *DrillingSystemUnit.VARIABLES,
                       Var(ELEMENT_TORQUE, "output", "N.m", element.torque_description)),
-        "_start": _start,
+        "_simulation": _simulation,
         "_publish": _publish,
     })

@@ -38,7 +38,8 @@ class Subsystem:
         for name in self.unit.RESULTS:
             causality = self.unit.variable(name).causality   # an unknown name: UnitError naming it
             if causality not in ("output", "input"):
-                raise ValueError(f"{self.model}: results column source {name} is a {causality}, not an output or input")
+                raise ValueError(f"{self.model}: results column source {name} is a {causality}, "
+                                 "not an output or input")
         unknown = set(self.systems) - set(SYSTEMS)
         if unknown:
             raise ValueError(f"{self.model}: unknown system(s) {', '.join(sorted(unknown))}: the systems are "
@@ -114,7 +115,7 @@ def element_subsystem(element):
     is built from the element's declaration alone (build_fmu.build_element)."""
     from drillsim.cosim.element_units import element_system_unit
     return Subsystem(element.model, element_system_unit(element), None,
-                     f"The whole drilling system, monolithic, with {element.summary[0].lower()}{element.summary[1:]}",
+                     f"The whole drilling system, monolithic, with {element.summary_phrase}",
                      systems=())
 
 

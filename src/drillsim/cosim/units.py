@@ -1107,12 +1107,7 @@ class DrillingSystemUnit(_SolverUnit):
                    ("top_drive_speed", L.D_TOP_SPEED), ("top_drive_motor_torque", L.D_TD_TORQUE))
 
     def _start(self):
-        self.sim = Simulation(self.scenario, steady=self.steady)
-        self._start_inputs()
-        self._publish(self.sim.last_row)
-
-    def _start_inputs(self):
-        """The inputs' start values: the steady state's."""
+        self.sim = self._simulation()
         inp = self.steady.inputs
         self.values.update({
             "pump_rate": float(inp[L.IN_QG]), "back_pressure": float(inp[L.IN_PG]),
@@ -1120,6 +1115,11 @@ class DrillingSystemUnit(_SolverUnit):
             "control_torque_offset": float(inp[L.IN_BWG] - self.steady.control_base),
             "intrinsic_energy": float(inp[L.IN_E]),
         })
+        self._publish(self.sim.last_row)
+
+    def _simulation(self):
+        """The solver this unit drives, from the steady state."""
+        return Simulation(self.scenario, steady=self.steady)
 
     def _publish(self, row):
         _t, d, b = L.split_row(row)

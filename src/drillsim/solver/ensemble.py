@@ -22,7 +22,7 @@ would be. A run whose state becomes non-finite stops (its rows end; the others g
 
 import numpy as np
 
-from drillsim.jit import jit, jit_inline
+from drillsim.jit import jit
 from drillsim.solver import layout as L
 from drillsim.solver.boundary import bottom_context, top_context
 from drillsim.solver.kernels import cell_rates, interior_fluxes, reconstruct
@@ -66,8 +66,8 @@ def grid_key(model):
 
 @jit   # not inlined: numba's inliner refuses a first-class function (the element) inside it
 def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, element, element_params, cells, faces, params,
-           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, bstate_new,
-           diag, ctx_top, ctx_bottom, bitlaw, nozzle, net):
+           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom,
+           bstate_new, diag, ctx_top, ctx_bottom, bitlaw, nozzle, net):
     """stepper.evaluate_stage for K runs side by side: the reconstruction over all columns, each
     run's two closures on its end columns, the interior Riemann solutions and the cell rates.
     net[k]: run k's net mass flux into the well."""
@@ -96,17 +96,17 @@ def _stage(U, rho, bstate, inputs, dt, ports, bvel, law, element, element_params
 
 @jit
 def step_lanes(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params,
-               run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
-               ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2):
+               run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom,
+               b1, b2, diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2):
     """stepper.step for K runs side by side: one Heun step, in place on U and bstate, of the same
     pieces (the stages' fields and each run's boundary update are stepper's)."""
     _stage(U, rho, bstate, inputs, dt, ports, bvel, 0, element, element_params, cells, faces, params,
-           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag, ctx_top, ctx_bottom,
-           bitlaw, nozzle, net1)
+           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b1, diag,
+           ctx_top, ctx_bottom, bitlaw, nozzle, net1)
     predictor_fields(U, dudt, dt, u1)
     _stage(u1, rho, b1, inputs, dt, ports, bvel, N_BVEL_LAW, element, element_params, cells, faces, params,
-           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag, ctx_top,
-           ctx_bottom, bitlaw, nozzle, net2)
+           run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, face_top, face_bottom, b2, diag,
+           ctx_top, ctx_bottom, bitlaw, nozzle, net2)
     corrector_fields(U, u1, dudt, dt)
     for k in range(bstate.shape[0]):
         boundary_update(bstate[k], b2[k], totals[k], dt, net1[k], net2[k])
@@ -114,9 +114,9 @@ def step_lanes(U, rho, bstate, inputs, dt, ports, bvel, element, element_params,
 
 @jit
 def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports, bvel, element, element_params,
-                  cells, faces, params, run_params, sched_keys, sched_values, sched_len, sched_kind, control_base, inputs, alive,
-                  rows, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2,
-                  diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2, out):
+                  cells, faces, params, run_params, sched_keys, sched_values, sched_len, sched_kind, control_base,
+                  inputs, alive, rows, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top,
+                  face_bottom, b1, b2, diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2, out):
     """stepper.advance for K runs side by side, the inputs following each run's schedules: after
     every out_every-th step write run k's (t, diag..., bstate...) into out[k, rows[k]]. A run
     whose state becomes non-finite leaves `alive` (rows[k] then counts the rows it wrote)."""
@@ -129,9 +129,9 @@ def advance_lanes(U, rho, bstate, t0, step_index, n_steps, dt, out_every, ports,
                                 control_base[k], inputs[k])
                 sampled_laws(t, dt, bstate[k], diag[k], run_params[k], sched_keys[k], sched_values[k],
                              sched_len[k])
-        step_lanes(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params, run_params, alive, aux, q,
-                   slope, sigma, q_left, q_right, flux, dudt, u1, face_top, face_bottom, b1, b2, diag, totals,
-                   ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2)
+        step_lanes(U, rho, bstate, inputs, dt, ports, bvel, element, element_params, cells, faces, params,
+                   run_params, alive, aux, q, slope, sigma, q_left, q_right, flux, dudt, u1, face_top,
+                   face_bottom, b1, b2, diag, totals, ctx_top, ctx_bottom, bitlaw, nozzle, net1, net2)
         due = (step_index + s + 1) % out_every == 0
         for k in range(runs):
             if not alive[k]:

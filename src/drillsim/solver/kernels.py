@@ -407,10 +407,10 @@ def reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_ri
         _reconstruct(U, rho, cells, faces, params, aux, q, slope, sigma, q_left, q_right, lanes)
 
 
-#: The lane counts the kernels are compiled for with the count a constant (the neighbours' stride
-#: known to LLVM: a runtime stride made the single run's cell loops 1.7× slower); an ensemble runs
-#: with it a variable (a constant 2, 4 or 8 measured no faster there, and each costs the cold JIT
-#: another copy of the bodies)
+#: The lane counts the kernels are compiled for with the count a constant: the single run's, whose
+#: reconstruction is 4 % faster so than with the count read at run time (72.5 against 75.6 ns per
+#: cell, with the lane loops' unsigned indices); an ensemble runs with it a variable (a constant 8
+#: measured no faster, and each costs the cold JIT another copy of the bodies)
 LANE_COUNTS = (1,)
 
 
